@@ -8,7 +8,10 @@
 * statistics on the measured samples, reference interpolated there after the lag:
   percentage difference |Q − S| / |Q| · 100 (eq. 4.5), its mean (eq. 4.6) and standard deviation,
   RMSE √(mean (Q − S)²) (eq. 4.7).  Samples with |Q| ≤ ``min_reference`` are left out of the
-  percentages (a percentage of ~0 is meaningless) but kept in the RMSE.
+  percentages (a percentage of ~0 is meaningless) but kept in the RMSE;
+* zero: with ``remove_offset`` the mean difference S − Q is taken off S first (``offset``): two systems
+  that define a body's zero angle differently (QTM's body definition, the stereo body's first frame) agree
+  up to that constant.
 """
 
 from __future__ import annotations
@@ -76,6 +79,7 @@ class Comparison:
     lag_s: float
     n_samples: int
     n_percent: int
+    offset: float
     t_s: Array
     reference: Array
     measured: Array
@@ -88,6 +92,7 @@ class Comparison:
             "lag_s": self.lag_s,
             "n_samples": self.n_samples,
             "n_percent_samples": self.n_percent,
+            "offset": self.offset,
         }
 
 
@@ -99,6 +104,7 @@ def compare_traces(
     lag_s: float | None = None,
     min_reference: float = 0.0,
     max_lag_s: float | None = None,
+    remove_offset: bool = False,
 ) -> Comparison:
     """Align the reference (t_ref, q) to the measured (t_meas, s) in time and compute eq. 4.5–4.7."""
     tq, qq = finite_trace(t_ref, q, "reference")
@@ -109,7 +115,8 @@ def compare_traces(
     if inside.sum() < 8:
         raise WecError(f"after a lag of {lag:.4g} s the traces share {int(inside.sum())} samples; need ≥ 8")
     qa = np.interp(tt[inside], tq, qq)
-    sa = ss[inside]
+    offset = float(np.mean(ss[inside] - qa)) if remove_offset else 0.0
+    sa = ss[inside] - offset
     diff = sa - qa
     rmse = float(np.sqrt(np.mean(diff**2)))
     use = np.abs(qa) > min_reference
@@ -123,6 +130,7 @@ def compare_traces(
         lag_s=lag,
         n_samples=int(inside.sum()),
         n_percent=int(use.sum()),
+        offset=offset,
         t_s=ts[inside],
         reference=qa,
         measured=sa,

@@ -36,6 +36,7 @@ class RecordRequest(BaseModel):
     preroll_s: float = Field(default=0.5, ge=0, le=60)
     mode: str = Field(default="raw", pattern="^(raw|dots)$")
     run_id: int | None = Field(default=None, ge=1, le=ID_MAX)  # a planned campaign run
+    body: str = Field(default="", pattern="^(|decay|regular)$")  # markers on a simulated float (sim_rig)
 
 
 class NewCampaign(BaseModel):
@@ -73,7 +74,9 @@ def start_record(body: RecordRequest, request: Request, p: Principal = Depends(r
             raise HTTPException(422, str(exc)) from None
         if not plan.is_file():
             raise HTTPException(422, f"plan {body.plan_path!r} not found in the data directory")
-    spec = SimRigSpec()
+    if body.body and body.mode != "raw":
+        raise HTTPException(422, f"a floating body ({body.body}) is recorded in raw mode, not {body.mode}")
+    spec = SimRigSpec(body=body.body)
     settings = RecordSettings(duration_s=body.duration_s, fps=body.fps, preroll_s=body.preroll_s, mode=body.mode)
     try:
         settings.check()

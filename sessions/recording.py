@@ -43,11 +43,13 @@ class Recorder:
     def __init__(self, archive: Archive, run_id: int, source: Any, rig: StereoRig, recon: ReconstructionConfig,
                  settings: RecordSettings, wavemaker: Any = None, plan: Any = None, probes: Any = None,
                  on_progress: Callable[[dict[str, Any]], None] | None = None,
-                 on_surface: Callable[[np.ndarray], None] | None = None, finalize: bool = True) -> None:
+                 on_surface: Callable[[np.ndarray], None] | None = None, finalize: bool = True,
+                 live: bool = True) -> None:
         settings.check()
         self.archive, self.run_id, self.source, self.rig, self.recon = archive, run_id, source, rig, recon
         self.s, self.wavemaker, self.plan, self.probes = settings, wavemaker, plan, probes
         self.on_progress, self.on_surface, self.finalize = on_progress, on_surface, finalize
+        self.live = live  # False: no live surface reconstruction (frames without a dot grid, e.g. markers)
         self.run_row = archive.get_run(run_id)
         self.dir = archive.run_dir(self.run_row)
         self.recorded = self.dropped = self.reconstructed = 0
@@ -207,6 +209,8 @@ class Recorder:
             next_at = 0.0
             while (item := live.get()) is not None:
                 i, images = item
+                if not self.live:
+                    continue
                 if self.s.mode == "raw":
                     if time.monotonic() < next_at:
                         continue

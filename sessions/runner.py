@@ -90,6 +90,12 @@ def record_sim_run(archive: Archive, req: SimRunRequest, run_id: int | None = No
         spec = SimRigSpec(**{**spec.__dict__, "freq_hz": float(params["freq_hz"]),
                              "amplitude_mm": float(params.get("amp_mm", spec.amplitude_mm)),
                              "wave_start_s": req.settings.preroll_s})
+    if spec.body:  # the float is released (or forced) when the pre-roll ends
+        spec = replace(spec, wave_start_s=req.settings.preroll_s)
+    body = spec.floating_body()
+    if body is not None and (req.camera_drivers or req.settings.mode != "raw"):
+        raise RecordingError(f"a simulated body ({spec.body}) is recorded in raw mode by the flume cameras "
+                             f"(got mode {req.settings.mode}, camera drivers {req.camera_drivers})")
     plan_doc = {"path": str(req.plan_path) if req.plan_path else "", "header": plan.header if plan else {}}
     if run_id is None:
         run_id = archive.add_run(sess.id, plan=plan_doc, waveform=waveform, operator=req.operator,
@@ -117,13 +123,16 @@ def record_sim_run(archive: Archive, req: SimRunRequest, run_id: int | None = No
         recon = ReconstructionConfig(rows=spec.rows, cols=spec.cols)
         source.apply_preset(sess.camera_presets or {})
         rec = Recorder(archive, run_id, source, source.rig, recon, req.settings, wavemaker=wm, plan=plan,
-                       probes=SimProbes(spec.surface()), on_progress=on_progress, on_surface=on_surface)
+                       probes=SimProbes(spec.surface()), on_progress=on_progress, on_surface=on_surface,
+                       finalize=body is None, live=body is None)
         if on_recorder is not None:
             on_recorder(rec)
         if link is not None and link.sim is not None:
             rec.journal_extra["board_pid"] = link.sim.pid
         if params.get("freq_hz"):
             rec.journal_extra["wave_freq_hz"] = float(params["freq_hz"])
+        if body is not None:
+            rec.journal_extra["body"] = body.describe()
         if stop is not None:
             rec.journal_extra["reflection_stop"] = stop.as_dict()
         if isinstance(source, ProcessFrameSource):

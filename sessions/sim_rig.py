@@ -10,6 +10,9 @@
   from the end of the pre-roll.  ``prerender=None`` (the default of a recording) caches above 640×480 px.
 * :class:`ProcessFrameSource` — runs any source in a child process and fetches frames over a pipe; when the
   child dies mid-run, :meth:`frame` raises :class:`CameraLost` (the "camera that disappears" fault).
+* ``SimRigSpec(body="decay" | "regular")`` — the cameras watch sticker markers on a float pitching about a
+  hinge (:class:`tankside.pipeline.flume.body.PitchingBody`, chapter 4's WEC tests) instead of the dot grid:
+  released from 8° after the pre-roll (free decay) or forced at the wave frequency.
 * :class:`SimProbes` — wave probes sampling the same virtual surface (mm) with sensor noise.
 
 Replace with ``tankside.drivers.cameras`` once its sim cameras exist; nothing here is a camera driver.
@@ -26,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..pipeline.camera import StereoRig
+from ..pipeline.flume.body import PitchingBody
 from ..pipeline.flume.render import FlumeRenderer, Optics
 from ..pipeline.flume.scene import CameraSpec, FlumeScene, Projector
 from ..pipeline.flume.surfaces import RegularWave, Surface
@@ -48,6 +52,20 @@ class SimRigSpec:
     freq_hz: float = 2.0
     wave_start_s: float = 0.5  # still water before this (the pre-roll)
     seed: int = 0
+    body: str = ""  # "": the water surface's dot grid | "decay" / "regular": markers on a pitching float
+
+    BODY_RAO_DEG_PER_MM = 2.0  # pitch amplitude of the "regular" float per mm of wave amplitude
+
+    def floating_body(self) -> PitchingBody | None:
+        """The float the cameras see instead of the dot grid (``body``), released or forced after the pre-roll."""
+        if not self.body:
+            return None
+        if self.body == "decay":
+            return PitchingBody(motion="decay", release_s=self.wave_start_s)
+        if self.body == "regular":
+            return PitchingBody(motion="regular", freq_hz=self.freq_hz, start_s=self.wave_start_s,
+                                amplitude_deg=self.BODY_RAO_DEG_PER_MM * self.amplitude_mm)
+        raise RecordingError(f"simulated body {self.body!r} must be '', 'decay' or 'regular'")
 
     def scene(self) -> FlumeScene:
         full = self.rows >= 27
@@ -62,7 +80,10 @@ class SimRigSpec:
                            start_t_s=self.wave_start_s)
 
     def renderer(self) -> FlumeRenderer:
-        optics = Optics() if self.rows >= 27 else Optics(spot_mm=0.9, blur_px=0.8)
+        if self.body:  # sticker markers: spot σ ≈ 2.5 px on either rig
+            optics = Optics(spot_mm=1.0) if self.rows >= 27 else Optics(spot_mm=2.5, blur_px=0.8)
+        else:
+            optics = Optics() if self.rows >= 27 else Optics(spot_mm=0.9, blur_px=0.8)
         return FlumeRenderer(scene=self.scene(), surface=self.surface(), optics=optics, seed=self.seed)
 
 
@@ -78,6 +99,9 @@ class FlumeFrameSource:
         self.prerender = spec.width * spec.height > self.AUTO_PRERENDER_PX if prerender is None else prerender
         self.cache_mb = cache_mb
         self.renderer = spec.renderer()
+        self.body = spec.floating_body()
+        if self.body is not None:
+            self.prerender = False  # a few spots render in milliseconds
         self.names = ["cam0", "cam1"]
         self.width, self.height, self.dtype = spec.width, spec.height, "uint8"
         self._cache: list[list[NDArray[Any]]] = []
@@ -125,6 +149,8 @@ class FlumeFrameSource:
                            "cache_mb": round((len(self._still) + n) * pair_bytes / 2**20, 1)}
 
     def frame(self, i: int) -> list[NDArray[Any]]:
+        if self.body is not None:
+            return self.renderer.render_points(self.body.markers(i / self.fps)[None], t=i / self.fps).images
         if self._cache:
             return self._cache[i % len(self._cache)]
         if self._wave:

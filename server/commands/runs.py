@@ -36,7 +36,8 @@ def _archive(data: str | None, url: str | None) -> Any:
 
 def record(
     session: str = typer.Option(..., "--session", help="Session name (created if new)."),
-    plan: Path = typer.Option(..., "--plan", help="PLAN.csv from 'tankside wavemaker plan'."),
+    plan: Path = typer.Option(None, "--plan", help="PLAN.csv from 'tankside wavemaker plan' (none: the "
+                              "wavemaker stays still, e.g. a free-decay test with --body decay)."),
     duration: str = typer.Option(..., "--duration", help="Recording duration, s; or 'reflection': stop when the "
                                  "wall reflection reaches the region of interest (the session's flume length, "
                                  "region and depth; see --flume-length, --roi, --depth)."),
@@ -59,6 +60,9 @@ def record(
     prerender: bool = typer.Option(None, "--prerender/--no-prerender", help="Simulated cameras: cache the "
                                    "still-water pre-roll and one wave period before the run so rendering never "
                                    "limits the recorder (default: above 640×480 px)."),
+    body: str = typer.Option("", "--body", help="Simulated rig: watch sticker markers on a pitching float instead "
+                             "of the dot grid: decay (released from 8° after the pre-roll) | regular (pitches "
+                             "at the plan's wave frequency)."),
     operator: str = typer.Option("", "--operator", help="Operator name stored with the run."),
     data: str = typer.Option(None, "--data-dir", help=DATA_HELP),
     url: str = typer.Option(None, "--database-url", help=DB_HELP),
@@ -88,7 +92,13 @@ def record(
         raise _fail(f"--duration {duration!r}: a number of seconds or 'reflection'") from None
     flume = _flume_fields(flume_length, roi, depth)
     settings = RecordSettings(duration_s=duration_s, fps=fps, preroll_s=preroll, mode=mode, decimate=decimate)
-    spec = SimRigSpec(width=width, height=height, rows=rows, cols=cols)
+    if body not in ("", "decay", "regular"):
+        raise _fail(f"--body {body!r}: choose decay or regular (or leave it out for the water surface)")
+    if body and mode != "raw":
+        raise _fail(f"--body {body} needs --mode raw (markers are tracked from raw frames), got --mode {mode}")
+    if body and cameras != "flume":
+        raise _fail(f"--body {body} needs --cameras flume")
+    spec = SimRigSpec(width=width, height=height, rows=rows, cols=cols, body=body)
     archive = _archive(data, url)
     try:
         if flume:
