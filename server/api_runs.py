@@ -304,3 +304,4 @@ def export_run(run_id: int, fmt: str, _: Principal = Depends(current_user), a: A
 
 
 router.include_router(api_record.router)
+router.include_router(__import__("tankside.server.api_tracks", fromlist=["router"]).router)  # motion capture

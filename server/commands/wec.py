@@ -86,7 +86,8 @@ def track(
         if left is not None or right is not None or calibration is not None:
             raise _fail("give RUN_ID or --left/--right/--calibration, not both")
         try:
-            tracks, cal_hash = _track_run(run_id, data, markers, fps_opt=None, max_residual=max_residual, init=None)
+            tracks, cal_hash = _track_run(run_id, data, markers, fps_opt=None, max_residual=max_residual,
+                                          init=_first_match(first_match))
             write_tracks(out, tracks, {"calibration_sha256": cal_hash, "run_id": run_id})
         except (PipelineError, SessionsError, OSError, KeyError, ValueError) as exc:
             raise _fail(f"run {run_id}: {exc}") from None
@@ -117,15 +118,9 @@ def track(
 def _track_run(run_id: str, data: Path, markers: int | None, fps_opt: float | None, max_residual: float,
                init: np.ndarray | None) -> tuple[MarkerTracks, str]:
     """Track the raw frames of an archived run (raw-mode recordings; frames in journal order)."""
-    import hashlib
-
-    from ...pipeline.calibration.formats import read_json
-    from ...pipeline.markers import MarkerConfig, track_markers
-
     try:
         from ...sessions.archive import Archive
-        from ...sessions.rawstore import RawReader
-        from ...sessions.reprocess import complete_frames
+        from ...sessions.run_tracks import track_run_dir
     except ImportError:
         raise SessionsError("the run archive is not available yet; use --left DIR --right DIR "
                             "--calibration FILE") from None
@@ -140,16 +135,7 @@ def _track_run(run_id: str, data: Path, markers: int | None, fps_opt: float | No
         d = arch.run_dir(arch.get_run(rid))
     finally:
         arch.close()
-    meta = json.loads((d / "run.json").read_text())
-    if meta["settings"].get("mode") == "dots":
-        raise SessionsError("run was recorded in dots mode (no raw frames): markers need raw frames")
-    fps = float(fps_opt or meta["settings"]["fps"])
-    rig = read_json(d / "calibration.json")
-    reader = RawReader(d / "raw.zarr")
-    pairs = ((f[0], f[1]) for f in (reader.frame(i) for i in complete_frames(d)))
-    tracks = track_markers(pairs, rig, MarkerConfig(max_residual_px=max_residual), fps=fps,
-                           n_markers=markers, initial_uv=init)
-    return tracks, hashlib.sha256((d / "calibration.json").read_bytes()).hexdigest()
+    return track_run_dir(d, markers=markers, initial_uv=init, max_residual_px=max_residual, fps=fps_opt)
 
 
 @wec_app.command("compare")
@@ -157,15 +143,21 @@ def compare(
     tracks: Path = typer.Argument(..., help="TRACKS.nc from 'wec track'."),
     reference: Path = typer.Argument(..., help="Reference: QTM 3D TSV export or CSV (t_s + value column)."),
     as_json: bool = typer.Option(False, "--json", help="Print the statistics as JSON."),
-    quantity: str = typer.Option("distance", "--quantity", help="distance (markers --pair), or x, y, z of marker A."),
+    quantity: str = typer.Option("distance", "--quantity", help="distance (markers --pair), x, y, z of marker A, "
+                                 "or roll, pitch, yaw of the rigid body (deg, against a QTM 6D export)."),
     pair: str = typer.Option("0,1", "--pair", help="Marker indices A,B in both files."),
     column: str | None = typer.Option(None, "--column", help="CSV reference column."),
     lag: float | None = typer.Option(None, "--lag", help="Known lag, s (default: by cross-correlation)."),
-    min_reference: float = typer.Option(0.0, "--min-reference", help="Leave |Q| ≤ this out of the percentages (mm)."),
+    min_reference: float = typer.Option(0.0, "--min-reference",
+                                        help="Leave |Q| ≤ this out of the percentages (trace units: mm or deg)."),
+    remove_offset: bool = typer.Option(False, "--remove-offset", help="Take the mean difference off first (angles: "
+                                       "the two systems' body zeros differ)."),
 ) -> None:
     """Stereo trace against a reference (eq. 4.5–4.7): mean and SD of % difference, RMSE, lag.
 
-    x/y/z compare positions as given: both systems must share one world frame.
+    x/y/z compare positions as given: both systems must share one world frame.  roll/pitch/yaw compare the
+    rigid body of all markers (≥ 3) with a QTM 6D export's first body; the stereo body's zero is its first
+    frame, so give --remove-offset unless that frame is the reference's zero too.
     """
     from ...pipeline.motion_compare import compare_traces
     from ...sessions.wec_traces import load_trace
@@ -176,7 +168,8 @@ def compare(
         q = load_trace(reference, quantity, column=column, markers=ab)
         if q.unit != s.unit:
             raise SessionsError(f"reference {q.name} is in {q.unit}, measured {s.name} in {s.unit}")
-        res = compare_traces(q.t_s, q.values, s.t_s, s.values, lag_s=lag, min_reference=min_reference)
+        res = compare_traces(q.t_s, q.values, s.t_s, s.values, lag_s=lag, min_reference=min_reference,
+                             remove_offset=remove_offset)
     except (PipelineError, SessionsError) as exc:
         raise _fail(str(exc)) from None
     d = res.as_dict(s.unit)
@@ -185,7 +178,7 @@ def compare(
     else:
         typer.echo(f"{s.name} vs {q.name}: mean difference {d['mean_percent_difference']:.3f} % "
                    f"(SD {d['sd_percent_difference']:.3f} %), RMSE {res.rmse:.4f} {s.unit}, lag {res.lag_s:.4f} s, "
-                   f"{res.n_samples} samples")
+                   f"{res.n_samples} samples" + (f", offset {res.offset:.4f} {s.unit} removed" if remove_offset else ""))
 
 
 @wec_app.command("decay")

@@ -1,0 +1,256 @@
+"""Routes of the Review page's motion-capture panel: raw frames, first-pair candidates, marker tracking, decay, power.
+
+Reading needs a signed-in user; starting a tracking job needs a technician or admin (it writes ``tracks.nc`` into
+the run directory, moves no hardware).  Tracking runs in a background thread per run (one job per run at a time,
+409 for a second); it writes ``tracks.nc`` atomically (:func:`tankside.sessions.tracks_nc.write_tracks`) and
+records it in the run's products (``tracks``).  Pixels: origin top-left, pixel centres at integers; world mm;
+angles in degrees in every response.  Included by :mod:`.api_runs` under ``/api``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from fastapi import APIRouter, Depends, HTTPException, Query, Request
+from fastapi.responses import Response
+from pydantic import BaseModel, Field
+
+from ..pipeline.errors import PipelineError
+from ..sessions.archive import Archive
+from ..sessions.errors import SessionsError
+from .archive_access import find_run, get_archive
+from .auth import Principal, current_user, require_role
+from .track_analysis import decay_response, power_response, tracks_response
+
+router = APIRouter()  # paths under /api: api_runs includes it under its prefix
+staff = require_role("technician", "admin")
+REACQUIRE_PX = 30.0  # a click must lie this close to a detected marker (MarkerConfig.reacquire_px)
+_lock = threading.Lock()
+
+
+class TrackRequest(BaseModel):
+    markers: int | None = Field(default=None, ge=1, le=64)
+    first_match: list[list[float]] | None = Field(default=None, max_length=64)  # [[uL, vL, uR, vR], …] px
+    max_residual_px: float = Field(default=1.0, gt=0, le=20)
+
+
+def _jobs(request: Request) -> dict[int, dict[str, Any]]:
+    with _lock:
+        if not hasattr(request.app.state, "track_jobs"):
+            request.app.state.track_jobs = {}
+        jobs: dict[int, dict[str, Any]] = request.app.state.track_jobs
+        return jobs
+
+
+def _run_dir(a: Archive, run_id: int) -> tuple[Any, Path]:
+    r, _n = find_run(a, run_id)
+    if r.state == "recording":
+        raise HTTPException(409, f"run {run_id} is still recording")
+    return r, a.run_dir(r)
+
+
+def _raw_run(a: Archive, run_id: int) -> Path:
+    """The run directory of a run that has raw frames, else 404/409 saying why not."""
+    r, d = _run_dir(a, run_id)
+    if r.mode == "dots":
+        raise HTTPException(409, f"run {run_id} was recorded in dots mode (raw frames kept only every few frames): "
+                                 "marker tracking needs a raw-mode run")
+    if not (d / "raw.zarr").exists():
+        raise HTTPException(404, f"run {run_id} has no raw frames (raw.zarr missing)")
+    return d
+
+
+@router.get("/runs/{run_id}/frames/{frame}/{camera}.png", response_class=Response,
+            responses={200: {"content": {"image/png": {}}}})
+def frame_png(run_id: int, frame: int, camera: int, _: Principal = Depends(current_user),
+              a: Archive = Depends(get_archive)) -> Response:
+    """One raw frame of camera 0 (left) or 1 (right) as an 8-bit PNG (16-bit frames scaled by their maximum)."""
+    import cv2
+
+    from ..sessions.rawstore import RawReader
+    from ..sessions.reprocess import complete_frames
+
+    r, d = _run_dir(a, run_id)
+    if not (d / "raw.zarr").exists():
+        raise HTTPException(404, f"run {run_id} has no raw frames (raw.zarr missing)")
+    if camera not in (0, 1):
+        raise HTTPException(404, f"camera {camera} must be 0 (left) or 1 (right)")
+    if frame not in set(complete_frames(d)):
+        raise HTTPException(404, f"run {run_id} has no complete frame {frame}")
+    reader = RawReader(d / "raw.zarr")
+    if frame % reader.decimate:
+        raise HTTPException(409, f"run {run_id} was recorded in {r.mode} mode: raw frames are kept every "
+                                 f"{reader.decimate} frames, frame {frame} has none")
+    img = np.asarray(reader.frame(frame)[camera])
+    if img.dtype != np.uint8:
+        img = (img.astype(np.float64) * (255.0 / max(1.0, float(img.max())))).astype(np.uint8)
+    ok, png = cv2.imencode(".png", img)
+    if not ok:  # pragma: no cover - OpenCV encodes any 2-D uint8 array
+        raise HTTPException(500, "PNG encoding failed")
+    return Response(png.tobytes(), media_type="image/png", headers={"Cache-Control": "no-store"})
+
+
+def _body(d: Path) -> dict[str, Any] | None:
+    import json
+
+    try:
+        body = json.loads((d / "run.json").read_text()).get("rig", {}).get("body")
+    except (OSError, ValueError):
+        return None
+    return body if isinstance(body, dict) and body else None
+
+
+@router.get("/runs/{run_id}/markers/first")
+def first_markers(run_id: int, _: Principal = Depends(current_user),
+                  a: Archive = Depends(get_archive)) -> dict[str, Any]:
+    """Markers detected in the first complete frame pair (per camera, px) and the automatic epipolar match
+    (pairs of indices, ordered by u in the left camera) or ``match_error`` saying why there is none."""
+    from ..sessions.run_tracks import first_pair_candidates
+
+    d = _raw_run(a, run_id)
+    try:
+        out = first_pair_candidates(d)
+    except (SessionsError, PipelineError) as exc:
+        raise HTTPException(409, f"run {run_id}: {exc}") from None
+    out["run_id"] = run_id
+    out["body"] = _body(d)  # the simulated float's true parameters, when the run was recorded with one
+    return out
+
+
+def _check_request(run_id: int, d: Path, body: TrackRequest) -> np.ndarray | None:
+    """422 for a first match that cannot work (shape, outside the image, no marker near a click, count)."""
+    from ..sessions.run_tracks import first_pair_candidates
+
+    try:
+        cand = first_pair_candidates(d)
+    except (SessionsError, PipelineError) as exc:
+        raise HTTPException(409, f"run {run_id}: {exc}") from None
+    if body.first_match is None:
+        if cand["match"] is None:
+            raise HTTPException(422, f"automatic first match refused: {cand['match_error']}; "
+                                     "give first_match (click the pairs)")
+        n = len(cand["match"])
+        if body.markers is not None and n != body.markers:
+            raise HTTPException(422, f"markers {body.markers} expected but the automatic first match pairs {n}")
+        return None
+    init = np.asarray(body.first_match, dtype=np.float64) if body.first_match else np.zeros((0, 4))
+    if init.ndim != 2 or init.shape[1] != 4 or len(init) == 0:
+        raise HTTPException(422, "first_match must be a non-empty list of [uL, vL, uR, vR] in pixels, one per marker")
+    if body.markers is not None and len(init) != body.markers:
+        raise HTTPException(422, f"markers {body.markers} expected but first_match gives {len(init)} pair(s)")
+    for k, row in enumerate(init):
+        for c in range(2):
+            u, v = row[2 * c], row[2 * c + 1]
+            w, h = cand["image_size"][c]
+            if not (np.isfinite(u) and np.isfinite(v) and 0 <= u <= w - 1 and 0 <= v <= h - 1):
+                raise HTTPException(422, f"first_match[{k}] camera {c}: ({u:g}, {v:g}) px lies outside the "
+                                         f"{w}×{h} px image (0 ≤ u ≤ {w - 1}, 0 ≤ v ≤ {h - 1})")
+            pts = np.asarray(cand["cameras"][c], dtype=np.float64).reshape(-1, 2)
+            dist = float(np.min(np.hypot(*(pts - [u, v]).T))) if len(pts) else np.inf
+            if dist > REACQUIRE_PX:
+                raise HTTPException(422, f"first_match[{k}] camera {c}: no marker within {REACQUIRE_PX:g} px of "
+                                         f"({u:.1f}, {v:.1f}) px (nearest {dist:.1f} px)")
+    return init.reshape(-1, 2, 2)
+
+
+@router.post("/runs/{run_id}/tracks", status_code=202)
+def start_tracking(run_id: int, body: TrackRequest, request: Request, p: Principal = Depends(staff),
+                   a: Archive = Depends(get_archive)) -> dict[str, Any]:
+    """Track the run's markers in the background; poll ``GET /api/runs/{id}/tracks/status``."""
+    from ..sessions.run_tracks import TRACKS_FILE, track_run_dir
+    from ..sessions.tracks_nc import write_tracks
+
+    jobs = _jobs(request)
+    with _lock:
+        job = jobs.get(run_id)
+        if job is not None and job["state"] == "running":
+            raise HTTPException(409, f"run {run_id} is being tracked already ({job['done']} of {job['total']} "
+                                     "frame pairs); wait for it to finish")
+        d = _raw_run(a, run_id)
+        init = _check_request(run_id, d, body)
+        job = {"state": "running", "done": 0, "total": 0, "error": "", "seconds": 0.0, "by": p.name}
+        jobs[run_id] = job
+
+    def progress(done: int, total: int) -> None:
+        job["done"], job["total"] = done, total
+
+    def work() -> None:
+        t0 = time.perf_counter()
+        try:
+            tracks, sha = track_run_dir(d, markers=body.markers, initial_uv=init,
+                                        max_residual_px=body.max_residual_px, progress=progress)
+            write_tracks(d / TRACKS_FILE, tracks, {"calibration_sha256": sha, "run_id": run_id, "tracked_by": p.name})
+            row = a.get_run(run_id)
+            a.update_run(run_id, products={**(row.products or {}), "tracks": TRACKS_FILE})
+            job.update(state="done", markers=len(tracks.names), measured_percent=100 * float(tracks.measured.mean()))
+        except (SessionsError, PipelineError, OSError, RuntimeError) as exc:
+            job.update(state="failed", error=str(exc))
+        finally:
+            job["seconds"] = round(time.perf_counter() - t0, 3)
+
+    threading.Thread(target=work, name=f"track-run-{run_id}", daemon=True).start()
+    return {"run_id": run_id, "state": "running"}
+
+
+@router.get("/runs/{run_id}/tracks/status")
+def tracking_status(run_id: int, request: Request, _: Principal = Depends(current_user),
+                    a: Archive = Depends(get_archive)) -> dict[str, Any]:
+    """``state``: none | running | done | failed, with frame pairs ``done`` of ``total``, ``error``, ``seconds``."""
+    from ..sessions.run_tracks import TRACKS_FILE
+
+    _r, d = _run_dir(a, run_id)
+    job = _jobs(request).get(run_id)
+    if job is not None:
+        return {"run_id": run_id, **{k: v for k, v in job.items() if k != "by"}}
+    return {"run_id": run_id, "state": "done" if (d / TRACKS_FILE).exists() else "none"}
+
+
+def _tracks(a: Archive, run_id: int) -> Any:
+    from ..sessions.run_tracks import TRACKS_FILE
+    from ..sessions.tracks_nc import read_tracks
+
+    _r, d = _run_dir(a, run_id)
+    p = d / TRACKS_FILE
+    if not p.exists():
+        raise HTTPException(404, f"run {run_id} has no marker tracks yet (POST /api/runs/{run_id}/tracks makes them)")
+    try:
+        return read_tracks(p)
+    except SessionsError as exc:
+        raise HTTPException(409, f"run {run_id}: {exc}") from None
+
+
+@router.get("/runs/{run_id}/tracks")
+def get_tracks(run_id: int, max_points: int = Query(2000, ge=10, le=20000), _: Principal = Depends(current_user),
+               a: Archive = Depends(get_archive)) -> dict[str, Any]:
+    """Marker trajectories (mm, decimated to ≤ ``max_points``, null = not measured), % measured and median residual
+    per marker; body roll/pitch/yaw (deg, relative to the first fully measured frame) with ≥ 3 markers, the
+    distance of the first two markers (mm) with 2."""
+    return tracks_response(_tracks(a, run_id), max_points)
+
+
+@router.get("/runs/{run_id}/tracks/decay")
+def tracks_decay(
+    run_id: int, quantity: str = Query("pitch", max_length=16), marker: int = Query(0, ge=0, le=63),
+    inertia: float | None = Query(None), stiffness: float | None = Query(None), start: float | None = Query(None),
+    prominence: float | None = Query(None), max_points: int = Query(2000, ge=10, le=20000),
+    _: Principal = Depends(current_user), a: Archive = Depends(get_archive),
+) -> dict[str, Any]:
+    """Free decay of one quantity (thesis §4.4.2): ζ, f_n, f_d, extrema used (times and values, for plotting),
+    critical damping 2√(I k) when inertia (kg·m²) and stiffness (N·m/rad) are given; plus the trace."""
+    return decay_response(_tracks(a, run_id), quantity, marker, inertia, stiffness, start, prominence, max_points)
+
+
+@router.get("/runs/{run_id}/tracks/power")
+def tracks_power(
+    run_id: int, damping: float = Query(...), quantity: str = Query("pitch", max_length=16),
+    marker: int = Query(0, ge=0, le=63), stiffness: float = Query(0.0), scale: float = Query(10.0),
+    window: str | None = Query(None, max_length=64), max_points: int = Query(2000, ge=10, le=20000),
+    _: Principal = Depends(current_user), a: Archive = Depends(get_archive),
+) -> dict[str, Any]:
+    """Absorbed power P(t) = c θ̇² + k θ θ̇ (W, eq. 4.11–4.13), its mean over ``window`` (t0:t1 s) at model scale and
+    Froude-scaled to full scale (λ = ``scale``)."""
+    return power_response(_tracks(a, run_id), quantity, marker, damping, stiffness, scale, window, max_points)

@@ -1,0 +1,142 @@
+"""JSON of the motion-capture routes (:mod:`.api_tracks`): trajectories, free decay and power from a run's tracks.
+
+Bad parameters raise ``HTTPException(422)`` with a message naming the value, its unit and the limit.  Arrays are
+decimated to at most ``max_points`` samples (every k-th); NaN (not measured) becomes null.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from fastapi import HTTPException
+
+from ..pipeline.errors import PipelineError
+from ..pipeline.markers import MarkerTracks, marker_distance
+from ..pipeline.rigid_body import rigid_body_poses
+from ..sessions.errors import SessionsError
+from ..sessions.wec_traces import Trace, from_tracks
+
+QUANTITIES = ("pitch", "roll", "yaw", "distance", "x", "y", "z")
+_SI = {"deg": np.pi / 180.0, "rad": 1.0, "mm": 1e-3, "m": 1.0}
+
+
+def _step(n: int, max_points: int) -> int:
+    return max(1, -(-n // max_points))
+
+
+def _list(v: Any, step: int = 1, digits: int = 5) -> list[float | None]:
+    arr = np.asarray(v, dtype=np.float64)[::step]
+    return [None if not np.isfinite(x) else round(float(x), digits) for x in arr]
+
+
+def tracks_response(tr: MarkerTracks, max_points: int) -> dict[str, Any]:
+    T, N = tr.xyz.shape[:2]
+    k = _step(T, max_points)
+    measured = tr.measured
+    markers = []
+    for m in range(N):
+        res = tr.residual_px[:, m]
+        markers.append({
+            "name": tr.names[m], "x": _list(tr.xyz[:, m, 0], k, 4), "y": _list(tr.xyz[:, m, 1], k, 4),
+            "z": _list(tr.xyz[:, m, 2], k, 4), "measured_percent": round(100 * float(measured[:, m].mean()), 2),
+            "median_residual_px": float(np.nanmedian(res)) if np.isfinite(res).any() else None,
+        })
+    out: dict[str, Any] = {
+        "t_s": _list(tr.t_s, k, 5), "frames": T, "step": k, "names": tr.names, "markers": markers,
+        "measured_percent": round(100 * float(measured.mean()), 2) if measured.size else 0.0,
+        "median_residual_px": float(np.nanmedian(tr.residual_px)) if np.isfinite(tr.residual_px).any() else None,
+        "angles_deg": None, "distance_mm": None,
+    }
+    if N >= 3:
+        try:
+            poses = rigid_body_poses(tr.xyz)
+        except PipelineError:
+            poses = None
+        if poses is not None:
+            ang = np.degrees(poses.angles)
+            out["angles_deg"] = {name: _list(ang[:, i], k, 4) for i, name in enumerate(("roll", "pitch", "yaw"))}
+    if N == 2:
+        out["distance_mm"] = _list(marker_distance(tr, 0, 1), k, 4)
+    return out
+
+
+def _trace(tr: MarkerTracks, quantity: str, marker: int) -> Trace:
+    if quantity not in QUANTITIES:
+        raise HTTPException(422, f"quantity {quantity!r} must be one of {', '.join(QUANTITIES)}")
+    n = tr.xyz.shape[1]
+    if quantity in ("pitch", "roll", "yaw") and n < 3:
+        raise HTTPException(422, f"quantity {quantity} needs ≥ 3 markers (a rigid-body pose); the tracks hold {n}")
+    if quantity == "distance" and n < 2:
+        raise HTTPException(422, f"quantity distance needs 2 markers; the tracks hold {n}")
+    if marker >= n:
+        raise HTTPException(422, f"marker {marker} must be below {n} (the tracks hold {n} markers)")
+    try:
+        return from_tracks(tr, quantity, (marker, (marker + 1) % n) if quantity == "distance" else (marker, 0))
+    except (PipelineError, SessionsError) as exc:
+        raise HTTPException(422, str(exc)) from None
+
+
+def _finite(name: str, value: float | None, unit: str) -> None:
+    if value is not None and not np.isfinite(value):
+        raise HTTPException(422, f"{name} {value} {unit} must be finite")
+
+
+def decay_response(tr: MarkerTracks, quantity: str, marker: int, inertia: float | None, stiffness: float | None,
+                   start: float | None, prominence: float | None, max_points: int) -> dict[str, Any]:
+    from ..pipeline.wec import free_decay
+
+    _finite("inertia", inertia, "kg·m²")
+    _finite("stiffness", stiffness, "N·m/rad")
+    _finite("start", start, "s")
+    trace = _trace(tr, quantity, marker)
+    try:
+        res = free_decay(trace.t_s, trace.values, min_prominence=prominence, start_s=start, inertia=inertia,
+                         stiffness=stiffness)
+    except PipelineError as exc:
+        raise HTTPException(422, f"{trace.name}: {exc}") from None
+    k = _step(len(trace.t_s), max_points)
+    return {"quantity": quantity, "name": trace.name, "unit": trace.unit, **res.as_dict(),
+            "t_s": _list(trace.t_s, k), "values": _list(trace.values, k)}
+
+
+def _window(text: str | None) -> tuple[float, float] | None:
+    if not text:
+        return None
+    try:
+        a, b = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise HTTPException(422, f"window {text!r} must read t0:t1 in seconds, e.g. 1:4") from None
+    if not (np.isfinite(a) and np.isfinite(b) and a < b):
+        raise HTTPException(422, f"window {text!r} s must be finite with t0 < t1")
+    return a, b
+
+
+def power_response(tr: MarkerTracks, quantity: str, marker: int, damping: float, stiffness: float, scale: float,
+                   window: str | None, max_points: int) -> dict[str, Any]:
+    from ..pipeline.wec import froude_scale, instantaneous_power, mean_power
+
+    if not (np.isfinite(damping) and damping >= 0):
+        raise HTTPException(422, f"damping {damping} must be finite and ≥ 0 (N·m·s/rad for an angle, N·s/m for mm)")
+    _finite("stiffness", stiffness, "N·m/rad")
+    if not (np.isfinite(scale) and scale > 0):
+        raise HTTPException(422, f"scale {scale} must be finite and > 0 (λ, 10 for a 1:10 model)")
+    win = _window(window)
+    trace = _trace(tr, quantity, marker)
+    ok = np.isfinite(trace.values)
+    t = trace.t_s[ok]
+    try:
+        p = instantaneous_power(trace.t_s, trace.values * _SI[trace.unit], damping, stiffness)
+        pm = mean_power(t, p, win)
+    except PipelineError as exc:
+        raise HTTPException(422, f"{trace.name}: {exc}") from None
+    rot = trace.unit in ("deg", "rad")
+    k = _step(len(t), max_points)
+    used = win or (float(t[0]), float(t[-1]))
+    return {
+        "quantity": quantity, "name": trace.name, "unit": trace.unit, "t_s": _list(t, k), "power_w": _list(p, k, 7),
+        "window_s": [used[0], used[1]], "mean_power_w": pm, "scale": scale,
+        "mean_power_full_w": float(froude_scale(pm, "power", scale)),
+        "damping_full": float(froude_scale(damping, "rotational_damping" if rot else "linear_damping", scale)),
+        "damping_unit": "N·m·s/rad" if rot else "N·s/m",
+    }

@@ -1,0 +1,145 @@
+"""Marker tracking of an archived run: what ``tankside wec track RUN_ID`` and the Review page use.
+
+A run directory (``Archive.run_dir``) holds ``run.json`` (``settings.fps``, ``settings.mode``),
+``calibration.json`` (the stereo rig), ``raw.zarr`` (:class:`~.rawstore.RawReader`) and ``journal.jsonl``
+(which frames are complete, :func:`~.reprocess.complete_frames`).  Markers need the raw frames: a dots-mode
+run keeps only every ``decimate``-th frame and cannot be tracked.
+
+* :func:`first_pair_candidates` — the marker centroids detected in the first complete frame pair of each
+  camera (px, origin top-left, pixel centres at integers) and the automatic epipolar match when it is
+  unambiguous, else the reason it is not (the user then clicks the pairs);
+* :func:`track_run_dir` — :func:`~tankside.pipeline.markers.track_markers` over every complete frame pair, in
+  journal order; returns the tracks and the SHA-256 of the calibration file they were triangulated with.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..pipeline.calibration.formats import read_json
+from ..pipeline.camera import StereoRig
+from ..pipeline.detection import detect_dots
+from ..pipeline.errors import MarkerError
+from ..pipeline.markers import MarkerConfig, MarkerTracks, match_first_pair, track_markers
+from .errors import ProductError
+from .rawstore import RawReader
+from .reprocess import complete_frames
+
+TRACKS_FILE = "tracks.nc"
+
+
+@dataclass
+class RunFrames:
+    """The pieces of a run directory that tracking reads: settings, rig, raw frames, complete frame ids."""
+
+    run_dir: Path
+    meta: dict[str, Any]
+    rig: StereoRig
+    reader: RawReader
+    frames: list[int]
+
+    @property
+    def fps(self) -> float:
+        return float(self.meta["settings"]["fps"])
+
+    def pair(self, frame: int) -> tuple[NDArray[Any], NDArray[Any]]:
+        imgs = self.reader.frame(frame)
+        return imgs[0], imgs[1]
+
+
+def open_run_frames(run_dir: str | Path) -> RunFrames:
+    """Open a raw-mode run directory for tracking; :class:`ProductError` names what is missing."""
+    d = Path(run_dir)
+    for name in ("run.json", "calibration.json", "raw.zarr", "journal.jsonl"):
+        if not (d / name).exists():
+            raise ProductError(f"run directory {d} has no {name}: nothing to track")
+    meta = json.loads((d / "run.json").read_text())
+    if meta.get("settings", {}).get("mode") == "dots":
+        raise ProductError("run was recorded in dots mode (no raw frames): markers need raw frames")
+    frames = complete_frames(d)
+    if not frames:
+        raise ProductError(f"run directory {d}: the journal lists no complete frame")
+    try:
+        reader = RawReader(d / "raw.zarr")
+    except (KeyError, OSError, ValueError) as exc:
+        raise ProductError(f"run directory {d}: raw.zarr cannot be read ({exc})") from None
+    if len(reader.cams) < 2:
+        raise ProductError(f"run directory {d}: raw.zarr holds {len(reader.cams)} camera(s); markers need 2")
+    return RunFrames(d, meta, read_json(d / "calibration.json"), reader, frames)
+
+
+def calibration_sha256(run_dir: str | Path) -> str:
+    return hashlib.sha256((Path(run_dir) / "calibration.json").read_bytes()).hexdigest()
+
+
+def first_pair_candidates(run_dir: str | Path, cfg: MarkerConfig | None = None) -> dict[str, Any]:
+    """Markers seen in the first complete frame pair, and the automatic match.
+
+    Returns ``frame`` (its id), ``image_size`` [[w, h] per camera], ``cameras`` [[[u, v], …] per camera] px,
+    ``match`` [[i_left, i_right], …] (ordered by u in the left camera) or None, and ``match_error`` (why there is
+    no automatic match: ambiguous epipolar pairing, no markers) or None.
+    """
+    cfg = cfg or MarkerConfig()
+    rf = open_run_frames(run_dir)
+    f0 = rf.frames[0]
+    imgs = rf.pair(f0)
+    found = [detect_dots(img, cfg.detector) for img in imgs]
+    uv = [m.uv[m.ok] for m in found]
+    match: list[list[int]] | None = None
+    error: str | None = None
+    try:
+        i0, i1 = match_first_pair(rf.rig, uv[0], uv[1], cfg.epipolar_px)
+        match = [[int(a), int(b)] for a, b in zip(i0, i1, strict=True)]
+        if not match:
+            match, error = None, "no marker of the left camera lies on the epipolar line of one in the right camera"
+    except MarkerError as exc:
+        error = str(exc)
+    return {
+        "frame": f0,
+        "image_size": [[int(i.shape[1]), int(i.shape[0])] for i in imgs],
+        "cameras": [[[round(float(u), 3), round(float(v), 3)] for u, v in c] for c in uv],
+        "match": match,
+        "match_error": error,
+    }
+
+
+def track_run_dir(
+    run_dir: str | Path,
+    markers: int | None = None,
+    initial_uv: NDArray[np.float64] | None = None,
+    max_residual_px: float = 1.0,
+    fps: float | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[MarkerTracks, str]:
+    """Track the markers of a raw-mode run; returns (tracks, calibration SHA-256).
+
+    ``initial_uv`` (N, 2, 2) px: the first pair by hand [marker, camera, (u, v)]; None = automatic (epipolar).
+    ``progress(done, total)`` is called after every frame pair.  Bad values raise before any frame is read.
+    Times are frame id / fps (s), so a frame the recorder dropped leaves a gap instead of shifting the rest.
+    """
+    if not (max_residual_px > 0 and np.isfinite(max_residual_px)):
+        raise MarkerError(f"maximum residual {max_residual_px} px must be finite and > 0 px")
+    if markers is not None and markers < 1:
+        raise MarkerError(f"marker count {markers} must be ≥ 1")
+    rf = open_run_frames(run_dir)
+    rate = float(fps or rf.fps)
+    total = len(rf.frames)
+
+    def pairs() -> Iterator[tuple[NDArray[Any], NDArray[Any]]]:
+        for k, f in enumerate(rf.frames):
+            yield rf.pair(f)
+            if progress is not None:
+                progress(k + 1, total)
+
+    tracks = track_markers(pairs(), rf.rig, MarkerConfig(max_residual_px=max_residual_px), fps=rate,
+                           n_markers=markers, initial_uv=initial_uv)
+    tracks.t_s = np.asarray(rf.frames, dtype=np.float64) / rate  # frame id / fps: a dropped frame leaves a gap
+    return tracks, calibration_sha256(rf.run_dir)
