@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable
 from typing import Any
@@ -12,7 +13,7 @@ from fastapi.testclient import TestClient
 from tankside.server.archive_access import open_archive
 from tankside.server.cli import build_app
 from tankside.sessions.tracks_nc import read_tracks
-from track_helpers import prepared_marker_run, run_dir
+from track_helpers import prepared_marker_run, recorded_body_run, run_dir
 from typer.testing import CliRunner
 
 
@@ -99,9 +100,11 @@ def test_bad_input_changes_nothing(client: TestClient, as_role: Callable[[str], 
     assert tech.get(f"/api/runs/{rid}/tracks/status").json()["state"] == "none"
 
 
-def test_track_decay_power_end_to_end(client: TestClient, as_role: Callable[[str], TestClient],
-                                      body_run: tuple[int, dict[str, Any]]) -> None:
-    rid, truth = body_run
+def test_track_decay_power_end_to_end(client: TestClient, as_role: Callable[[str], TestClient]) -> None:
+    """A free-decay run recorded on the simulated rig (SimRigSpec(body="decay"), 6 s at 25 Hz, released after a
+    0.5 s pre-roll): tracked through the API, ζ and f_n against the true values in run.json."""
+    rid = recorded_body_run(_archive(client), "decay", seconds=6.0, fps=25.0, preroll_s=0.5)
+    truth = json.loads((run_dir(_archive(client), rid) / "run.json").read_text())["rig"]["body"]
     tech, sup = as_role("technician"), as_role("supervisor")
     r = tech.post(f"/api/runs/{rid}/tracks", json={"markers": 4})
     assert r.status_code == 202, r.text
@@ -109,35 +112,35 @@ def test_track_decay_power_end_to_end(client: TestClient, as_role: Callable[[str
     assert again.status_code == 409 and "being tracked already" in again.json()["detail"]
     st = _wait_done(tech, rid)
     assert st["state"] == "done", st
-    assert st["done"] == st["total"] == 200 and st["markers"] == 4
+    assert st["done"] == st["total"] == 150 and st["markers"] == 4
     print(f"\ntracking run {rid}: {st['total']} frame pairs (2 × 320×240) in {st['seconds']:.2f} s")
     d = run_dir(_archive(client), rid)
-    assert read_tracks(d / "tracks.nc").xyz.shape == (200, 4, 3)
+    assert read_tracks(d / "tracks.nc").xyz.shape == (150, 4, 3)
     assert _archive(client).get_run(rid).products["tracks"] == "tracks.nc"
     assert not list(d.glob(".tracks.nc.*"))  # the temporary name is gone
 
     tr = sup.get(f"/api/runs/{rid}/tracks", params={"max_points": 50}).json()
-    assert len(tr["t_s"]) == 50 and tr["step"] == 4 and tr["names"] == ["M0", "M1", "M2", "M3"]
+    assert len(tr["t_s"]) == 50 and tr["step"] == 3 and tr["names"] == ["M0", "M1", "M2", "M3"]
     assert all(m["measured_percent"] == 100.0 and len(m["z"]) == 50 for m in tr["markers"])
     assert tr["median_residual_px"] < 0.1 and tr["distance_mm"] is None
     pitch = np.array(tr["angles_deg"]["pitch"], dtype=float)
-    assert np.ptp(pitch) == pytest.approx(2 * 8.0, abs=1.5)  # released from 8°, first swing to about −6.6°
+    assert np.ptp(pitch) == pytest.approx(2 * truth["pitch0_deg"], abs=2.0)  # held at 8°, first swing to ≈ −6.5°
 
     dec = sup.get(f"/api/runs/{rid}/tracks/decay", params={"quantity": "pitch", "inertia": 1.4533,
-                                                           "stiffness": 62.4, "start": 0.2})
+                                                           "stiffness": 62.4, "start": truth["release_s"]})
     assert dec.status_code == 200, dec.text
     dd = dec.json()
     print(f"free decay: ζ {dd['damping_ratio']:.4f} (true {truth['damping_ratio']}), f_n "
           f"{dd['natural_frequency_hz']:.4f} Hz (true {truth['natural_hz']}), {dd['peaks_used']} extrema")
-    assert dd["damping_ratio"] == pytest.approx(truth["damping_ratio"], rel=0.03)
-    assert dd["natural_frequency_hz"] == pytest.approx(truth["natural_hz"], rel=0.01)
+    assert dd["damping_ratio"] == pytest.approx(truth["damping_ratio"], rel=0.01)  # the issue's 1 % target
+    assert dd["natural_frequency_hz"] == pytest.approx(truth["natural_hz"], rel=0.005)
     assert dd["critical_damping"] == pytest.approx(2 * np.sqrt(1.4533 * 62.4))
     assert len(dd["peak_t_s"]) == len(dd["peak_values"]) == dd["peaks_used"] >= 6
-    assert dd["unit"] == "deg" and len(dd["t_s"]) == len(dd["values"]) == 200
+    assert dd["unit"] == "deg" and len(dd["t_s"]) == len(dd["values"]) == 150
     bad = sup.get(f"/api/runs/{rid}/tracks/decay", params={"quantity": "heave"})
     assert bad.status_code == 422 and "heave" in bad.json()["detail"]
-    bad = sup.get(f"/api/runs/{rid}/tracks/decay", params={"start": 7.9})
-    assert bad.status_code == 422 and "start 7.9 s" in bad.json()["detail"]
+    bad = sup.get(f"/api/runs/{rid}/tracks/decay", params={"start": 5.9})
+    assert bad.status_code == 422 and "start 5.9 s" in bad.json()["detail"]
 
     pw = sup.get(f"/api/runs/{rid}/tracks/power", params={"damping": 0.876, "window": "0.5:4", "scale": 10})
     assert pw.status_code == 200, pw.text
