@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import minimize_scalar
 from scipy.signal import find_peaks
 
 from .errors import AnalysisError, WecError
@@ -208,6 +209,29 @@ def response_amplitude(t_s: Array, x: Array, freq_hz: float, window: tuple[float
     except AnalysisError as exc:
         raise WecError(str(exc)) from exc
     return float(fit.amplitude[0, 0])
+
+
+def dominant_frequency(t_s: Array, x: Array, fmin_hz: float = 0.0) -> float:
+    """Frequency (Hz) of the strongest harmonic of a trace: the periodogram peak above ``fmin_hz`` (the trace
+    resampled uniformly, demeaned, Hann-windowed, zero-padded 16×), refined to the frequency whose
+    least-squares harmonic fit (with mean and trend) leaves the smallest residual within ± one bin."""
+    t, v = finite_trace(t_s, x)
+    dt = float(np.median(np.diff(t)))
+    grid = np.arange(t[0], t[-1], dt)
+    u = np.interp(grid, t, v)
+    u = (u - u.mean()) * np.hanning(u.size)
+    n = 16 * u.size
+    f = np.fft.rfftfreq(n, dt)
+    p = np.abs(np.fft.rfft(u, n))
+    p[f <= max(fmin_hz, 1.0 / (t[-1] - t[0]))] = 0.0  # below one cycle per record: the trend, not a wave
+    if not p.any():
+        raise WecError(f"no harmonic above {fmin_hz:g} Hz in a {t[-1] - t[0]:.3g} s trace")
+    k = int(np.argmax(p))
+    bin_hz = 1.0 / (t[-1] - t[0])
+    best = minimize_scalar(lambda c: float(harmonic_fit(v.reshape(-1, 1, 1), t, c).fit_residual[0, 0]),
+                           bounds=(max(f[k] - bin_hz, 0.5 * f[k]), f[k] + bin_hz), method="bounded",
+                           options={"xatol": 1e-6})
+    return float(best.x)
 
 
 def pitch_rao(

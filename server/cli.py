@@ -24,6 +24,7 @@ COMMAND_MODULES: list[str] = [
     "tankside.server.commands.analysis",
     "tankside.server.commands.cameras",
     "tankside.server.commands.wec",
+    "tankside.server.commands.wec_rao",
     "tankside.server.commands.runs",
 ]
 

@@ -178,7 +178,8 @@ def compare(
     else:
         typer.echo(f"{s.name} vs {q.name}: mean difference {d['mean_percent_difference']:.3f} % "
                    f"(SD {d['sd_percent_difference']:.3f} %), RMSE {res.rmse:.4f} {s.unit}, lag {res.lag_s:.4f} s, "
-                   f"{res.n_samples} samples" + (f", offset {res.offset:.4f} {s.unit} removed" if remove_offset else ""))
+                   f"{res.n_samples} samples"
+                   + (f", offset {res.offset:.4f} {s.unit} removed" if remove_offset else ""))
 
 
 @wec_app.command("decay")

@@ -11,6 +11,7 @@ from tankside.pipeline.rigid_body import rotation_from_angles
 from tankside.pipeline.spectra import spectral_moment
 from tankside.pipeline.wec import (
     critical_damping,
+    dominant_frequency,
     free_decay,
     froude_scale,
     instantaneous_power,
@@ -131,3 +132,12 @@ def test_align_space_recovers_the_transform() -> None:
     meas[5, 1] = np.nan
     R2, t2, rms = align_space(ref, meas)
     assert np.allclose(R2, R) and np.allclose(t2, [1, 2, 3]) and rms < 1e-9
+
+
+@pytest.mark.parametrize("f", [0.3, 0.72, 1.3])
+def test_dominant_frequency(f: float) -> None:
+    t = np.arange(0, 12, 0.01)
+    x = 3 * np.sin(2 * np.pi * f * t + 0.4) + np.random.default_rng(1).normal(0, 0.05, t.size) + 0.1 * t
+    assert dominant_frequency(t, x) == pytest.approx(f, rel=2e-4)
+    with pytest.raises(WecError, match="no harmonic above 60 Hz"):
+        dominant_frequency(t, x, fmin_hz=60.0)  # above the 50 Hz Nyquist frequency
