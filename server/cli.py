@@ -25,6 +25,7 @@ COMMAND_MODULES: list[str] = [
     "tankside.server.commands.cameras",
     "tankside.server.commands.wec",
     "tankside.server.commands.wec_rao",
+    "tankside.server.commands.wec_sea",
     "tankside.server.commands.runs",
 ]
 

@@ -228,42 +228,48 @@ def decay(
 
 @wec_app.command("power")
 def power(
-    trace: Path = typer.Argument(..., help="TRACE.csv: t_s and an angle (_deg/_rad) or displacement (_mm/_m) column."),
+    traces: list[Path] = typer.Argument(..., help="TRACE.csv (t_s + an angle _deg/_rad or displacement _mm/_m "
+                                        "column), TRACKS.nc or QTM TSV; several with --sea-state for Tables 4.3/4.4."),
     damping: float = typer.Option(..., "--damping", help="PTO damping c: N·m·s/rad (angle) or N·s/m (displacement)."),
     stiffness: float = typer.Option(0.0, "--stiffness", help="Stiffness k: N·m/rad or N/m (adds k θ θ̇)."),
     scale: float = typer.Option(10.0, "--scale", help="Froude scale factor λ (10 for a 1:10 model)."),
     window: str | None = typer.Option(None, "--window", help="Mean-power window t0:t1, model-scale s."),
     column: str | None = typer.Option(None, "--column", help="CSV column."),
+    quantity: str | None = typer.Option(None, "--quantity", help="TRACKS/TSV quantity (pitch, distance…)."),
+    sea_state: list[str] = typer.Option(None, "--sea-state", help="Full-scale HS,TP (m, s) of each trace, in order: "
+                                        "tabulates mean and peak full-scale power over Hs × Tp."),
     as_json: bool = typer.Option(False, "--json", help="Print the results as JSON."),
 ) -> None:
     """Instantaneous and mean absorbed power P = c θ̇² + k θ θ̇ (eq. 4.11–4.13), model and full scale."""
-    from ...pipeline.wec import froude_scale, instantaneous_power, mean_power
+    from ...sessions.wec_power import parse_sea_state, power_grid, power_summary
     from ...sessions.wec_traces import load_trace
 
     win = _window(window)
-    if not (scale > 0 and np.isfinite(scale)):
-        raise _fail(f"--scale {scale} must be finite and > 0")
+    states = sea_state or []
+    if states and len(states) != len(traces):
+        raise _fail(f"--sea-state given {len(states)} time(s) for {len(traces)} trace(s): once per trace")
     try:
-        tr = load_trace(trace, column=column)
-        factor = {"deg": np.pi / 180.0, "rad": 1.0, "mm": 1e-3, "m": 1.0}[tr.unit]
-        p = instantaneous_power(tr.t_s, tr.values * factor, damping, stiffness)
-        ok = np.isfinite(tr.values)
-        t = tr.t_s[ok]
-        sel = (t >= win[0]) & (t <= win[1]) if win else np.ones(t.size, bool)
-        pm = mean_power(t, p, win)
-        pmax = float(np.max(p[sel])) if sel.any() else float("nan")
+        rows = []
+        for i, path in enumerate(traces):
+            d, _t, _p = power_summary(load_trace(path, quantity, column=column), damping, stiffness, scale, win)
+            if states:
+                d["hs_full_m"], d["tp_full_s"] = parse_sea_state(states[i])
+            rows.append(d)
+        tables = {k: power_grid(rows, k) for k in ("mean_power_full_w", "max_power_full_w")} if states else {}
     except (PipelineError, SessionsError) as exc:
         raise _fail(str(exc)) from None
-    rot = tr.unit in ("deg", "rad")
-    d = {
-        "trace": tr.name, "mean_power_w": pm, "max_power_w": pmax,
-        "mean_power_full_w": float(froude_scale(pm, "power", scale)),
-        "max_power_full_w": float(froude_scale(pmax, "power", scale)), "scale": scale,
-        "window_s": list(win) if win else [float(t[0]), float(t[-1])],
-        "damping_full": float(froude_scale(damping, "rotational_damping" if rot else "linear_damping", scale)),
-    }
     if as_json:
-        typer.echo(json.dumps(d))
-    else:
-        typer.echo(f"{tr.name}: mean power {pm:.4g} W model, {d['mean_power_full_w']:.4g} W full scale (1:{scale:g}); "
-                   f"peak {pmax:.4g} W model, {d['max_power_full_w']:.4g} W full scale")
+        typer.echo(json.dumps(rows[0] if len(rows) == 1 and not states else {"tests": rows, **tables}))
+        return
+    for d in rows:
+        where = f" (Hs {d['hs_full_m']:g} m, Tp {d['tp_full_s']:g} s)" if states else ""
+        typer.echo(f"{d['trace']}{where}: mean power {d['mean_power_w']:.4g} W model, {d['mean_power_full_w']:.4g} W "
+                   f"full scale (1:{scale:g}); peak {d['max_power_w']:.4g} W model, {d['max_power_full_w']:.4g} W "
+                   "full scale")
+    for key, title in (("mean_power_full_w", "Mean power, full scale (W)"),
+                       ("max_power_full_w", "Peak instantaneous power, full scale (W)")):
+        if key in tables:
+            g = tables[key]
+            typer.echo(f"\n{title}\nHs (m) \\ Tp (s)" + "".join(f"{tp:>10g}" for tp in g["tp_full_s"]))
+            for hs, cells in zip(g["hs_full_m"], g[key], strict=True):
+                typer.echo(f"{hs:<16g}" + "".join(f"{c:>10.2f}" if c is not None else f"{'-':>10}" for c in cells))
