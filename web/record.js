@@ -16,12 +16,15 @@
     const body = { session: $("rec-session").value, duration_s: Number($("rec-duration").value),
       fps: Number($("rec-fps").value), mode: $("rec-mode").value };
     if ($("rec-plan").value) body.plan_path = $("rec-plan").value;
+    if ($("rec-body").value) body.body = $("rec-body").value;  // markers on the simulated float (raw frames)
     if (runId) body.run_id = runId;
     const r = await api("POST", "/api/record", body);
     if (r.ok) msg(`run ${r.data.run_id} recording…`);
     else msg(`refused (${r.status}): ${r.data && r.data.detail ? JSON.stringify(r.data.detail) : ""}`);
   }
   $("record-form").addEventListener("submit", (e) => { e.preventDefault(); start(null); });
+  // A floating body is tracked from raw frames: choosing one selects raw mode (the station refuses dots with a body).
+  $("rec-body").addEventListener("change", () => { if ($("rec-body").value) $("rec-mode").value = "raw"; });
   $("camp-next").addEventListener("click", () => { if (nextRun) start(nextRun); });
   $("rec-stop").addEventListener("click", async () => {
     const r = await api("POST", "/api/record/stop");

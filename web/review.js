@@ -52,6 +52,7 @@
     const s = await api("GET", `/api/runs/${id}/series`);
     if (s.ok) plot(s.data);
     maps(id);
+    if (window.tanksideMotion) window.tanksideMotion(id);  // the motion-capture panel (web/motion.js)
     await comments(id);
   }
   window.tanksideReview = open;

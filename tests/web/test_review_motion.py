@@ -1,0 +1,143 @@
+"""Review page, motion-capture panel, in headless Chromium: record a free-decay run of the simulated float from the
+Record page (Scene: floating body — free decay), open it in Review, click the first pair in both images with real
+mouse events (positions from the candidates the API returns), track, and read the plots, ζ and the power.
+
+Screenshot: ``build/screenshots/review-motion.png`` (git-ignored).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+from cdp import Browser, Page, require_chromium
+from tankside.server.accounts import add_user
+from tankside.server.app import create_app
+from tankside.server.config import parse_config
+from test_browser import SHOTS, LiveServer, _free_port, sign_in
+
+PASSWORD = "correct horse battery"
+
+
+@pytest.fixture(scope="module")
+def station(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, str]]:
+    data = tmp_path_factory.mktemp("station")
+    port = _free_port()
+    app = create_app(parse_config({"station": {"data_dir": str(data), "viser": False, "port": port}}, "mc-test"))
+    add_user(app.state.station.db, "technician", "technician", PASSWORD)
+    live = LiveServer(app, port)
+    live.start()
+    yield app, f"http://127.0.0.1:{port}"
+    live.stop()
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Browser]:
+    b = Browser.launch(require_chromium())
+    yield b
+    b.close()
+
+
+def _record(page: Page, scene: str, mode: str, duration: str, fps: str) -> int:
+    page.click("#nav a[href='#record']")
+    page.eval(f"document.getElementById('rec-duration').value = '{duration}';"
+              f"document.getElementById('rec-fps').value = '{fps}';"
+              f"document.getElementById('rec-mode').value = '{mode}';"
+              f"document.getElementById('rec-body').value = '{scene}';"
+              "document.getElementById('rec-body').dispatchEvent(new Event('change'));"
+              "document.getElementById('rec-session').value = 'float';"
+              "document.getElementById('rec-message').textContent = ''")
+    page.click("#rec-start")
+    started = page.wait_for("(() => { const t = document.getElementById('rec-message').textContent;"
+                            " if (t.startsWith('refused')) return t; const m = /run (\\d+) (recording|complete)/.exec(t); return m ? m[1] : false })()",
+                            what="run started")
+    assert started.isdigit(), started
+    done = page.wait_for("(() => { const t = document.getElementById('rec-message').textContent;"
+                         " return t.includes('complete') || t.includes('aborted') ? t : false })()",
+                         timeout=60, what="run finished")
+    assert "complete" in done, done
+    return int(started)
+
+
+def _click_pixel(page: Page, camera: int, u: float, v: float) -> None:
+    """A real mouse click (CDP Input events) on image pixel (u, v) of one camera's view."""
+    pos = page.eval(f"(() => {{ const s = document.getElementById('mc-svg-{camera}'); s.scrollIntoView({{block: 'center'}});"
+                    " const r = s.getBoundingClientRect(), vb = s.viewBox.baseVal;"
+                    f" return [r.left + ({u} + 0.5) * r.width / vb.width, r.top + ({v} + 0.5) * r.height / vb.height] }})()")
+    for kind in ("mousePressed", "mouseReleased"):
+        page.s.call("Input.dispatchMouseEvent", type=kind, x=pos[0], y=pos[1], button="left", clickCount=1)
+
+
+def test_click_pairs_track_decay_power(browser: Browser, station: tuple[Any, str]) -> None:
+    _app, base = station
+    page = browser.new_page()
+    sign_in(page, base, "technician")
+    page.click("#control-button")
+    page.wait_for("document.getElementById('control-state').textContent === 'Control: technician'")
+    rid = _record(page, "decay", "dots", "6", "25")
+    assert page.eval("document.getElementById('rec-mode').value") == "raw"  # a body is recorded in raw mode
+    page.eval(f"document.getElementById('rv-run').value = '{rid}'; location.hash = '#review'")
+    page.click("#rv-open")
+    page.wait_for("!document.getElementById('mc-body').hidden && ['mc-img-0', 'mc-img-1'].every(i => {"
+                  " const m = document.getElementById(i); return m.complete && m.naturalWidth === 320 })",
+                  timeout=30, what="first frame pair shown")
+    status = page.eval("document.getElementById('mc-status').textContent")
+    assert "Simulated float (decay; true ζ 0.06" in status and "4 candidate(s) left, 4 right" in status, status
+    assert page.eval("document.querySelectorAll('#mc-svg-0 .mc-cand').length") == 4
+    cand = page.eval(f"fetch('/api/runs/{rid}/markers/first').then(r => r.json())")
+    assert cand["match"] is not None and len(cand["match"]) == 4
+    for i_left, i_right in cand["match"]:  # which right candidate is whose partner: the epipolar oracle
+        _click_pixel(page, 0, *cand["cameras"][0][i_left])
+        _click_pixel(page, 1, *cand["cameras"][1][i_right])
+    assert page.eval("document.querySelectorAll('#mc-pairs li').length") == 4
+    assert page.eval("document.getElementById('mc-help').textContent").startswith("4 of 4 marker(s) paired")
+    page.click("#mc-clear")
+    assert page.eval("document.querySelectorAll('#mc-pairs li').length") == 0
+    for i_left, i_right in cand["match"]:
+        _click_pixel(page, 0, *cand["cameras"][0][i_left])
+        _click_pixel(page, 1, *cand["cameras"][1][i_right])
+    sent = page.eval("JSON.stringify([...document.querySelectorAll('#mc-pairs li')].map(l => l.textContent))")
+    assert len(json.loads(sent)) == 4
+    page.click("#mc-track")
+    page.wait_for("document.getElementById('mc-track-status').textContent.startsWith('Tracked 150 frame pairs')",
+                  timeout=60, what="tracking finished")
+    assert "4 markers, 100.0 % measured" in page.eval("document.getElementById('mc-track-status').textContent")
+    page.wait_for("(() => { const u = plotChart(document.getElementById('mc-plot-z')); return !!u && u.series.length"
+                  " === 5 && u.data.slice(1).every(c => c.filter(v => v !== null).length > 100) })()",
+                  what="z of 4 markers plotted")
+    n_pitch = page.eval("plotChart(document.getElementById('mc-plot-body')).data[1].filter(v => v !== null).length")
+    assert n_pitch > 100
+    assert page.eval("document.getElementById('mc-start').value") == "0.5"  # the release time, from run.json
+    page.eval("document.getElementById('mc-inertia').value = '1.4533'; document.getElementById('mc-stiffness').value = '62.4'")
+    page.click("#mc-decay-run")
+    text = page.wait_for("(() => { const t = document.getElementById('mc-decay-result').textContent;"
+                         " return t.includes('ζ') ? t : false })()", what="ζ printed")
+    zeta = float(re.search(r"ζ \(damping ratio\)([0-9.]+)", text).group(1))  # type: ignore[union-attr]
+    assert zeta == pytest.approx(0.06, rel=0.01), text
+    assert "critical damping" in text and "N·m·s/rad" in text
+    peaks = page.eval("plotChart(document.getElementById('mc-plot-decay')).data[2].filter(v => v !== null).length")
+    assert peaks >= 6
+    page.eval("document.getElementById('mc-window').value = '0.5:5'")
+    page.click("#mc-power-run")
+    ptext = page.wait_for("(() => { const t = document.getElementById('mc-power-result').textContent;"
+                          " return t.includes('full scale') ? t : false })()", what="mean power printed")
+    assert "mean power, model" in ptext and "W" in ptext
+    page.eval("document.getElementById('mc-window').value = '9:1'")
+    page.click("#mc-power-run")
+    page.wait_for("document.getElementById('mc-power-result').textContent.includes('t0 < t1')", what="refusal shown")
+    page.eval("document.getElementById('mc-window').value = '0.5:5'")
+    page.click("#mc-power-run")
+    page.wait_for("document.getElementById('mc-power-result').textContent.includes('full scale')")
+    page.s.call("Emulation.setDeviceMetricsOverride", width=1366, height=2000, deviceScaleFactor=1, mobile=False)
+    page.eval("document.getElementById('rv-motion').scrollIntoView({block: 'start'})")
+    page.screenshot(SHOTS / "review-motion.png")
+    page.s.call("Emulation.clearDeviceMetricsOverride")
+
+    wave = _record(page, "", "dots", "1", "25")  # an ordinary water-surface run: the panel says why not
+    page.eval(f"document.getElementById('rv-run').value = '{wave}'; location.hash = '#review'")
+    page.click("#rv-open")
+    page.wait_for("document.getElementById('mc-status').textContent.includes('dots mode')", what="dots-mode refusal")
+    assert page.eval("document.getElementById('mc-body').hidden") is True
