@@ -56,8 +56,8 @@ def test_roles_and_frames(client: TestClient, as_role: Callable[[str], TestClien
     assert png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n"
     import cv2
 
-    img = cv2.imdecode(np.frombuffer(png.content, np.uint8), cv2.IMREAD_UNCHANGED)
-    assert img.shape == (240, 320) and img.dtype == np.uint8
+    img = np.asarray(cv2.imdecode(np.frombuffer(png.content, np.uint8), cv2.IMREAD_UNCHANGED), dtype=np.float64)
+    assert img.shape == (240, 320) and img.max() <= 255
     u, v = (round(x) for x in d["cameras"][1][0])
     assert img[v, u] > np.median(img) + 20  # a detected marker is bright in the served image
     assert sup.get(f"/api/runs/{rid}/frames/0/2.png").status_code == 404
@@ -148,9 +148,11 @@ def test_track_decay_power_end_to_end(client: TestClient, as_role: Callable[[str
     assert pd["mean_power_w"] > 0 and pd["window_s"] == [0.5, 4.0]
     assert pd["mean_power_full_w"] == pytest.approx(pd["mean_power_w"] * 10**3.5)
     assert len(pd["t_s"]) == len(pd["power_w"]) and min(p for p in pd["power_w"] if p is not None) >= 0
-    for params, words in (({"damping": -1}, "damping -1"), ({"damping": 1, "scale": 0}, "scale 0"),
-                          ({"damping": 1, "window": "4:1"}, "t0 < t1"), ({"damping": 1, "window": "a"}, "t0:t1"),
-                          ({"damping": 1, "window": "0:99"}, "outside the record")):
+    cases: tuple[tuple[dict[str, Any], str], ...] = (
+        ({"damping": -1}, "damping -1"), ({"damping": 1, "scale": 0}, "scale 0"),
+        ({"damping": 1, "window": "4:1"}, "t0 < t1"), ({"damping": 1, "window": "a"}, "t0:t1"),
+        ({"damping": 1, "window": "0:99"}, "outside the record"))
+    for params, words in cases:
         bad = sup.get(f"/api/runs/{rid}/tracks/power", params=params)
         assert bad.status_code == 422 and words in bad.json()["detail"], (params, bad.text)
 

@@ -52,7 +52,8 @@ def _record(page: Page, scene: str, mode: str, duration: str, fps: str) -> int:
               "document.getElementById('rec-message').textContent = ''")
     page.click("#rec-start")
     started = page.wait_for("(() => { const t = document.getElementById('rec-message').textContent;"
-                            " if (t.startsWith('refused')) return t; const m = /run (\\d+) (recording|complete)/.exec(t); return m ? m[1] : false })()",
+                            " if (t.startsWith('refused')) return t;"
+                            " const m = /run (\\d+) (recording|complete)/.exec(t); return m ? m[1] : false })()",
                             what="run started")
     assert started.isdigit(), started
     done = page.wait_for("(() => { const t = document.getElementById('rec-message').textContent;"
@@ -64,9 +65,10 @@ def _record(page: Page, scene: str, mode: str, duration: str, fps: str) -> int:
 
 def _click_pixel(page: Page, camera: int, u: float, v: float) -> None:
     """A real mouse click (CDP Input events) on image pixel (u, v) of one camera's view."""
-    pos = page.eval(f"(() => {{ const s = document.getElementById('mc-svg-{camera}'); s.scrollIntoView({{block: 'center'}});"
-                    " const r = s.getBoundingClientRect(), vb = s.viewBox.baseVal;"
-                    f" return [r.left + ({u} + 0.5) * r.width / vb.width, r.top + ({v} + 0.5) * r.height / vb.height] }})()")
+    pos = page.eval(f"(() => {{ const s = document.getElementById('mc-svg-{camera}');"
+                    " s.scrollIntoView({block: 'center'}); const r = s.getBoundingClientRect(), vb = s.viewBox.baseVal;"
+                    f" return [r.left + ({u} + 0.5) * r.width / vb.width,"
+                    f" r.top + ({v} + 0.5) * r.height / vb.height] }})()")
     for kind in ("mousePressed", "mouseReleased"):
         page.s.call("Input.dispatchMouseEvent", type=kind, x=pos[0], y=pos[1], button="left", clickCount=1)
 
@@ -111,7 +113,8 @@ def test_click_pairs_track_decay_power(browser: Browser, station: tuple[Any, str
     n_pitch = page.eval("plotChart(document.getElementById('mc-plot-body')).data[1].filter(v => v !== null).length")
     assert n_pitch > 100
     assert page.eval("document.getElementById('mc-start').value") == "0.5"  # the release time, from run.json
-    page.eval("document.getElementById('mc-inertia').value = '1.4533'; document.getElementById('mc-stiffness').value = '62.4'")
+    page.eval("document.getElementById('mc-inertia').value = '1.4533';"
+              " document.getElementById('mc-stiffness').value = '62.4'")
     page.click("#mc-decay-run")
     text = page.wait_for("(() => { const t = document.getElementById('mc-decay-result').textContent;"
                          " return t.includes('ζ') ? t : false })()", what="ζ printed")
