@@ -152,34 +152,44 @@ def compare(
                                         help="Leave |Q| ≤ this out of the percentages (trace units: mm or deg)."),
     remove_offset: bool = typer.Option(False, "--remove-offset", help="Take the mean difference off first (angles: "
                                        "the two systems' body zeros differ)."),
+    align: bool = typer.Option(False, "--align-space", help="x/y/z: map the QTM markers into the stereo frame "
+                               "first (rigid fit over all markers, matched by order)."),
 ) -> None:
     """Stereo trace against a reference (eq. 4.5–4.7): mean and SD of % difference, RMSE, lag.
 
-    x/y/z compare positions as given: both systems must share one world frame.  roll/pitch/yaw compare the
-    rigid body of all markers (≥ 3) with a QTM 6D export's first body; the stereo body's zero is its first
-    frame, so give --remove-offset unless that frame is the reference's zero too.
+    x/y/z compare positions as given (both systems in one world frame), or after --align-space.
+    roll/pitch/yaw compare the rigid body of all markers (≥ 3) with a QTM 6D export's first body; the
+    stereo body's zero is its first frame, so give --remove-offset unless that frame is the reference's zero.
     """
     from ...pipeline.motion_compare import compare_traces
+    from ...sessions.wec_align import align_positions
     from ...sessions.wec_traces import load_trace
 
     ab = _pair(pair)
+    space: dict[str, object] = {}
     try:
-        s = load_trace(tracks, quantity, markers=ab)
-        q = load_trace(reference, quantity, column=column, markers=ab)
+        if align:
+            al = align_positions(tracks, reference, quantity, ab[0], lag)
+            s, q, lag = al.measured, al.reference, al.lag_s
+            space = {"space_rms_mm": al.rms_mm, "rotation": al.R.tolist(), "translation_mm": al.t_mm.tolist()}
+        else:
+            s = load_trace(tracks, quantity, markers=ab)
+            q = load_trace(reference, quantity, column=column, markers=ab)
         if q.unit != s.unit:
             raise SessionsError(f"reference {q.name} is in {q.unit}, measured {s.name} in {s.unit}")
         res = compare_traces(q.t_s, q.values, s.t_s, s.values, lag_s=lag, min_reference=min_reference,
                              remove_offset=remove_offset)
     except (PipelineError, SessionsError) as exc:
         raise _fail(str(exc)) from None
-    d = res.as_dict(s.unit)
+    d = {**res.as_dict(s.unit), **space}
     if as_json:
         typer.echo(json.dumps(d))
     else:
         typer.echo(f"{s.name} vs {q.name}: mean difference {d['mean_percent_difference']:.3f} % "
                    f"(SD {d['sd_percent_difference']:.3f} %), RMSE {res.rmse:.4f} {s.unit}, lag {res.lag_s:.4f} s, "
                    f"{res.n_samples} samples"
-                   + (f", offset {res.offset:.4f} {s.unit} removed" if remove_offset else ""))
+                   + (f", offset {res.offset:.4f} {s.unit} removed" if remove_offset else "")
+                   + (f"; frames aligned to {al.rms_mm:.4f} mm RMS" if align else ""))
 
 
 @wec_app.command("decay")

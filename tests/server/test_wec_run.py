@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sessions"))
 from tankside.pipeline.flume.body import PitchingBody
 from tankside.server.cli import build_app
 from tankside.sessions.tracks_nc import read_tracks
-from test_qtm import write_qtm_6d
+from test_qtm import write_qtm_3d, write_qtm_6d
 
 runner = CliRunner()
 
@@ -99,6 +99,34 @@ def test_pitch_against_a_qtm_6d_reference(decay_run: tuple[Path, Path, PitchingB
     assert d["rmse_deg"] < 0.05 and d["mean_percent_difference"] < 1.0
     plain = _cli("wec", "compare", out, ref, "--quantity", "pitch", "--min-reference", "1", "--json")
     assert json.loads(plain.output)["rmse_deg"] > 5  # without the offset the zeros differ by the release angle
+
+
+def test_positions_against_qtm_3d_in_its_own_frame(decay_run: tuple[Path, Path, PitchingBody],
+                                                    tmp_path: Path) -> None:
+    """QTM's L-frame is turned 90° about Z and shifted from the stereo world; its clock leads by 0.08 s.
+    --align-space maps its markers (in the tracks' order) onto the stereo ones before comparing z."""
+    _run_dir, out, body = decay_run
+    tr = read_tracks(out)
+    t_q = np.arange(0.0, 5.1, 0.01)
+    world = np.array([body.markers(t - 0.08) for t in t_q])  # (T, 4, 3) in the stereo world frame
+    order = np.linalg.norm(tr.xyz[0][:, None] - world[8][None], axis=2).argmin(axis=1)  # frame 0 = QTM t 0.08 s
+    R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    lab = (world[:, order] - np.array([300.0, -120.0, 40.0])) @ R  # lab = Rᵀ (world − shift)
+    lab += np.random.default_rng(4).normal(0, 0.01, lab.shape)
+    ref = write_qtm_3d(tmp_path / "float.tsv", t_q, lab, ["M0", "M1", "M2", "M3"])
+    res = _cli("wec", "compare", out, ref, "--quantity", "z", "--pair", "2,0", "--align-space", "--json")
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output)
+    print(f"\nz of marker 2 vs QTM 3D after alignment: lag {d['lag_s']:.4f} s, frames aligned to "
+          f"{d['space_rms_mm']:.4f} mm RMS, RMSE {d['rmse_mm']:.4f} mm, mean difference "
+          f"{d['mean_percent_difference']:.4f} %")
+    assert d["lag_s"] == pytest.approx(-0.08, abs=0.002)
+    assert np.allclose(d["rotation"], R, atol=2e-3)
+    assert d["rmse_mm"] < 0.1 and d["space_rms_mm"] < 0.1 and d["mean_percent_difference"] < 0.2
+    raw = json.loads(_cli("wec", "compare", out, ref, "--quantity", "z", "--pair", "2,0", "--json").output)
+    assert raw["rmse_mm"] > 30  # as exported, z differs by the 40 mm shift
+    bad = _cli("wec", "compare", out, ref, "--quantity", "pitch", "--align-space")
+    assert bad.exit_code == 2 and "x, y or z positions" in bad.output
 
 
 def test_body_run_refusals(tmp_path: Path) -> None:
