@@ -154,6 +154,7 @@ def compare(
                                        "the two systems' body zeros differ)."),
     align: bool = typer.Option(False, "--align-space", help="x/y/z: map the QTM markers into the stereo frame "
                                "first (rigid fit over all markers, matched by order)."),
+    plot: Path | None = typer.Option(None, "--plot", help="Write both traces and their difference (PNG/SVG)."),
 ) -> None:
     """Stereo trace against a reference (eq. 4.5–4.7): mean and SD of % difference, RMSE, lag.
 
@@ -179,7 +180,11 @@ def compare(
             raise SessionsError(f"reference {q.name} is in {q.unit}, measured {s.name} in {s.unit}")
         res = compare_traces(q.t_s, q.values, s.t_s, s.values, lag_s=lag, min_reference=min_reference,
                              remove_offset=remove_offset)
-    except (PipelineError, SessionsError) as exc:
+        if plot is not None:
+            from ...sessions.wec_figures import comparison_figure
+
+            comparison_figure(res, plot, s.unit, q.name, s.name)
+    except (PipelineError, SessionsError, OSError) as exc:
         raise _fail(str(exc)) from None
     d = {**res.as_dict(s.unit), **space}
     if as_json:
@@ -204,6 +209,7 @@ def decay(
     max_peaks: int | None = typer.Option(None, "--max-peaks", help="Use only the first N extrema."),
     quantity: str | None = typer.Option(None, "--quantity", help="TRACKS/TSV quantity (pitch, distance, z…)."),
     column: str | None = typer.Option(None, "--column", help="CSV column."),
+    plot: Path | None = typer.Option(None, "--plot", help="One trace: write it with the extrema used (PNG/SVG)."),
 ) -> None:
     """Damping ratio (log decrement), damped and natural frequency, critical and PTO damping (Table 4.2)."""
     from ...pipeline.wec import free_decay, pto_damping
@@ -211,14 +217,20 @@ def decay(
 
     if no_pto is not None and no_pto not in traces:
         raise _fail(f"--no-pto {no_pto} must be one of the traces given")
+    if plot is not None and len(traces) != 1:
+        raise _fail(f"--plot draws one trace; {len(traces)} given")
     try:
         results = {}
         for p in traces:
             tr = load_trace(p, quantity, column=column)
             results[str(p)] = free_decay(tr.t_s, tr.values, min_prominence=prominence, start_s=start,
                                          max_peaks=max_peaks, inertia=inertia, stiffness=stiffness)
+            if plot is not None:
+                from ...sessions.wec_figures import decay_figure
+
+                decay_figure(tr.t_s, tr.values, results[str(p)], plot, f"{tr.name} ({tr.unit})")
         pto = pto_damping(results, str(no_pto)) if no_pto is not None else {}
-    except (PipelineError, SessionsError) as exc:
+    except (PipelineError, SessionsError, OSError) as exc:
         raise _fail(str(exc)) from None
     rows = []
     for name, r in results.items():
@@ -248,6 +260,7 @@ def power(
     quantity: str | None = typer.Option(None, "--quantity", help="TRACKS/TSV quantity (pitch, distance…)."),
     sea_state: list[str] = typer.Option(None, "--sea-state", help="Full-scale HS,TP (m, s) of each trace, in order: "
                                         "tabulates mean and peak full-scale power over Hs × Tp."),
+    plot: Path | None = typer.Option(None, "--plot", help="One trace: write P(t) and its mean (PNG/SVG)."),
     as_json: bool = typer.Option(False, "--json", help="Print the results as JSON."),
 ) -> None:
     """Instantaneous and mean absorbed power P = c θ̇² + k θ θ̇ (eq. 4.11–4.13), model and full scale."""
@@ -258,15 +271,21 @@ def power(
     states = sea_state or []
     if states and len(states) != len(traces):
         raise _fail(f"--sea-state given {len(states)} time(s) for {len(traces)} trace(s): once per trace")
+    if plot is not None and len(traces) != 1:
+        raise _fail(f"--plot draws one trace; {len(traces)} given")
     try:
         rows = []
         for i, path in enumerate(traces):
-            d, _t, _p = power_summary(load_trace(path, quantity, column=column), damping, stiffness, scale, win)
+            d, t_p, p_w = power_summary(load_trace(path, quantity, column=column), damping, stiffness, scale, win)
+            if plot is not None:
+                from ...sessions.wec_figures import power_figure
+
+                power_figure(t_p, p_w, d, plot)
             if states:
                 d["hs_full_m"], d["tp_full_s"] = parse_sea_state(states[i])
             rows.append(d)
         tables = {k: power_grid(rows, k) for k in ("mean_power_full_w", "max_power_full_w")} if states else {}
-    except (PipelineError, SessionsError) as exc:
+    except (PipelineError, SessionsError, OSError) as exc:
         raise _fail(str(exc)) from None
     if as_json:
         typer.echo(json.dumps(rows[0] if len(rows) == 1 and not states else {"tests": rows, **tables}))

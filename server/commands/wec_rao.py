@@ -39,6 +39,7 @@ def rao(
     window: str | None = typer.Option(None, "--window", help="Fit window t0:t1, s (default: the whole record)."),
     scale: float = typer.Option(10.0, "--scale", help="Froude scale factor λ for the full-scale columns."),
     data: Path = typer.Option(Path("data"), "--data", help="Station data folder holding the run archive (--run)."),
+    plot: Path | None = typer.Option(None, "--plot", help="Write RAO curves, model and full scale (PNG/SVG)."),
     as_json: bool = typer.Option(False, "--json", help="Print the table as JSON."),
 ) -> None:
     """Motion amplitude (harmonic fit) over incoming wave amplitude, per test; one curve per configuration."""
@@ -69,6 +70,10 @@ def rao(
                 for t, f in zip(tests[len(motions):], freq[len(motions):], strict=True):
                     t.freq_hz = f
         rows = rao_table(tests, win, scale)
+        if plot is not None:
+            from ...sessions.wec_figures import rao_curves
+
+            rao_curves(rows, plot)
     except (PipelineError, SessionsError, OSError) as exc:
         raise _fail(str(exc)) from None
     if as_json:

@@ -52,8 +52,12 @@ def test_rao_sweep_two_configurations(tmp_path: Path) -> None:
         assert r["frequency_from"] == "probe" and r["freq_hz"] == pytest.approx(f, abs=2e-4)
         assert r["rao"] == pytest.approx(truth[(r["config"], f)], rel=0.005) and r["rao_unit"] == "deg/m"
         assert r["full_scale"]["period_s"] == pytest.approx(np.sqrt(10) / f, rel=1e-3)
-    text = _cli("wec", "rao", *args)
+    text = _cli("wec", "rao", *args, "--plot", tmp_path / "rao.svg")
     assert text.exit_code == 0 and "deg/m" in text.output and "6 holes" in text.output
+    svg = (tmp_path / "rao.svg").read_text()
+    assert svg.startswith("<?xml") and "6 holes" in svg and "open" in svg  # one legend entry per configuration
+    bad = _cli("wec", "rao", *args, "--plot", tmp_path / "rao.jpg")
+    assert bad.exit_code == 2 and "must end in .png or .svg" in bad.output
 
 
 def test_rao_refusals(tmp_path: Path) -> None:

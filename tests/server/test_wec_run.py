@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -62,10 +63,10 @@ def test_track_recorded_run_against_the_true_markers(decay_run: tuple[Path, Path
     assert rmse < 0.1 and err.max() < 0.4
 
 
-def test_decay_of_the_recorded_run(decay_run: tuple[Path, Path, PitchingBody]) -> None:
+def test_decay_of_the_recorded_run(decay_run: tuple[Path, Path, PitchingBody], tmp_path: Path) -> None:
     _run_dir, out, body = decay_run
     res = _cli("wec", "decay", out, "--quantity", "pitch", "--start", body.release_s, "--json",
-               "--inertia", "0.8", "--stiffness", "45")
+               "--inertia", "0.8", "--stiffness", "45", "--plot", tmp_path / "decay.png")
     assert res.exit_code == 0, res.output
     d = json.loads(res.output)
     print(f"\nζ {d['damping_ratio']:.5f} (true {body.damping_ratio}), f_n {d['natural_frequency_hz']:.5f} Hz "
@@ -75,6 +76,10 @@ def test_decay_of_the_recorded_run(decay_run: tuple[Path, Path, PitchingBody]) -
     assert d["damped_frequency_hz"] == pytest.approx(body.damped_hz, rel=0.01)
     assert d["critical_damping"] == pytest.approx(2 * np.sqrt(0.8 * 45))
     assert d["peaks_used"] >= 8
+    assert cv2.imread(str(tmp_path / "decay.png")) is not None
+    two = _cli("wec", "decay", out, out, "--plot", tmp_path / "two.png")
+    assert two.exit_code == 2 and "--plot draws one trace; 2 given" in two.output
+    assert not (tmp_path / "two.png").exists()
 
 
 def test_pitch_against_a_qtm_6d_reference(decay_run: tuple[Path, Path, PitchingBody], tmp_path: Path) -> None:
@@ -88,8 +93,9 @@ def test_pitch_against_a_qtm_6d_reference(decay_run: tuple[Path, Path, PitchingB
     zeros = np.zeros_like(t_q)
     ref = write_qtm_6d(tmp_path / "float_6D.tsv", t_q, np.stack([zeros, zeros, zeros + 50], 1),
                        np.stack([zeros, pitch, zeros], 1), name="FLOAT")
+    fig = tmp_path / "pitch_vs_qtm.png"
     res = _cli("wec", "compare", out, ref, "--quantity", "pitch", "--remove-offset", "--min-reference", "2",
-               "--json")
+               "--json", "--plot", fig)
     assert res.exit_code == 0, res.output
     d = json.loads(res.output)
     print(f"\npitch vs QTM 6D: lag {d['lag_s']:.4f} s, offset {d['offset']:.4f}°, RMSE {d['rmse_deg']:.4f}°, "
@@ -97,6 +103,8 @@ def test_pitch_against_a_qtm_6d_reference(decay_run: tuple[Path, Path, PitchingB
     assert d["lag_s"] == pytest.approx(-lead, abs=0.002)  # the stereo trace runs early on the QTM clock
     assert d["offset"] == pytest.approx(-body.pitch0_deg, abs=0.05)
     assert d["rmse_deg"] < 0.05 and d["mean_percent_difference"] < 1.0
+    img = cv2.imread(str(fig))
+    assert img is not None and img.shape[0] > 600  # three panels: traces, % difference, difference
     plain = _cli("wec", "compare", out, ref, "--quantity", "pitch", "--min-reference", "1", "--json")
     assert json.loads(plain.output)["rmse_deg"] > 5  # without the offset the zeros differ by the release angle
 

@@ -85,6 +85,8 @@ def test_power_over_sea_states(tmp_path: Path) -> None:
                 assert d["max_power_full_w"]["max_power_full_w"][i][j] == pytest.approx(truth[(hs, tp)][1], rel=2e-3)
     text = _cli("wec", "power", *args, "--damping", c)
     assert text.exit_code == 0 and "Mean power, full scale (W)" in text.output
+    one = _cli("wec", "power", args[0], "--damping", c, "--window", "5:35", "--plot", tmp_path / "p.png")
+    assert one.exit_code == 0 and (tmp_path / "p.png").stat().st_size > 10_000
     bad = _cli("wec", "power", *args[:4], "--damping", c)  # two traces, one sea state
     assert bad.exit_code == 2 and "--sea-state given 1 time(s) for 2 trace(s)" in bad.output
     twice = _cli("wec", "power", args[0], "--sea-state", "0.15,3.5", args[0], "--sea-state", "0.15,3.5",
