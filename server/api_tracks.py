@@ -12,7 +12,7 @@ from __future__ import annotations
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from fastapi import APIRouter, Depends, HTTPException, Query, Request
@@ -34,7 +34,8 @@ _lock = threading.Lock()
 
 class TrackRequest(BaseModel):
     markers: int | None = Field(default=None, ge=1, le=64)
-    first_match: list[list[float]] | None = Field(default=None, max_length=64)  # [[uL, vL, uR, vR], …] px
+    first_match: list[Annotated[list[float], Field(min_length=4, max_length=4)]] | None = Field(
+        default=None, max_length=64)  # [[uL, vL, uR, vR], …] px, one per marker
     max_residual_px: float = Field(default=1.0, gt=0, le=20)
 
 
