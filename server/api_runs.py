@@ -18,6 +18,7 @@ from sqlalchemy import select
 
 from ..sessions.archive import Archive, SessionRow, run_record, run_subject
 from ..sessions.errors import SessionsError
+from ..sessions.nc_lock import NC_LOCK
 from . import api_record
 from .archive_access import archive_lifespan, find_run, get_archive
 from .auth import Principal, client_of, current_user, require_role
@@ -130,7 +131,7 @@ def run_maps(run_id: int, _: Principal = Depends(current_user), a: Archive = Dep
     if not p.exists():
         raise HTTPException(404, f"run {run_id} has no analysis products (regular-wave plan needed; "
                                  "tankside reprocess makes them)")
-    with xr.open_dataset(p) as ds:
+    with NC_LOCK, xr.open_dataset(p) as ds:
         amp, phase, eta, t = ds["amplitude"].values, ds["phase"].values, ds["eta"].values, ds["time"].values
         freq = float(ds.attrs.get("freq_hz", 0.0))
     step = max(1, len(t) // 200)
@@ -141,7 +142,7 @@ def run_maps(run_id: int, _: Principal = Depends(current_user), a: Archive = Dep
         ref = a.get_run(r.reference_run_id)
         rp = a.run_dir(ref) / "PRODUCTS.nc"
         if rp.exists():
-            with xr.open_dataset(rp) as rds:
+            with NC_LOCK, xr.open_dataset(rp) as rds:
                 ref_amp = rds["amplitude"].values
             if ref_amp.shape == amp.shape:
                 with np.errstate(all="ignore"):
@@ -173,7 +174,7 @@ def run_map_figure(run_id: int, kind: str, _: Principal = Depends(current_user),
     if not p.exists():
         raise HTTPException(404, f"run {run_id} has no analysis products (regular-wave plan needed; "
                                  "tankside reprocess makes them)")
-    with xr.open_dataset(p) as ds:
+    with NC_LOCK, xr.open_dataset(p) as ds:
         amp, phase = ds["amplitude"].values, ds["phase"].values
         x0, y0, freq = ds["x0"].values, ds["y0"].values, float(ds.attrs.get("freq_hz", 0.0))
         eta = ds["eta"].values[:, amp.shape[0] // 2, :] if kind == "xtz" else None
@@ -225,7 +226,7 @@ def _reference_amplitude(a: Archive, r: Any, shape: tuple[int, ...]) -> np.ndarr
     rp = a.run_dir(a.get_run(r.reference_run_id)) / "PRODUCTS.nc"
     if not rp.exists():
         return None
-    with xr.open_dataset(rp) as rds:
+    with NC_LOCK, xr.open_dataset(rp) as rds:
         ref_amp = rds["amplitude"].values
     return ref_amp if ref_amp.shape == shape else None
 
@@ -240,7 +241,7 @@ def show_in_view(run_id: int, frame: int = Query(0, ge=0), _: Principal = Depend
     p = a.run_dir(r) / "surface.nc"
     if not p.exists():
         raise HTTPException(404, f"run {run_id} has no surface")
-    with xr.open_dataset(p) as ds:
+    with NC_LOCK, xr.open_dataset(p) as ds:
         n = ds.sizes["time"]
         if frame >= n:
             raise HTTPException(422, f"frame {frame} is beyond the run's {n} frames")

@@ -18,7 +18,6 @@ from ..sessions.errors import SessionsError
 from ..sessions.wec_traces import Trace, from_tracks
 
 QUANTITIES = ("pitch", "roll", "yaw", "distance", "x", "y", "z")
-_SI = {"deg": np.pi / 180.0, "rad": 1.0, "mm": 1e-3, "m": 1.0}
 
 
 def _step(n: int, max_points: int) -> int:
@@ -114,29 +113,13 @@ def _window(text: str | None) -> tuple[float, float] | None:
 
 def power_response(tr: MarkerTracks, quantity: str, marker: int, damping: float, stiffness: float, scale: float,
                    window: str | None, max_points: int) -> dict[str, Any]:
-    from ..pipeline.wec import froude_scale, instantaneous_power, mean_power
+    from ..sessions.wec_power import power_summary
 
-    if not (np.isfinite(damping) and damping >= 0):
-        raise HTTPException(422, f"damping {damping} must be finite and ≥ 0 (N·m·s/rad for an angle, N·s/m for mm)")
-    _finite("stiffness", stiffness, "N·m/rad")
-    if not (np.isfinite(scale) and scale > 0):
-        raise HTTPException(422, f"scale {scale} must be finite and > 0 (λ, 10 for a 1:10 model)")
     win = _window(window)
     trace = _trace(tr, quantity, marker)
-    ok = np.isfinite(trace.values)
-    t = trace.t_s[ok]
     try:
-        p = instantaneous_power(trace.t_s, trace.values * _SI[trace.unit], damping, stiffness)
-        pm = mean_power(t, p, win)
-    except PipelineError as exc:
-        raise HTTPException(422, f"{trace.name}: {exc}") from None
-    rot = trace.unit in ("deg", "rad")
+        d, t, p = power_summary(trace, damping, stiffness, scale, win)
+    except SessionsError as exc:
+        raise HTTPException(422, str(exc)) from None
     k = _step(len(t), max_points)
-    used = win or (float(t[0]), float(t[-1]))
-    return {
-        "quantity": quantity, "name": trace.name, "unit": trace.unit, "t_s": _list(t, k), "power_w": _list(p, k, 7),
-        "window_s": [used[0], used[1]], "mean_power_w": pm, "scale": scale,
-        "mean_power_full_w": float(froude_scale(pm, "power", scale)),
-        "damping_full": float(froude_scale(damping, "rotational_damping" if rot else "linear_damping", scale)),
-        "damping_unit": "N·m·s/rad" if rot else "N·s/m",
-    }
+    return {"quantity": quantity, "name": trace.name, "t_s": _list(t, k), "power_w": _list(p, k, 7), **d}

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from .archive import Archive, run_record
 from .errors import ArchiveError, OutputError
+from .nc_lock import NC_LOCK
 from .rawstore import RawReader
 from .reprocess import probe_table
 
@@ -41,7 +42,7 @@ def load_series(run_dir: Path) -> dict[str, Any]:
     out: dict[str, Any] = {}
     surf = run_dir / "surface.nc"
     if surf.exists():
-        with xr.open_dataset(surf) as ds:
+        with NC_LOCK, xr.open_dataset(surf) as ds:
             z = ds["z"].values
             out.update(t=ds["time"].values, z=z, x=ds["x"].values, y=ds["y"].values)
         rows, cols = z.shape[1:]
@@ -79,7 +80,7 @@ def export(archive: Archive, run_id: int, fmt: str, out: str | Path) -> Path:
 def _netcdf(d: Path, s: dict[str, Any], meta: dict[str, Any], tmp: Path) -> None:
     import xarray as xr
 
-    with xr.open_dataset(d / "surface.nc") as ds:
+    with NC_LOCK, xr.open_dataset(d / "surface.nc") as ds:
         ds = ds.load()
     ds = ds.assign_coords(probe_time=("probe_time", s["probe_t"]), probe=("probe", s["probe_names"]))
     ds["eta_probe"] = (("probe_time", "probe"), s["probe_mm"])
@@ -87,7 +88,8 @@ def _netcdf(d: Path, s: dict[str, Any], meta: dict[str, Any], tmp: Path) -> None
     ds["probe_time"].attrs.update(units="s", long_name="probe sample time since the trigger start")
     ds.attrs.update({f"run_{k}": json.dumps(v) if not isinstance(v, str | int | float) else v
                      for k, v in meta.items() if v is not None})
-    ds.to_netcdf(tmp, format="NETCDF4")
+    with NC_LOCK:
+        ds.to_netcdf(tmp, format="NETCDF4")
 
 
 def _csv(d: Path, s: dict[str, Any], meta: dict[str, Any], tmp: Path) -> None:

@@ -19,6 +19,7 @@ from tankside.pipeline.elevation import Elevation
 from tankside.pipeline.harmonic import HarmonicFit
 
 from .errors import ProductError
+from .nc_lock import NC_LOCK
 
 _RUN_VARS = ("x", "y", "z")
 _DIMS = ("time", "row", "col")
@@ -66,7 +67,7 @@ def read_run(path: str | os.PathLike[str]) -> Run:
     if not p.is_file():
         raise ProductError(f"run file {str(p)!r} not found")
     try:
-        with xr.open_dataset(p) as ds:
+        with NC_LOCK, xr.open_dataset(p) as ds:
             ds.load()
             return run_from_dataset(ds, str(p))
     except (OSError, ValueError) as exc:
@@ -82,7 +83,8 @@ def atomic_write(ds: xr.Dataset, path: str | os.PathLike[str]) -> Path:
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
     os.close(fd)
     try:
-        ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4")
+        with NC_LOCK:
+            ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4")
         os.replace(tmp, target)
     finally:
         if os.path.exists(tmp):
@@ -148,7 +150,7 @@ def read_product(path: str | os.PathLike[str], required: tuple[str, ...]) -> xr.
     p = Path(path)
     if not p.is_file():
         raise ProductError(f"product file {str(p)!r} not found")
-    with xr.open_dataset(p) as ds:
+    with NC_LOCK, xr.open_dataset(p) as ds:
         ds.load()
     missing = [v for v in required if v not in ds]
     if missing:

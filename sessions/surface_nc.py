@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import OutputError
+from .nc_lock import NC_LOCK
 
 
 class SurfaceWriter:
@@ -45,6 +46,10 @@ class SurfaceWriter:
         self.tmp = Path(tmp)
         self.fps = float(fps)
         self.n = 0
+        with NC_LOCK:
+            self._create(rows, cols, attrs)
+
+    def _create(self, rows: int, cols: int, attrs: dict[str, object]) -> None:
         self.ds = netCDF4.Dataset(self.tmp, "w", format="NETCDF4")
         ds = self.ds
         ds.createDimension("time", None)
@@ -102,6 +107,12 @@ class SurfaceWriter:
         n_rejected: int,
     ) -> None:
         """Write one frame: xyz (rows, cols, 3) mm, residual (rows, cols) px, counts."""
+        with NC_LOCK:
+            self._write(xyz, residual_px, n_detected, n_indexed, n_rejected)
+        self.n += 1
+
+    def _write(self, xyz: NDArray[np.float64], residual_px: NDArray[np.float64], n_detected: NDArray[np.int64],
+               n_indexed: int, n_rejected: int) -> None:
         i = self.n
         ds = self.ds
         ds["time"][i] = i / self.fps
@@ -113,18 +124,19 @@ class SurfaceWriter:
         ds["n_detected_camera"][i] = np.asarray(n_detected, dtype=np.int32)
         ds["n_indexed"][i] = n_indexed
         ds["n_rejected"][i] = n_rejected
-        self.n += 1
 
     def close(self) -> Path:
         """Finish the file and rename it into place; returns the final path."""
-        self.ds.close()
+        with NC_LOCK:
+            self.ds.close()
         os.replace(self.tmp, self.path)
         return self.path
 
     def abort(self) -> None:
         """Discard the partial file."""
         try:
-            self.ds.close()
+            with NC_LOCK:
+                self.ds.close()
         except (RuntimeError, OSError):
             pass
         self.tmp.unlink(missing_ok=True)

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..pipeline.markers import STATUS, MarkerTracks
 from .errors import OutputError, ProductError
+from .nc_lock import NC_LOCK
 
 
 def _version() -> str:
@@ -48,7 +49,7 @@ def write_tracks(path: str | Path, tracks: MarkerTracks, attrs: dict[str, object
     os.close(fd)
     tmp = Path(tmp_name)
     try:
-        with netCDF4.Dataset(tmp, "w", format="NETCDF4") as ds:
+        with NC_LOCK, netCDF4.Dataset(tmp, "w", format="NETCDF4") as ds:
             ds.createDimension("time", T)
             ds.createDimension("marker", N)
             ds.createDimension("camera", 2)
@@ -95,7 +96,7 @@ def read_tracks(path: str | Path) -> MarkerTracks:
     if not p.is_file():
         raise ProductError(f"{p}: no such tracks file")
     try:
-        with netCDF4.Dataset(p) as ds:
+        with NC_LOCK, netCDF4.Dataset(p) as ds:
             for need in ("time", "x", "y", "z", "status", "u", "v"):
                 if need not in ds.variables:
                     raise ProductError(f"{p}: variable {need!r} missing; not a TRACKS.nc file")

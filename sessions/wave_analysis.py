@@ -21,6 +21,7 @@ from tankside.pipeline.reflection import neighbourhood_repair, phase_aligned_sup
 from tankside.pipeline.spectra import spectral_parameters, welch_spectrum
 
 from .errors import ProductError
+from .nc_lock import NC_LOCK
 from .products import Run, atomic_write, products_dataset, rao_dataset, read_run, run_from_dataset
 
 
@@ -198,7 +199,8 @@ def bench(repeats: int = 5) -> dict:
     times = []
     with tempfile.TemporaryDirectory() as tmp:
         src, dst = Path(tmp) / "run.nc", Path(tmp) / "products.nc"
-        ds.to_netcdf(src)
+        with NC_LOCK:
+            ds.to_netcdf(src)
         run_from_dataset(ds)  # validate once outside the timing
         for _ in range(repeats):
             t0 = time.perf_counter()

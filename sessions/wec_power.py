@@ -28,11 +28,11 @@ def power_summary(trace: Trace, damping: float, stiffness: float = 0.0, scale: f
                                                                        NDArray[np.float64]]:
     """(summary, t_s, P_W) of one trace (see the module notes); errors name the trace and the value."""
     if not (damping >= 0 and np.isfinite(damping)):
-        raise ProductError(f"damping {damping} must be finite and ≥ 0 (N·m·s/rad for an angle, N·s/m for mm)")
+        raise ProductError(f"damping {damping:g} must be finite and ≥ 0 (N·m·s/rad for an angle, N·s/m for mm)")
     if not np.isfinite(stiffness):
-        raise ProductError(f"stiffness {stiffness} must be finite (N·m/rad or N/m)")
+        raise ProductError(f"stiffness {stiffness:g} must be finite (N·m/rad or N/m)")
     if not (scale > 0 and np.isfinite(scale)):
-        raise ProductError(f"scale factor {scale} must be finite and > 0 (λ, 10 for a 1:10 model)")
+        raise ProductError(f"scale {scale:g} must be finite and > 0 (λ, 10 for a 1:10 model)")
     ok = np.isfinite(trace.values)
     t = trace.t_s[ok]
     try:

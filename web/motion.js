@@ -194,7 +194,8 @@
     drawPlot($("mc-plot-power"), { xlabel: "time (s)", ylabel: "P (W)", ymin: 0, series: [{ x: d.t_s, y: d.power_w, color: "#ef6c00", label: `P(t) from ${d.name} (W)` }],
       vlines: [{ x: d.window_s[0], color: "#555", label: "window" }, { x: d.window_s[1], color: "#555" }] });
     summary($("mc-power-result"), [["window", `${fmt(d.window_s[0])}–${fmt(d.window_s[1])} s`], ["mean power, model", `${fmt(d.mean_power_w)} W`],
-      [`mean power, full scale (1:${fmt(d.scale)})`, `${fmt(d.mean_power_full_w)} W`], ["damping, full scale", `${fmt(d.damping_full)} ${d.damping_unit}`]]);
+      [`mean power, full scale (1:${fmt(d.scale)})`, `${fmt(d.mean_power_full_w)} W`],
+      ["peak power, model / full scale", `${fmt(d.max_power_w)} W / ${fmt(d.max_power_full_w)} W`], ["damping, full scale", `${fmt(d.damping_full)} ${d.damping_unit}`]]);
   }
 
   for (const c of [0, 1]) $(`mc-svg-${c}`).addEventListener("click", (ev) => click(c, ev));

@@ -9,6 +9,7 @@ import typer
 
 from ...pipeline.errors import PipelineError
 from ...sessions.errors import SessionsError
+from ...sessions.nc_lock import NC_LOCK
 
 
 def register(app: typer.Typer) -> None:
@@ -123,7 +124,7 @@ def run_demo(out: str, pairs: int) -> None:
     summary = reconstruct_run(root / "left", root / "right", root / "calibration.json", (27, 50), root / "run.nc")
     import xarray as xr
 
-    with xr.open_dataset(summary.out) as ds:
+    with NC_LOCK, xr.open_dataset(summary.out) as ds:
         z = ds["z"].values
     err = z - np.array(truth)[..., 2]
     typer.echo(
