@@ -49,3 +49,23 @@ def bench_reconstruct(
             f"for {r['png_pairs']} pairs (ratio {r['png_reconstruct_over_decode']:.2f})"
         )
     typer.echo("\n".join(lines))
+
+
+@bench_app.command("markers")
+def bench_markers(
+    pairs: int = typer.Option(100, "--pairs", min=3, help="Frame pairs of the float rendered and kept in memory."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """Marker-tracking speed and accuracy on the full rig (a float with four markers in free decay)."""
+    from ...sessions.bench_markers import run_marker_benchmark
+
+    r = run_marker_benchmark(pairs=pairs)
+    if as_json:
+        typer.echo(json.dumps(r))
+        return
+    typer.echo(f"frames: {r['pairs']} pairs {r['image_size'][0]}x{r['image_size'][1]} px, {r['markers']} markers\n"
+               f"speed : {r['pairs_per_s']:.1f} pairs/s steady state ({r['cpu_ms_per_pair']:.2f} ms CPU per pair); "
+               f"first pair (full-frame search, epipolar match) {r['first_pair_ms']:.0f} ms\n"
+               f"accuracy: 3D RMSE {r['rmse_mm'] * 1000:.1f} µm, max {r['max_error_mm'] * 1000:.1f} µm, "
+               f"{r['measured_percent']:.1f} % measured, {r['swaps']} identity swaps, pitch RMSE "
+               f"{r['pitch_rmse_deg']:.4f}°")

@@ -14,3 +14,12 @@ def test_bench_reconstruct_json_keys():
         assert isinstance(r[k], float) and r[k] > 0, k
     assert r["z_rmse_mm"] < 0.05 and r["coverage"] > 0.995 and r["wrong_index"] == 0
     assert r["baseline_z_rmse_mm"] > r["z_rmse_mm"]
+
+
+def test_bench_markers_json_keys() -> None:
+    """A short run: the keys the report needs and an accuracy that can fail (speed is reported, not asserted)."""
+    from tankside.sessions.bench_markers import run_marker_benchmark
+
+    r = run_marker_benchmark(pairs=6)
+    assert {"pairs_per_s", "cpu_ms_per_pair", "first_pair_ms", "rmse_mm", "swaps", "pitch_rmse_deg"} <= set(r)
+    assert r["measured_percent"] == 100.0 and r["swaps"] == 0 and r["rmse_mm"] < 0.05
