@@ -7,6 +7,7 @@ creating campaigns needs a technician or admin; reading needs a signed-in user. 
 
 from __future__ import annotations
 
+import pathlib
 import shutil
 import threading
 import time
@@ -15,6 +16,7 @@ from typing import Any
 from fastapi import APIRouter, Depends, HTTPException, Path, Request
 from pydantic import BaseModel, Field
 
+from ..pipeline.errors import PipelineError
 from ..sessions.archive import Archive, run_record
 from ..sessions.errors import SessionsError
 from .api_control import require_control
@@ -31,7 +33,12 @@ ID_MAX = 2**63 - 1  # a database id is a signed 64-bit integer: a larger one can
 class RecordRequest(BaseModel):
     session: str = Field(min_length=1, max_length=128, pattern=r"^[^/]+$")
     plan_path: str | None = Field(default=None, max_length=1024)  # inside the data directory
-    duration_s: float = Field(gt=0, le=3600)
+    duration_s: float | None = Field(default=None, gt=0, le=3600)  # required unless stop = reflection
+    stop: str = Field(default="duration", pattern="^(duration|reflection)$")
+    # stored on the session before a reflection stop is computed (as `tankside record --flume-length ...`)
+    flume_length_mm: float | None = Field(default=None, gt=0, le=1e6)
+    roi_x_mm: tuple[float, float] | None = None
+    depth_mm: float | None = Field(default=None, gt=0, le=10_000)
     fps: float = Field(default=100.0, gt=0, le=1000)
     preroll_s: float = Field(default=0.5, ge=0, le=60)
     mode: str = Field(default="raw", pattern="^(raw|dots)$")
@@ -76,17 +83,6 @@ def start_record(body: RecordRequest, request: Request, p: Principal = Depends(r
             raise HTTPException(422, f"plan {body.plan_path!r} not found in the data directory")
     if body.body and body.mode != "raw":
         raise HTTPException(422, f"a floating body ({body.body}) is recorded in raw mode, not {body.mode}")
-    spec = SimRigSpec(body=body.body)
-    settings = RecordSettings(duration_s=body.duration_s, fps=body.fps, preroll_s=body.preroll_s, mode=body.mode)
-    try:
-        settings.check()
-    except SessionsError as exc:
-        raise HTTPException(422, str(exc)) from None
-    kept = settings.frames if body.mode == "raw" else -(-settings.frames // settings.decimate)
-    need = kept * 2 * spec.width * spec.height / 1.5  # conservative ratio; the recorder re-checks with a measured one
-    free = shutil.disk_usage(st.data_dir).free
-    if need > free:
-        raise HTTPException(422, f"raw recording needs about {need / 1e6:.0f} MB but only {free / 1e6:.0f} MB is free")
     session_name = body.session
     if body.run_id is not None:  # a planned campaign item: record it in its own session
         try:
@@ -96,9 +92,22 @@ def start_record(body: RecordRequest, request: Request, p: Principal = Depends(r
         if planned.state != "planned":
             raise HTTPException(409, f"run {body.run_id} is {planned.state}, not planned")
         session_name = next(n for r, n in a.runs() if r.id == body.run_id)
+    spec = SimRigSpec(body=body.body)
+    duration_s = _duration(body, a, plan, session_name)
+    settings = RecordSettings(duration_s=duration_s, fps=body.fps, preroll_s=body.preroll_s, mode=body.mode)
+    try:
+        settings.check()
+    except SessionsError as exc:
+        raise HTTPException(422, str(exc)) from None
+    kept = settings.frames if body.mode == "raw" else -(-settings.frames // settings.decimate)
+    need = kept * 2 * spec.width * spec.height / 1.5  # conservative ratio; the recorder re-checks with a measured one
+    free = shutil.disk_usage(st.data_dir).free
+    if need > free:
+        raise HTTPException(422, f"raw recording needs about {need / 1e6:.0f} MB but only {free / 1e6:.0f} MB is free")
     sess = a.get_or_create_session(session_name)
     run_id = body.run_id or a.add_run(sess.id, operator=p.name, mode=body.mode).id
-    req = SimRunRequest(session_name, plan, settings, spec, operator=p.name, wavemaker=plan is not None)
+    req = SimRunRequest(session_name, plan, settings, spec, operator=p.name, wavemaker=plan is not None,
+                        stop=body.stop)
     last = [0.0]
 
     def progress(ev: dict[str, Any]) -> None:
@@ -126,8 +135,51 @@ def start_record(body: RecordRequest, request: Request, p: Principal = Depends(r
 
     rs.update(run_id=run_id, error="", recorder=None, thread=threading.Thread(target=work, daemon=True))
     rs["thread"].start()
-    st.db.audit(p.name, "run.record", target=str(run_id), session=session_name, duration_s=body.duration_s)
-    return {"run_id": run_id}
+    st.db.audit(p.name, "run.record", target=str(run_id), session=session_name, duration_s=duration_s,
+                stop=body.stop)
+    return {"run_id": run_id, "duration_s": duration_s, "stop": body.stop}
+
+
+def _duration(body: RecordRequest, a: Archive, plan: pathlib.Path | None, session: str) -> float:
+    """The run's duration, s: as given, or the reflection-free time on the session's flume (the flume fields
+    given with the request are checked and stored on the session first; nothing is stored when one is bad)."""
+    if body.stop == "duration":
+        if body.duration_s is None:
+            raise HTTPException(422, "duration_s (s) is required unless stop is 'reflection'")
+        return body.duration_s
+    from ..pipeline.step_schedule import StepPlan
+    from ..sessions.reflection_stop import reflection_stop
+
+    if body.roi_x_mm is not None and not 0 <= body.roi_x_mm[0] < body.roi_x_mm[1]:
+        raise HTTPException(422, f"roi_x_mm {list(body.roi_x_mm)}: need 0 <= X0 < X1 mm")
+    if plan is None:
+        raise HTTPException(422, "stopping at the reflection-free time needs a wavemaker plan (plan_path): the "
+                                 "motor start is when the wave front leaves the wavemaker")
+    try:
+        header = StepPlan.read_csv(plan).header
+    except (OSError, PipelineError) as exc:
+        raise HTTPException(422, f"plan {body.plan_path}: {exc}") from None
+    rig: dict[str, Any] = {}
+    if body.flume_length_mm is not None:
+        rig["flume_length_mm"] = body.flume_length_mm
+    if body.roi_x_mm is not None:
+        rig["roi_x_mm"] = list(body.roi_x_mm)
+    fields: dict[str, Any] = {"rig_config": rig} if rig else {}
+    if body.depth_mm is not None:
+        fields["water_depth_mm"] = body.depth_mm
+    try:
+        sess = a.find_session(session)
+        stored, depth = sess.rig_config or {}, sess.water_depth_mm
+    except SessionsError:  # a new session: only what the request gives
+        stored, depth = {}, None
+    try:
+        rs = reflection_stop({**stored, **rig}, body.depth_mm or depth, header, body.preroll_s)
+    except SessionsError as exc:
+        raise HTTPException(422, str(exc)) from None
+    if fields:
+        a.get_or_create_session(session)
+        a.update_session(session, **fields)
+    return round(rs.duration_s, 4)
 
 
 @router.post("/record/stop")

@@ -148,3 +148,33 @@ def test_refuses_a_recording_the_disk_cannot_hold(clients: Callable[..., dict[st
     r = tech.post("/api/record", json={"session": "D", "duration_s": 120.0})
     assert r.status_code == 422 and "MB is free" in r.json()["detail"]
     assert tech.get("/api/runs").json()["runs"] == []  # nothing was created
+
+
+def test_record_until_the_reflection_from_the_page_fields(clients: Callable[..., dict[str, TestClient]]) -> None:
+    """stop = reflection: the duration comes from the session's flume (fields sent with the request are stored)."""
+    import json as _json
+
+    from tankside.sessions.reflection_stop import reflection_stop
+
+    cs = clients()
+    tech = cs["technician"]
+    assert tech.post("/api/control/take", json={}).status_code == 200
+    base = {"session": "R", "plan_path": "plans/PLAN.csv", "stop": "reflection", "preroll_s": 0.5}
+    bad = tech.post("/api/record", json={**base, "flume_length_mm": 300.0, "roi_x_mm": [150.0, 50.0], "depth_mm": 50})
+    assert bad.status_code == 422 and "need 0 <= X0 < X1 mm" in bad.json()["detail"]
+    missing = tech.post("/api/record", json=base)  # a new session without a flume: nothing to compute from
+    assert missing.status_code == 422 and "flume" in missing.json()["detail"]
+    assert tech.get("/api/sessions").json()["sessions"] == []  # refusals stored nothing
+    no_plan = tech.post("/api/record", json={**base, "plan_path": None, "flume_length_mm": 300.0})
+    assert no_plan.status_code == 422 and "needs a wavemaker plan" in no_plan.json()["detail"]
+    assert tech.post("/api/record", json={"session": "R"}).status_code == 422  # duration stop without duration_s
+    r = tech.post("/api/record", json={**base, "flume_length_mm": 300.0, "roi_x_mm": [50.0, 150.0], "depth_mm": 50})
+    assert r.status_code == 202, r.text
+    header = {"waveform": "regular", "parameters": _json.dumps({"freq_hz": 2.0, "amp_mm": 1.0, "cycles": 2})}
+    expected = reflection_stop({"flume_length_mm": 300.0, "roi_x_mm": [50.0, 150.0]}, 50.0, header, 0.5).duration_s
+    assert r.json()["stop"] == "reflection" and r.json()["duration_s"] == pytest.approx(expected, abs=1e-3)
+    st = _wait_done(tech)
+    assert st["run"]["state"] == "complete"
+    assert st["run"]["frames_recorded"] == round(r.json()["duration_s"] * 100)
+    sess = next(s for s in tech.get("/api/sessions").json()["sessions"] if s["name"] == "R")
+    assert sess["water_depth_mm"] == 50.0

@@ -113,3 +113,35 @@ def test_record_find_review_comment(browser: Browser, station: tuple[Any, str]) 
     status = sup.eval("fetch('/api/record', {method: 'POST', headers: {'Content-Type': 'application/json'},"
                       " body: JSON.stringify({session: 'B1', duration_s: 1})}).then(r => r.status)")
     assert status in (403, 409)  # a supervisor never starts a recording
+
+
+def test_record_until_the_reflection(browser: Browser, station: tuple[Any, str]) -> None:
+    """Stop → 'when the wall reflection reaches the region': the flume fields appear, the duration is the station's."""
+    _app, base = station
+    page = browser.new_page()
+    sign_in(page, base, "technician")
+    page.click("#control-button")
+    page.wait_for("document.getElementById('control-state').textContent === 'Control: technician'")
+    page.click("#nav a[href='#record']")
+    assert page.eval("document.getElementById('rec-flume').hidden") is True
+    page.eval("const s = document.getElementById('rec-stop-at'); s.value = 'reflection';"
+              " s.dispatchEvent(new Event('change'))")
+    assert page.eval("document.getElementById('rec-flume').hidden") is False
+    assert page.eval("document.getElementById('rec-duration').disabled") is True
+    page.eval("document.getElementById('rec-plan').value = 'plans/PLAN.csv';"
+              " document.getElementById('rec-session').value = 'R1'")
+    page.click("#rec-start")  # no flume stored for R1 yet: refused in words
+    page.wait_for("document.getElementById('rec-message').textContent.startsWith('refused (422)')", what="refusal")
+    page.eval("document.getElementById('rec-flume-length').value = '300'; document.getElementById('rec-roi-x0').value"
+              " = '50'; document.getElementById('rec-roi-x1').value = '150'; "
+              "document.getElementById('rec-depth').value = '50'")
+    page.click("#rec-start")
+    text = page.wait_for("(() => { const t = document.getElementById('rec-message').textContent;"
+                         " return t.includes('stops when the wall reflection') ? t : false })()", what="started")
+    duration = float(text.split("(")[1].split(" s")[0])
+    done = page.wait_for("(() => { const t = document.getElementById('rec-message').textContent;"
+                         " return t.includes('complete') || t.includes('aborted') ? t : false })()",
+                         timeout=60, what="run finished")
+    assert "complete" in done, done
+    page.wait_for(f"document.getElementById('rec-progress').textContent.startsWith('frames {round(duration * 100)} /')",
+                  what="frames of the reflection-free duration")
