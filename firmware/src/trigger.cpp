@@ -2,25 +2,62 @@
 
 namespace rig {
 
+namespace {
+
+// Smallest prescaler p1 = PSC + 1 in [lo, 65536] that divides prod with ARR + 1 = prod / p1 in [2, 65536]; 0 if
+// none.  Divisors d are walked up to sqrt(prod): a valid small d is the answer at once (every cofactor is larger);
+// otherwise the cofactors prod / d shrink as d grows, so the last valid one is the smallest.  32-bit arithmetic
+// only (an 8-bit core divides 64-bit numbers very slowly).
+uint32_t smallest_prescaler(uint32_t prod, uint32_t lo) {
+  uint32_t best = 0;
+  for (uint32_t d = 1; d <= 65535u && d * d <= prod; ++d) {
+    if (prod % d != 0) continue;
+    const uint32_t e = prod / d;
+    if (d >= lo && e >= 2 && e <= 65536u) return d;
+    if (e >= lo && e <= 65536u && d >= 2) best = e;
+  }
+  return best;
+}
+
+}  // namespace
+
 Result compute_trigger(uint32_t clk_hz, uint32_t fps_millihz, uint32_t width_us, TriggerTiming& out) {
   if (clk_hz == 0 || fps_millihz == 0 || width_us == 0) return kBadValue;
-  const uint64_t target = uint64_t(clk_hz) * 1000u;  // = fps_millihz * (ARR+1)(PSC+1) ideally
-  uint64_t best_err = ~uint64_t(0);
+  // The error of a period depends only on the product P = (PSC+1)(ARR+1): |fps * P - clk * 1000|.  Walk the
+  // products outwards from the ideal one in order of error; the first that factors into two 16-bit registers is
+  // the closest rate, and of its factorisations the smallest PSC (finest resolution).  When the two sides tie,
+  // both are factored and the smaller PSC wins (equal PSC: the larger product, i.e. ARR + 1 rounded half up).
+  const uint64_t target = uint64_t(clk_hz) * 1000u;
+  const uint64_t ideal = target / fps_millihz;  // floor: products below and above it bracket the ideal
+  const uint64_t kMaxProd = uint64_t(65536u) * 65536u;
+  if (ideal >= kMaxProd) return kBadValue;  // slower than the registers can count
+  uint64_t below = ideal, above = ideal + 1;
+  const auto err = [&](uint64_t prod) {
+    const uint64_t v = prod * fps_millihz;
+    return v > target ? v - target : target - v;
+  };
   bool found = false;
-  for (uint64_t p1 = 1; p1 <= 65536u; ++p1) {
-    const uint64_t denom = uint64_t(fps_millihz) * p1;
-    uint64_t a1 = (target + denom / 2) / denom;  // rounded ARR + 1
-    if (a1 < 2) break;                           // larger prescalers only get coarser
-    if (a1 > 65536u) continue;
-    const uint64_t prod = denom * a1;
-    const uint64_t err = prod > target ? prod - target : target - prod;
-    if (err < best_err) {
-      best_err = err;
-      out.psc = uint32_t(p1 - 1);
-      out.arr = uint32_t(a1 - 1);
-      found = true;
-      if (err == 0) break;
+  while (!found && (below >= 2 || above < kMaxProd)) {
+    const bool use_below = below >= 2 && (above >= kMaxProd || err(below) <= err(above));
+    const bool use_above = above < kMaxProd && (below < 2 || err(above) <= err(below));
+    uint32_t p_below = 0, p_above = 0;
+    if (use_below) {
+      const uint32_t prod = uint32_t(below);
+      p_below = smallest_prescaler(prod, uint32_t((below + 65535u) / 65536u));
+      --below;
     }
+    if (use_above) {
+      const uint32_t prod = uint32_t(above);
+      p_above = smallest_prescaler(prod, uint32_t((above + 65535u) / 65536u));
+      ++above;
+    }
+    if (p_below == 0 && p_above == 0) continue;
+    const bool take_above = p_above != 0 && (p_below == 0 || p_above <= p_below);
+    const uint64_t prod = take_above ? above - 1 : below + 1;
+    const uint32_t p1 = take_above ? p_above : p_below;
+    out.psc = p1 - 1u;
+    out.arr = uint32_t(prod / p1) - 1u;
+    found = true;
   }
   if (!found) return kBadValue;
   const uint64_t tick_hz_num = clk_hz;  // ticks per second = clk / (PSC+1)

@@ -261,6 +261,49 @@ static void test_trigger_eq_2_12() {
   CHECK_EQ(h.hal.trigger_edges[2].first, uint64_t(13000));
 }
 
+// The first search, kept as the reference: every prescaler, ARR + 1 rounded half up, the strictly smaller error
+// wins (so the smallest prescaler among equal errors).  65 536 64-bit divisions: fine here, seconds on the AVR.
+static bool brute_force_trigger(uint32_t clk_hz, uint32_t fps_millihz, uint32_t& psc, uint32_t& arr) {
+  const uint64_t target = uint64_t(clk_hz) * 1000u;
+  uint64_t best_err = ~uint64_t(0);
+  bool found = false;
+  for (uint64_t p1 = 1; p1 <= 65536u; ++p1) {
+    const uint64_t denom = uint64_t(fps_millihz) * p1;
+    const uint64_t a1 = (target + denom / 2) / denom;
+    if (a1 < 2) break;
+    if (a1 > 65536u) continue;
+    const uint64_t prod = denom * a1;
+    const uint64_t err = prod > target ? prod - target : target - prod;
+    if (err < best_err) {
+      best_err = err;
+      psc = uint32_t(p1 - 1);
+      arr = uint32_t(a1 - 1);
+      found = true;
+      if (err == 0) break;
+    }
+  }
+  return found;
+}
+
+static void test_trigger_search_matches_brute_force() {
+  std::vector<uint32_t> rates = {1000, 23976, 24000, 25000, 29970, 30000, 50000, 59940, 60000, 100000, 119880,
+                                 120000, 125000, 240000, 250000, 333333, 500000, 999999, 1000000};
+  for (uint32_t f = 500; f <= 1000000; f += 997) rates.push_back(f);  // 0.5 Hz to 1 kHz, odd steps
+  for (uint32_t clk : {16000000u, 2000000u, 84000000u}) {
+    for (uint32_t f : rates) {
+      TriggerTiming t;
+      uint32_t psc = 0, arr = 0;
+      const bool ref = brute_force_trigger(clk, f, psc, arr);
+      const bool ok = compute_trigger(clk, f, 250000000u / f + 1u, t) == kOk;  // a pulse of a quarter period
+      CHECK_EQ(ok, ref);
+      if (ok && ref && (t.psc != psc || t.arr != arr)) {
+        std::printf("clk %u Hz, %u mHz: psc/arr %u/%u, reference %u/%u\n", clk, f, t.psc, t.arr, psc, arr);
+        CHECK(false);
+      }
+    }
+  }
+}
+
 static void test_led_clock() {
   CHECK_EQ(led_mask(0, 10, 6), 0u);
   CHECK_EQ(led_mask(1234567, 10, 6), uint32_t(234 | (1 << 10)));
@@ -344,6 +387,7 @@ int main(int argc, char** argv) {
   test_underrun_and_travel_fault();
   test_homing();
   test_trigger_eq_2_12();
+  test_trigger_search_matches_brute_force();
   test_led_clock();
   test_probe_calibration();
   test_queue_flow_control_and_wrap();

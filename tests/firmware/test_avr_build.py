@@ -182,3 +182,23 @@ def test_camera_trigger_pulses_are_timer_exact(runner: Path) -> None:
     assert [b - a for a, b in itertools.pairwise(rises[1:])] == [period] * 3
     assert [f - r for r, f in zip(rises[1:], falls[1:], strict=True)] == [width] * 4
     assert falls[0] - (rises[1] - period) == width  # first pulse ends on time though it began late
+
+
+@pytest.mark.parametrize("fps_millihz", [30_000, 29_970, 60_000, 59_940, 1_000])
+def test_trigger_rate_search_answers_within_a_heartbeat(runner: Path, fps_millihz: int) -> None:
+    """Rates that are not exactly reachable (30, 29.97, 60, 59.94 fps) and a slow one: TRIGGER is answered
+    within 50 ms of simulated time (the first, brute-force search took 4.99 s at 30 fps on this core), with a
+    period within ±1 CPU cycle of the ideal (the closest product of two 16-bit registers)."""
+    s = AvrScript()
+    _boot(s)
+    s.mark("sent")
+    tr = s.cmd(Cmd.TRIGGER, struct.pack("<IIBI", fps_millihz, 2000, 1, 0), wait_us=300_000)  # with the next START
+    run = s.execute()
+    cycle, frame = run.response(tr, Cmd.TRIGGER)
+    res, psc, arr, mhz, _width = struct.unpack("<BHHII", frame.payload)
+    assert res == Result.OK
+    took_ms = (cycle - run.marks["sent"]) / CYCLES_PER_US / 1000
+    print(f"\n{fps_millihz / 1000:g} fps: answered in {took_ms:.2f} ms, PSC {psc}, ARR {arr}, {mhz} mHz")
+    assert took_ms < 50
+    ideal = 16e6 * 1000 / fps_millihz
+    assert abs((psc + 1) * (arr + 1) - ideal) <= 1.0
