@@ -93,9 +93,25 @@ void Controller::service(uint64_t now_us) {
     if (ex_.next_due() > now_us) break;
   }
   if (led_ms_bits_ + led_s_bits_ > 0 && now_us >= next_led_us_) {
-    led_state_ = led_mask(now_us, led_ms_bits_, led_s_bits_);
+    // Every millisecond: count on from the last update (no 64-bit division on an 8-bit core, where four of
+    // them cost about 150 µs and delayed steps); divide only to resynchronise after a long pause.
+    if (led_synced_ && now_us - next_led_us_ < 8000u) {
+      do {
+        next_led_us_ += 1000u;
+        if (++led_ms_ == 1000u) {
+          led_ms_ = 0;
+          ++led_s_;
+        }
+      } while (next_led_us_ <= now_us);
+    } else {
+      const uint64_t ms_total = now_us / 1000u;
+      led_ms_ = uint32_t(ms_total % 1000u);
+      led_s_ = uint32_t(ms_total / 1000u);
+      next_led_us_ = (ms_total + 1u) * 1000u;
+      led_synced_ = true;
+    }
+    led_state_ = led_mask_of(led_ms_, led_s_, led_ms_bits_, led_s_bits_);
     hal_.leds(led_state_);
-    next_led_us_ = (now_us / 1000u + 1u) * 1000u;
   }
 }
 

@@ -62,6 +62,8 @@ class Controller : public EventSink {
   uint8_t led_ms_bits_ = 10, led_s_bits_ = 6;
   uint32_t led_state_ = 0;
   uint64_t next_led_us_ = 0;
+  uint32_t led_ms_ = 0, led_s_ = 0;  // ms within the second and whole seconds at the last LED update
+  bool led_synced_ = false;          // counts valid: later updates count milliseconds instead of dividing
   uint32_t timer_clk_hz_ = 16000000;
 };
 

@@ -311,6 +311,14 @@ static void test_led_clock() {
   RigHarness h;
   h.run_until(3007500);
   CHECK_EQ(h.hal.led, uint32_t(7 | (3 << 10)));
+  // Counted on millisecond by millisecond (and resynchronised after a pause) it still equals led_mask(now).
+  for (uint64_t t = 3007500; t < 3007500 + 2500000; t += 997) {
+    h.run_until(t);
+    CHECK_EQ(h.hal.led, led_mask(t, 10, 6));
+  }
+  h.run_until(70000123);  // a 64 s jump: resynchronised by division, seconds wrap modulo 64
+  CHECK_EQ(h.hal.led, led_mask(70000123, 10, 6));
+  CHECK_EQ(led_mask_of(5, 3, 32, 6), 5u);
 }
 
 static void test_probe_calibration() {
