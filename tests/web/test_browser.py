@@ -8,14 +8,15 @@ from __future__ import annotations
 import socket
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 import uvicorn
-from cdp import Browser, Page, require_chromium
+from cdp import Browser, Page
 from tankside.drivers.base import DeviceState
 from tankside.server.accounts import add_user
 from tankside.server.app import create_app
@@ -64,26 +65,42 @@ class LiveServer:
         self.thread.join(20)
 
 
-@pytest.fixture(scope="module")
-def station(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, str]]:
-    data = tmp_path_factory.mktemp("station")
+@contextmanager
+def running_station(data: Path, name: str, roles: Sequence[str] = ("technician",), viser: bool = False,
+                    prepare: Callable[[Any], None] | None = None) -> Iterator[tuple[Any, str]]:
+    """A station on a free port (data folder ``data``, users ``roles`` with PASSWORD): (app, base URL)."""
     port = _free_port()
-    cfg = parse_config({"station": {"data_dir": str(data), "viser": True, "port": port}}, "browser-test")
-    app = create_app(cfg)
-    for role in ("technician", "supervisor"):
+    app = create_app(parse_config({"station": {"data_dir": str(data), "viser": viser, "port": port}}, name))
+    if prepare is not None:
+        prepare(app)
+    for role in roles:
         add_user(app.state.station.db, role, role, PASSWORD)
     live = LiveServer(app, port)
     live.start()
     app.state.live = live
-    yield app, f"http://127.0.0.1:{port}"
-    live.stop()
+    try:
+        yield app, f"http://127.0.0.1:{port}"
+    finally:
+        live.stop()
 
 
 @pytest.fixture(scope="module")
-def browser() -> Iterator[Browser]:
-    b = Browser.launch(require_chromium())
-    yield b
-    b.close()
+def station(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, str]]:
+    with running_station(tmp_path_factory.mktemp("station"), "browser-test", ("technician", "supervisor"),
+                         viser=True) as st:
+        yield st
+
+
+def wait_run_finished(page: Page) -> str:
+    """The Record page's message once the run it started is complete or aborted."""
+    return str(page.wait_for("(() => { const t = document.getElementById('rec-message').textContent;"
+                             " return t.includes('complete') || t.includes('aborted') ? t : false })()",
+                             timeout=60, what="run finished"))
+
+
+def take_control(page: Page, name: str = "technician") -> None:
+    page.click("#control-button")
+    page.wait_for(f"document.getElementById('control-state').textContent === 'Control: {name}'", what="control")
 
 
 def sign_in(page: Page, base: str, name: str) -> None:

@@ -11,16 +11,12 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from cdp import Browser, require_chromium
-from tankside.server.accounts import add_user
-from tankside.server.app import create_app
-from tankside.server.config import parse_config
-from test_browser import SHOTS, LiveServer, _free_port, sign_in
+from cdp import Browser
+from test_browser import SHOTS, running_station, sign_in, take_control, wait_run_finished
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sessions"))
 from rec_helpers import write_plan
 
-PASSWORD = "correct horse battery"
 TRACES = ("(() => { const u = plotChart(document.getElementById('rv-plot')); return !!u &&"
           " document.querySelectorAll('#rv-plot .uplot').length === 1 && u.series.length === 5 &&"
           " u.data.slice(1).filter(c => c.filter(v => v !== null).length > 20).length === 4 })()")
@@ -33,38 +29,22 @@ def station(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, str
     data = tmp_path_factory.mktemp("station")
     (data / "plans").mkdir()
     write_plan(data / "plans" / "PLAN.csv")
-    port = _free_port()
-    app = create_app(parse_config({"station": {"data_dir": str(data), "viser": False, "port": port}}, "rec-test"))
-    for role in ("technician", "supervisor"):
-        add_user(app.state.station.db, role, role, PASSWORD)
-    live = LiveServer(app, port)
-    live.start()
-    yield app, f"http://127.0.0.1:{port}"
-    live.stop()
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Browser]:
-    b = Browser.launch(require_chromium())
-    yield b
-    b.close()
+    with running_station(data, "rec-test", ("technician", "supervisor")) as st:
+        yield st
 
 
 def test_record_find_review_comment(browser: Browser, station: tuple[Any, str]) -> None:
     _app, base = station
     page = browser.new_page()
     sign_in(page, base, "technician")
-    page.click("#control-button")
-    page.wait_for("document.getElementById('control-state').textContent === 'Control: technician'")
+    take_control(page)
     page.click("#nav a[href='#record']")
     page.eval("document.getElementById('rec-plan').value = 'plans/PLAN.csv'; "
               "document.getElementById('rec-duration').value = '1.5'; "
               "document.getElementById('rec-session').value = 'B1'")
     page.click("#rec-start")
     page.wait_for("document.getElementById('rec-message').textContent.includes('recording')", what="run started")
-    done = page.wait_for("(() => { const t = document.getElementById('rec-message').textContent;"
-                         " return t.includes('complete') || t.includes('aborted') ? t : false })()",
-                         timeout=60, what="run finished")
+    done = wait_run_finished(page)
     assert "complete" in done, done
     page.wait_for("document.getElementById('rec-progress').textContent.startsWith('frames 150 / 150, dropped 0')",
                   what="final frame counters")
@@ -120,8 +100,7 @@ def test_record_until_the_reflection(browser: Browser, station: tuple[Any, str])
     _app, base = station
     page = browser.new_page()
     sign_in(page, base, "technician")
-    page.click("#control-button")
-    page.wait_for("document.getElementById('control-state').textContent === 'Control: technician'")
+    take_control(page)
     page.click("#nav a[href='#record']")
     assert page.eval("document.getElementById('rec-flume').hidden") is True
     page.eval("const s = document.getElementById('rec-stop-at'); s.value = 'reflection';"
@@ -139,9 +118,7 @@ def test_record_until_the_reflection(browser: Browser, station: tuple[Any, str])
     text = page.wait_for("(() => { const t = document.getElementById('rec-message').textContent;"
                          " return t.includes('stops when the wall reflection') ? t : false })()", what="started")
     duration = float(text.split("(")[1].split(" s")[0])
-    done = page.wait_for("(() => { const t = document.getElementById('rec-message').textContent;"
-                         " return t.includes('complete') || t.includes('aborted') ? t : false })()",
-                         timeout=60, what="run finished")
+    done = wait_run_finished(page)
     assert "complete" in done, done
     page.wait_for(f"document.getElementById('rec-progress').textContent.startsWith('frames {round(duration * 100)} /')",
                   what="frames of the reflection-free duration")

@@ -13,32 +13,14 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from cdp import Browser, Page, require_chromium
-from tankside.server.accounts import add_user
-from tankside.server.app import create_app
-from tankside.server.config import parse_config
-from test_browser import SHOTS, LiveServer, _free_port, sign_in
-
-PASSWORD = "correct horse battery"
+from cdp import Browser, Page
+from test_browser import SHOTS, running_station, sign_in, take_control, wait_run_finished
 
 
 @pytest.fixture(scope="module")
 def station(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, str]]:
-    data = tmp_path_factory.mktemp("station")
-    port = _free_port()
-    app = create_app(parse_config({"station": {"data_dir": str(data), "viser": False, "port": port}}, "mc-test"))
-    add_user(app.state.station.db, "technician", "technician", PASSWORD)
-    live = LiveServer(app, port)
-    live.start()
-    yield app, f"http://127.0.0.1:{port}"
-    live.stop()
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Browser]:
-    b = Browser.launch(require_chromium())
-    yield b
-    b.close()
+    with running_station(tmp_path_factory.mktemp("station"), "mc-test") as st:
+        yield st
 
 
 def _record(page: Page, scene: str, mode: str, duration: str, fps: str) -> int:
@@ -56,9 +38,7 @@ def _record(page: Page, scene: str, mode: str, duration: str, fps: str) -> int:
                             " const m = /run (\\d+) (recording|complete)/.exec(t); return m ? m[1] : false })()",
                             what="run started")
     assert started.isdigit(), started
-    done = page.wait_for("(() => { const t = document.getElementById('rec-message').textContent;"
-                         " return t.includes('complete') || t.includes('aborted') ? t : false })()",
-                         timeout=60, what="run finished")
+    done = wait_run_finished(page)
     assert "complete" in done, done
     return int(started)
 
@@ -77,8 +57,7 @@ def test_click_pairs_track_decay_power(browser: Browser, station: tuple[Any, str
     _app, base = station
     page = browser.new_page()
     sign_in(page, base, "technician")
-    page.click("#control-button")
-    page.wait_for("document.getElementById('control-state').textContent === 'Control: technician'")
+    take_control(page)
     rid = _record(page, "decay", "dots", "6", "25")
     assert page.eval("document.getElementById('rec-mode').value") == "raw"  # a body is recorded in raw mode
     page.eval(f"document.getElementById('rv-run').value = '{rid}'; location.hash = '#review'")

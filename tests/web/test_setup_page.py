@@ -105,7 +105,9 @@ def test_setup_page_presets_threshold_and_focus_roi(setup_station: tuple[Any, st
                                 "&& document.getElementById('preset-result').textContent", what="preset applied")
         assert "cam0: exposure 2500 µs" in applied
         assert app.state.station._live_cameras.cameras["cam0"].settings().exposure_us == 2500
-        assert "exposure 2500 µs" in page.eval("document.getElementById('readback-cam0').textContent")
+        # The read-back line follows the settings events too; the 4000 µs event may land after the apply answer.
+        page.wait_for("document.getElementById('readback-cam0').textContent.includes('exposure 2500 µs')",
+                      what="read-back of the applied preset")
         page.eval("document.getElementById('focusform-cam0').noValidate = true;"
                   "document.getElementById('cam0-threshold').value = '5000'")
         page.click("#focusapply-cam0")
