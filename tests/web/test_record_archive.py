@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from cdp import Browser
+from cdp import Browser, Page
 from test_browser import SHOTS, running_station, sign_in, take_control, wait_run_finished
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sessions"))
@@ -33,12 +33,18 @@ def station(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, str
         yield st
 
 
-def test_record_find_review_comment(browser: Browser, station: tuple[Any, str]) -> None:
-    _app, base = station
+def _record_page(browser: Browser, base: str) -> Page:
+    """A technician holding control, on the Record page."""
     page = browser.new_page()
     sign_in(page, base, "technician")
     take_control(page)
     page.click("#nav a[href='#record']")
+    return page
+
+
+def test_record_find_review_comment(browser: Browser, station: tuple[Any, str]) -> None:
+    _app, base = station
+    page = _record_page(browser, base)
     page.eval("document.getElementById('rec-plan').value = 'plans/PLAN.csv'; "
               "document.getElementById('rec-duration').value = '1.5'; "
               "document.getElementById('rec-session').value = 'B1'")
@@ -98,10 +104,7 @@ def test_record_find_review_comment(browser: Browser, station: tuple[Any, str]) 
 def test_record_until_the_reflection(browser: Browser, station: tuple[Any, str]) -> None:
     """Stop → 'when the wall reflection reaches the region': the flume fields appear, the duration is the station's."""
     _app, base = station
-    page = browser.new_page()
-    sign_in(page, base, "technician")
-    take_control(page)
-    page.click("#nav a[href='#record']")
+    page = _record_page(browser, base)
     assert page.eval("document.getElementById('rec-flume').hidden") is True
     page.eval("const s = document.getElementById('rec-stop-at'); s.value = 'reflection';"
               " s.dispatchEvent(new Event('change'))")
