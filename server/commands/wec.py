@@ -162,24 +162,12 @@ def compare(
     roll/pitch/yaw compare the rigid body of all markers (≥ 3) with a QTM 6D export's first body; the
     stereo body's zero is its first frame, so give --remove-offset unless that frame is the reference's zero.
     """
-    from ...pipeline.motion_compare import compare_traces
-    from ...sessions.wec_align import align_positions
-    from ...sessions.wec_traces import load_trace
+    from ...sessions.wec_compare import compare_files
 
     ab = _pair(pair)
-    space: dict[str, object] = {}
     try:
-        if align:
-            al = align_positions(tracks, reference, quantity, ab[0], lag)
-            s, q, lag = al.measured, al.reference, al.lag_s
-            space = {"space_rms_mm": al.rms_mm, "rotation": al.R.tolist(), "translation_mm": al.t_mm.tolist()}
-        else:
-            s = load_trace(tracks, quantity, markers=ab)
-            q = load_trace(reference, quantity, column=column, markers=ab)
-        if q.unit != s.unit:
-            raise SessionsError(f"reference {q.name} is in {q.unit}, measured {s.name} in {s.unit}")
-        res = compare_traces(q.t_s, q.values, s.t_s, s.values, lag_s=lag, min_reference=min_reference,
-                             remove_offset=remove_offset)
+        res, s, q, space = compare_files(tracks, reference, quantity, ab, column=column, lag_s=lag,
+                                         min_reference=min_reference, remove_offset=remove_offset, align_space=align)
         if plot is not None:
             from ...sessions.wec_figures import comparison_figure
 
@@ -194,7 +182,7 @@ def compare(
                    f"(SD {d['sd_percent_difference']:.3f} %), RMSE {res.rmse:.4f} {s.unit}, lag {res.lag_s:.4f} s, "
                    f"{res.n_samples} samples"
                    + (f", offset {res.offset:.4f} {s.unit} removed" if remove_offset else "")
-                   + (f"; frames aligned to {al.rms_mm:.4f} mm RMS" if align else ""))
+                   + (f"; frames aligned to {space['space_rms_mm']:.4f} mm RMS" if align else ""))
 
 
 @wec_app.command("decay")
