@@ -76,11 +76,16 @@ class Poses:
     body: Array
 
 
-def rigid_body_poses(xyz: Array, body: Array | None = None, min_markers: int = 3) -> Poses:
+ZEROS = ("first", "last", "mean")
+
+
+def rigid_body_poses(xyz: Array, body: Array | None = None, min_markers: int = 3, zero: str = "first") -> Poses:
     """Fit a pose to every frame of marker trajectories xyz (T, N, 3) mm (NaN = not measured).
 
-    ``body`` (N, 3) mm: the markers in body coordinates; default the first frame where all are measured,
-    centred on their centroid.
+    ``body`` (N, 3) mm: the markers in body coordinates, i.e. the pose whose angles are zero.  Default from
+    ``zero``: ``"first"`` / ``"last"`` frame where every marker is measured, or ``"mean"``: their mean position
+    over all such frames (the equilibrium of an oscillation about it, to first order in the angle); centred on
+    the centroid.
     """
     X = np.asarray(xyz, dtype=np.float64)
     if X.ndim != 3 or X.shape[2] != 3:
@@ -89,10 +94,13 @@ def rigid_body_poses(xyz: Array, body: Array | None = None, min_markers: int = 3
     if N < 3 or min_markers < 3:
         raise MarkerError(f"a 6-DoF pose needs ≥ 3 markers, got {N} (min_markers {min_markers})")
     full = np.all(np.isfinite(X), axis=(1, 2))
+    if zero not in ZEROS:
+        raise MarkerError(f"angle zero {zero!r} must be one of {', '.join(ZEROS)}")
     if body is None:
         if not full.any():
             raise MarkerError("no frame has every marker measured; give the body layout explicitly")
-        ref = X[int(np.argmax(full))]
+        idx = np.flatnonzero(full)
+        ref = X[idx[0]] if zero == "first" else X[idx[-1]] if zero == "last" else X[idx].mean(axis=0)
         body = ref - ref.mean(axis=0)
     B = np.asarray(body, dtype=np.float64)
     if B.shape != (N, 3):

@@ -80,7 +80,7 @@ def rao_table(tests: list[RaoTest], window: tuple[float, float] | None = None,
 
 
 def run_test(run_dir: str | Path, quantity: str | None = None, probe: str | None = None, name: str = "",
-             config: str | None = None) -> RaoTest:
+             config: str | None = None, zero: str = "first") -> RaoTest:
     """The test a recorded run holds (see the module notes); ``probe`` names the front probe (default: first)."""
     from .reprocess import probe_table
     from .tracks_nc import read_tracks
@@ -98,6 +98,6 @@ def run_test(run_dir: str | Path, quantity: str | None = None, probe: str | None
         raise ProductError(f"{name or d}: no probe {probe!r} (has {names})")
     meta = json.loads((d / "run.json").read_text()) if (d / "run.json").is_file() else {}
     freq = (meta.get("rig") or {}).get("wave_freq_hz")
-    return RaoTest(name=name or str(d), motion=from_tracks(read_tracks(tracks), quantity),
+    return RaoTest(name=name or str(d), motion=from_tracks(read_tracks(tracks), quantity, zero=zero),
                    probe=Trace(table[:, 0], table[:, 1 + k], "mm", names[k]),
                    freq_hz=float(freq) if freq else None, config=config or "")

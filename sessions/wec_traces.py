@@ -4,7 +4,9 @@
   ``_m``); ``column`` picks one when there are several;
 * ``TRACKS.nc`` (``tankside wec track``): ``quantity`` ``distance`` (markers a, b: the PTO piston),
   ``x``/``y``/``z`` of one marker (mm), or ``roll``/``pitch``/``yaw`` of the rigid body of all markers
-  (deg); default pitch with ≥ 3 markers, distance with 2, z with 1;
+  (deg); default pitch with ≥ 3 markers, distance with 2, z with 1; ``zero`` picks the pose whose angles
+  are 0: the ``first`` or ``last`` fully measured frame, or the ``mean`` pose (see
+  :func:`tankside.pipeline.rigid_body.rigid_body_poses`);
 * QTM TSV: 6D → ``roll``/``pitch``/``yaw`` (deg, default pitch) or ``x``/``y``/``z`` of body 0;
   3D → ``distance`` of the first two markers (default) or ``x``/``y``/``z`` of one marker.
 """
@@ -46,7 +48,8 @@ def unit_of(column: str) -> str:
     raise ProductError(f"column {column!r} does not name its unit; end it in one of _deg, _rad, _mm, _m")
 
 
-def from_tracks(tr: MarkerTracks, quantity: str | None, markers: tuple[int, int] = (0, 1)) -> Trace:
+def from_tracks(tr: MarkerTracks, quantity: str | None, markers: tuple[int, int] = (0, 1),
+                zero: str = "first") -> Trace:
     n = tr.xyz.shape[1]
     q = quantity or ("pitch" if n >= 3 else "distance" if n == 2 else "z")
     if q == "distance":
@@ -57,13 +60,15 @@ def from_tracks(tr: MarkerTracks, quantity: str | None, markers: tuple[int, int]
             raise ProductError(f"marker {k} out of range (tracks hold {n})")
         return Trace(tr.t_s, tr.xyz[:, k, "xyz".index(q)], "mm", f"{q} of {tr.names[k]}")
     if q in _ANGLES:
-        poses = rigid_body_poses(tr.xyz)
-        return Trace(tr.t_s, np.degrees(poses.angles[:, _ANGLES.index(q)]), "deg", f"rigid-body {q}")
+        poses = rigid_body_poses(tr.xyz, zero=zero)
+        return Trace(tr.t_s, np.degrees(poses.angles[:, _ANGLES.index(q)]), "deg",
+                     f"rigid-body {q}" + ("" if zero == "first" else f" (zero: {zero} pose)"))
     raise ProductError(f"quantity {q!r} unknown; use distance, x, y, z, roll, pitch or yaw")
 
 
 def load_trace(
-    path: str | Path, quantity: str | None = None, column: str | None = None, markers: tuple[int, int] = (0, 1)
+    path: str | Path, quantity: str | None = None, column: str | None = None, markers: tuple[int, int] = (0, 1),
+    zero: str = "first",
 ) -> Trace:
     """Read one trace from a CSV, TRACKS.nc or QTM TSV file (see the module notes)."""
     p = Path(path)
@@ -78,7 +83,7 @@ def load_trace(
             raise ProductError(f"{p}: no column {column!r} (has {sorted(cols)})")
         return Trace(t, cols[column], unit_of(column), column)
     if suffix == ".nc":
-        return from_tracks(read_tracks(p), quantity, markers)
+        return from_tracks(read_tracks(p), quantity, markers, zero)
     if suffix == ".tsv":
         d = read_qtm_tsv(p)
         if d.kind == "6D":

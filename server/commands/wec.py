@@ -198,6 +198,8 @@ def decay(
     quantity: str | None = typer.Option(None, "--quantity", help="TRACKS/TSV quantity (pitch, distance, z…)."),
     column: str | None = typer.Option(None, "--column", help="CSV column."),
     plot: Path | None = typer.Option(None, "--plot", help="One trace: write it with the extrema used (PNG/SVG)."),
+    zero: str = typer.Option("first", "--zero", help="Angles of TRACKS.nc: the pose taken as 0 — first or last "
+                             "fully measured frame, or the mean pose."),
 ) -> None:
     """Damping ratio (log decrement), damped and natural frequency, critical and PTO damping (Table 4.2)."""
     from ...pipeline.wec import free_decay, pto_damping
@@ -210,7 +212,7 @@ def decay(
     try:
         results = {}
         for p in traces:
-            tr = load_trace(p, quantity, column=column)
+            tr = load_trace(p, quantity, column=column, zero=zero)
             results[str(p)] = free_decay(tr.t_s, tr.values, min_prominence=prominence, start_s=start,
                                          max_peaks=max_peaks, inertia=inertia, stiffness=stiffness)
             if plot is not None:
@@ -249,6 +251,8 @@ def power(
     sea_state: list[str] = typer.Option(None, "--sea-state", help="Full-scale HS,TP (m, s) of each trace, in order: "
                                         "tabulates mean and peak full-scale power over Hs × Tp."),
     plot: Path | None = typer.Option(None, "--plot", help="One trace: write P(t) and its mean (PNG/SVG)."),
+    zero: str = typer.Option("first", "--zero", help="Angles of TRACKS.nc: the pose taken as 0 — first or last "
+                             "fully measured frame, or the mean pose."),
     as_json: bool = typer.Option(False, "--json", help="Print the results as JSON."),
 ) -> None:
     """Instantaneous and mean absorbed power P = c θ̇² + k θ θ̇ (eq. 4.11–4.13), model and full scale."""
@@ -264,7 +268,8 @@ def power(
     try:
         rows = []
         for i, path in enumerate(traces):
-            d, t_p, p_w = power_summary(load_trace(path, quantity, column=column), damping, stiffness, scale, win)
+            trace = load_trace(path, quantity, column=column, zero=zero)
+            d, t_p, p_w = power_summary(trace, damping, stiffness, scale, win)
             if plot is not None:
                 from ...sessions.wec_figures import power_figure
 

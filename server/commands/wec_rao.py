@@ -40,6 +40,7 @@ def rao(
     scale: float = typer.Option(10.0, "--scale", help="Froude scale factor λ for the full-scale columns."),
     data: Path = typer.Option(Path("data"), "--data", help="Station data folder holding the run archive (--run)."),
     plot: Path | None = typer.Option(None, "--plot", help="Write RAO curves, model and full scale (PNG/SVG)."),
+    zero: str = typer.Option("first", "--zero", help="Angles of TRACKS.nc: the pose taken as 0 (first, last, mean)."),
     as_json: bool = typer.Option(False, "--json", help="Print the table as JSON."),
 ) -> None:
     """Motion amplitude (harmonic fit) over incoming wave amplitude, per test; one curve per configuration."""
@@ -61,11 +62,11 @@ def rao(
     tests: list[RaoTest] = []
     try:
         for i, (m, p) in enumerate(zip(motions, probe, strict=True)):
-            tests.append(RaoTest(name=str(m), motion=load_trace(m, quantity, column=column),
+            tests.append(RaoTest(name=str(m), motion=load_trace(m, quantity, column=column, zero=zero),
                                  probe=load_trace(p, column=probe_column), freq_hz=freq[i] if freq else None,
                                  config=config[i] if config else ""))
         if run:
-            tests += _run_tests(run, data, quantity, probe_column, config[len(motions):] if config else None)
+            tests += _run_tests(run, data, quantity, probe_column, config[len(motions):] if config else None, zero)
             if freq:
                 for t, f in zip(tests[len(motions):], freq[len(motions):], strict=True):
                     t.freq_hz = f
@@ -88,7 +89,7 @@ def rao(
 
 
 def _run_tests(ids: list[int], data: Path, quantity: str | None, probe: str | None,
-               configs: list[str] | None) -> list[RaoTest]:
+               configs: list[str] | None, zero: str = "first") -> list[RaoTest]:
     from ...sessions.archive import Archive
     from ...sessions.wec_rao import run_test
 
@@ -100,7 +101,7 @@ def _run_tests(ids: list[int], data: Path, quantity: str | None, probe: str | No
         for i, rid in enumerate(ids):
             row = arch.get_run(rid)
             label = configs[i] if configs else (json.dumps(row.factors, sort_keys=True) if row.factors else "")
-            out.append(run_test(arch.run_dir(row), quantity, probe, name=f"run {rid}", config=label))
+            out.append(run_test(arch.run_dir(row), quantity, probe, name=f"run {rid}", config=label, zero=zero))
         return out
     finally:
         arch.close()

@@ -151,3 +151,25 @@ def test_kabsch_and_angles() -> None:
     xyz[1, :3] = np.nan  # two of five left: no pose
     poses = rigid_body_poses(xyz, body=body)
     assert np.allclose(poses.angles[0], [0.3, -0.2, 1.1]) and np.all(np.isnan(poses.angles[1]))
+
+
+def test_angle_zero_first_last_mean() -> None:
+    """The pose taken as zero: first or last fully measured frame exactly; the mean pose of an oscillation about
+    its equilibrium to first order (a regular pitch of 3° about level: the mean-pose angles are the pitch itself)."""
+    from tankside.pipeline.flume.body import PitchingBody
+
+    decay = PitchingBody(motion="decay", release_s=0.0)
+    t = np.arange(300) / 100.0
+    xyz = np.array([decay.markers(ti) for ti in t])
+    xyz[0, 1] = np.nan  # frame 0 incomplete: "first" is frame 1
+    theta = decay.pitch_rad(t)
+    first = rigid_body_poses(xyz, zero="first").angles[:, 1]
+    last = rigid_body_poses(xyz, zero="last").angles[:, 1]
+    assert np.allclose(first[1:], theta[1:] - theta[1], atol=1e-9)
+    assert np.allclose(last[1:], theta[1:] - theta[-1], atol=1e-9)
+    regular = PitchingBody(motion="regular", amplitude_deg=3.0, freq_hz=1.0, start_s=-5.0)  # fully ramped up
+    xyz = np.array([regular.markers(ti) for ti in t])  # three whole periods
+    mean = rigid_body_poses(xyz, zero="mean").angles[:, 1]
+    assert np.max(np.abs(mean - regular.pitch_rad(t))) < np.deg2rad(0.01)
+    with pytest.raises(MarkerError, match="angle zero 'middle' must be one of first, last, mean"):
+        rigid_body_poses(xyz, zero="middle")

@@ -77,6 +77,11 @@ def test_decay_of_the_recorded_run(decay_run: tuple[Path, Path, PitchingBody], t
     assert d["critical_damping"] == pytest.approx(2 * np.sqrt(0.8 * 45))
     assert d["peaks_used"] >= 8
     assert cv2.imread(str(tmp_path / "decay.png")) is not None
+    last = _cli("wec", "decay", out, "--quantity", "pitch", "--start", body.release_s, "--zero", "last", "--json")
+    assert last.exit_code == 0, last.output  # the zero moves the trace by a constant: the decay is the same
+    assert json.loads(last.output)["damping_ratio"] == pytest.approx(d["damping_ratio"], rel=1e-3)
+    bad = _cli("wec", "decay", out, "--quantity", "pitch", "--zero", "middle")
+    assert bad.exit_code == 2 and "angle zero 'middle' must be one of first, last, mean" in bad.output
     two = _cli("wec", "decay", out, out, "--plot", tmp_path / "two.png")
     assert two.exit_code == 2 and "--plot draws one trace; 2 given" in two.output
     assert not (tmp_path / "two.png").exists()
