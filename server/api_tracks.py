@@ -1,10 +1,12 @@
-"""Routes of the Review page's motion-capture panel: raw frames, first-pair candidates, marker tracking, decay, power.
+"""Routes of the Review page's motion-capture panel: raw frames, first-pair candidates, marker tracking, decay, power,
+comparison with a reference system.
 
-Reading needs a signed-in user; starting a tracking job needs a technician or admin (it writes ``tracks.nc`` into
-the run directory, moves no hardware).  Tracking runs in a background thread per run (one job per run at a time,
-409 for a second); it writes ``tracks.nc`` atomically (:func:`tankside.sessions.tracks_nc.write_tracks`) and
-records it in the run's products (``tracks``).  Pixels: origin top-left, pixel centres at integers; world mm;
-angles in degrees in every response.  Included by :mod:`.api_runs` under ``/api``.
+Reading needs a signed-in user (so does comparing the tracks with an uploaded reference: it stores nothing);
+starting a tracking job needs a technician or admin (it writes ``tracks.nc`` into the run directory, moves no
+hardware).  Tracking runs in a background thread per run (one job per run at a time, 409 for a second); it writes
+``tracks.nc`` atomically (:func:`tankside.sessions.tracks_nc.write_tracks`) and records it in the run's products
+(``tracks``).  Pixels: origin top-left, pixel centres at integers; world mm; angles in degrees in every response.
+Included by :mod:`.api_runs` under ``/api``.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from ..sessions.errors import SessionsError
 from .archive_access import find_run, get_archive
 from .auth import Principal, current_user, require_role
 from .track_analysis import decay_response, power_response, tracks_response
+from .track_compare import CompareRequest, compare_response
 
 router = APIRouter()  # paths under /api: api_runs includes it under its prefix
 staff = require_role("technician", "admin")
@@ -255,3 +258,15 @@ def tracks_power(
     """Absorbed power P(t) = c θ̇² + k θ θ̇ (W, eq. 4.11–4.13), its mean over ``window`` (t0:t1 s) at model scale and
     Froude-scaled to full scale (λ = ``scale``)."""
     return power_response(_tracks(a, run_id), quantity, marker, damping, stiffness, scale, window, max_points)
+
+
+@router.post("/runs/{run_id}/tracks/compare")
+def tracks_compare(run_id: int, body: CompareRequest, _: Principal = Depends(current_user),
+                   a: Archive = Depends(get_archive)) -> dict[str, Any]:
+    """The run's tracks against an uploaded reference (QTM 3D/6D TSV or CSV trace, sent as text; nothing is stored):
+    mean and SD of the % difference (eq. 4.5–4.6), RMSE (eq. 4.7), lag, offset, space fit, the aligned series."""
+    from ..sessions.run_tracks import TRACKS_FILE
+
+    tr = _tracks(a, run_id)
+    _r, d = _run_dir(a, run_id)
+    return compare_response(d / TRACKS_FILE, tr.xyz.shape[1], body)
