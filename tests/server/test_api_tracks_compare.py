@@ -24,7 +24,7 @@ from tankside.sessions.tracks_nc import read_tracks
 from track_helpers import recorded_body_run, run_dir
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sessions"))
-from test_qtm import write_qtm_3d, write_qtm_6d  # noqa: E402
+from test_qtm import write_qtm_3d, write_qtm_6d
 
 LEAD_6D_S = 0.137  # QTM's clock leads the stereo trigger by this much (the stereo frame at t is QTM time t + lead)
 LEAD_3D_S = 0.08
@@ -107,7 +107,7 @@ def test_z_against_qtm_3d_in_a_lab_frame(tracked: tuple[TestClient, int, Path, P
     tr = read_tracks(d / "tracks.nc")
     t_q = np.arange(0.0, 6.1, 0.01)
     world = np.array([body.markers(t - LEAD_3D_S) for t in t_q])  # (T, 4, 3) stereo world
-    i0 = int(round(LEAD_3D_S / 0.01))  # QTM sample of the first stereo frame
+    i0 = round(LEAD_3D_S / 0.01)  # QTM sample of the first stereo frame
     order = np.linalg.norm(tr.xyz[0][:, None] - world[i0][None], axis=2).argmin(axis=1)
     assert sorted(order.tolist()) == [0, 1, 2, 3]
     R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
