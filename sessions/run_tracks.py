@@ -143,3 +143,13 @@ def track_run_dir(
                            n_markers=markers, initial_uv=initial_uv)
     tracks.t_s = np.asarray(rf.frames, dtype=np.float64) / rate  # frame id / fps: a dropped frame leaves a gap
     return tracks, calibration_sha256(rf.run_dir)
+
+
+def store_run_tracks(archive: Any, run_id: int, tracks: MarkerTracks, attrs: dict[str, object]) -> Path:
+    """Write a run's ``tracks.nc`` atomically into its directory and record it in its products; returns the path."""
+    from .tracks_nc import write_tracks
+
+    row = archive.get_run(run_id)
+    path = write_tracks(archive.run_dir(row) / TRACKS_FILE, tracks, attrs)
+    archive.update_run(run_id, products={**(row.products or {}), "tracks": TRACKS_FILE})
+    return Path(path)

@@ -89,7 +89,7 @@ def run_test(run_dir: str | Path, quantity: str | None = None, probe: str | None
     tracks = d / TRACKS_FILE
     if not tracks.is_file():
         raise ProductError(f"{name or d}: no {TRACKS_FILE} yet; track the markers first (Review page, or "
-                           f"tankside wec track RUN_ID --out {tracks})")
+                           "tankside wec track RUN_ID)")
     names, table = probe_table(d)
     if not names or len(table) < 8:
         raise ProductError(f"{name or d}: the run holds {len(table)} probe samples; the RAO needs the front probe")

@@ -70,7 +70,8 @@ def track(
     right: Path | None = typer.Option(None, "--right", help="Folder of right-camera frames or a video."),
     calibration: Path | None = typer.Option(None, "--calibration", help="Calibration (JSON, OpenCV YAML, DLT CSV)."),
     markers: int | None = typer.Option(None, "--markers", help="Markers expected (else error)."),
-    out: Path = typer.Option(..., "--out", help="TRACKS.nc to write (atomically)."),
+    out: Path | None = typer.Option(None, "--out", help="TRACKS.nc to write (atomically). With RUN_ID the default "
+                                    "is the run's own tracks.nc, recorded in its products (the Review page's)."),
     fps: float = typer.Option(100.0, "--fps", help="Frame rate, Hz."),
     first_match: str | None = typer.Option(None, "--first-match", help="First pair by hand: 'uL,vL,uR,vR;...' px."),
     max_residual: float = typer.Option(1.0, "--max-residual-px", help="Refuse points whose residual exceeds this, px."),
@@ -88,7 +89,8 @@ def track(
         try:
             tracks, cal_hash = _track_run(run_id, data, markers, fps_opt=None, max_residual=max_residual,
                                           init=_first_match(first_match))
-            write_tracks(out, tracks, {"calibration_sha256": cal_hash, "run_id": run_id})
+            attrs: dict[str, object] = {"calibration_sha256": cal_hash, "run_id": run_id}
+            out = write_tracks(out, tracks, attrs) if out is not None else _store_in_run(data, run_id, tracks, attrs)
         except (PipelineError, SessionsError, OSError, KeyError, ValueError) as exc:
             raise _fail(f"run {run_id}: {exc}") from None
         typer.echo(f"wrote {out}: {len(tracks.t_s)} frames, {len(tracks.names)} markers, "
@@ -96,6 +98,8 @@ def track(
         return
     if left is None or right is None or calibration is None:
         raise _fail("give RUN_ID or all of --left DIR --right DIR --calibration FILE")
+    if out is None:
+        raise _fail("--out TRACKS.nc is needed with --left/--right (only a RUN_ID has a place of its own)")
     if fps <= 0:
         raise _fail(f"--fps {fps} Hz must be > 0 Hz")
     if max_residual <= 0:
@@ -136,6 +140,17 @@ def _track_run(run_id: str, data: Path, markers: int | None, fps_opt: float | No
     finally:
         arch.close()
     return track_run_dir(d, markers=markers, initial_uv=init, max_residual_px=max_residual, fps=fps_opt)
+
+
+def _store_in_run(data: Path, run_id: str, tracks: MarkerTracks, attrs: dict[str, object]) -> Path:
+    from ...sessions.archive import Archive
+    from ...sessions.run_tracks import store_run_tracks
+
+    arch = Archive(data)
+    try:
+        return store_run_tracks(arch, int(run_id), tracks, attrs)
+    finally:
+        arch.close()
 
 
 @wec_app.command("compare")

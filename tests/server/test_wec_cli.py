@@ -133,6 +133,8 @@ def test_track_end_to_end(tmp_path: Path) -> None:
     out.unlink()
     bad = _cli(*args[:-1], "3")  # --markers 3: refused, nothing written
     assert bad.exit_code == 2 and "expected 3" in bad.output and not out.exists()
+    bad = _cli(*args[:-4])  # --left/--right without --out: refused, nothing written
+    assert bad.exit_code == 2 and "--out TRACKS.nc is needed" in bad.output
     bad = _cli(*args, "--fps", "0")
     assert bad.exit_code == 2 and "--fps 0" in bad.output and not out.exists()
     run = _cli("wec", "track", "17", "--out", out, "--data", tmp_path / "nodata")

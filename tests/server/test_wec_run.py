@@ -166,7 +166,13 @@ def test_rao_of_a_recorded_regular_wave_run(tmp_path: Path) -> None:
     assert _body(run_dir).freq_hz == pytest.approx(1.4)
     missing = _cli("wec", "rao", "--run", rec["id"], "--data", data)
     assert missing.exit_code == 2 and "no tracks.nc yet" in missing.output
-    assert _cli("wec", "track", rec["id"], "--data", data, "--out", run_dir / "tracks.nc").exit_code == 0
+    tracked = _cli("wec", "track", rec["id"], "--data", data)  # no --out: the run's own tracks.nc
+    assert tracked.exit_code == 0 and str(run_dir / "tracks.nc") in tracked.output, tracked.output
+    from tankside.sessions.archive import Archive
+
+    arch = Archive(data)
+    assert arch.get_run(rec["id"]).products["tracks"] == "tracks.nc"
+    arch.close()
     res = _cli("wec", "rao", "--run", rec["id"], "--data", data, "--window", "2:4.9", "--config", "no PTO", "--json")
     assert res.exit_code == 0, res.output
     row = json.loads(res.output)["tests"][0]
