@@ -18,12 +18,12 @@ from fastapi import HTTPException
 from pydantic import BaseModel, Field
 
 from ..pipeline.errors import PipelineError
+from ..pipeline.rigid_body import ZEROS
 from ..sessions.errors import SessionsError
 from ..sessions.wec_compare import QUANTITIES, compare_files
 from .track_analysis import _list, _step
 
 MAX_REFERENCE_BYTES = 20 * 1024 * 1024
-ZEROS = ("first", "last", "mean")
 
 
 class CompareRequest(BaseModel):

@@ -47,8 +47,7 @@ def compare_files(
         s, q, lag = al.measured, al.reference, al.lag_s
         extra = {"space_rms_mm": al.rms_mm, "rotation": al.R.tolist(), "translation_mm": al.t_mm.tolist()}
     else:
-        kw: dict[str, Any] = {"zero": zero} if zero != "first" else {}
-        s = load_trace(tracks, quantity, markers=pair, **kw)
+        s = load_trace(tracks, quantity, markers=pair, zero=zero)
         q = load_trace(reference, quantity, column=column, markers=pair)
     if q.unit != s.unit:
         raise ProductError(f"reference {q.name} is in {q.unit}, measured {s.name} in {s.unit}")

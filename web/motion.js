@@ -1,7 +1,8 @@
 // Review page, "Motion capture" panel: the first frame pair of a run with the detected marker candidates drawn over
 // it (SVG), first-pair matching by clicks (left, then right) or automatically (epipolar), a background tracking job
 // (POST /api/runs/{id}/tracks, polled), then the marker heights and body angles (or distance) against time, a free
-// decay analysis (ζ, f_n, f_d, critical damping, with the extrema used) and absorbed power (model and full scale).
+// decay analysis (ζ, f_n, f_d, critical damping, with the extrema used), absorbed power (model and full scale), and a
+// comparison with a reference system's export (QTM TSV or CSV, eq. 4.5–4.7, both traces and their difference).
 // Pixels from the API: origin top-left, pixel centres at integers — pixel (u, v) is drawn centred at (u + ½, v + ½)
 // of an SVG whose viewBox is the image size.  Refusals are shown in the server's own words (its `detail`).
 "use strict";
@@ -88,6 +89,7 @@
     $("mc-body").hidden = true; $("mc-results").hidden = true;
     $("mc-track-status").textContent = ""; $("mc-progress").value = 0;
     $("mc-decay-result").replaceChildren(); $("mc-power-result").replaceChildren();
+    $("mc-compare-result").replaceChildren(); $("mc-compare-status").textContent = "";
     $("mc-status").textContent = "Looking for markers in the first frame pair…";
     const r = await api("GET", `/api/runs/${id}/markers/first`);
     if (st.run !== id) return;
@@ -159,6 +161,7 @@
     }
     const q = d.angles_deg ? "pitch" : d.distance_mm ? "distance" : "z";
     $("mc-decay-q").value = q; $("mc-power-q").value = q === "pitch" ? "pitch" : q;
+    $("mc-cmp-q").value = q;
     if (!$("mc-start").value && st.cand && st.cand.body && st.cand.body.release_s !== undefined) $("mc-start").value = st.cand.body.release_s;
   }
 
@@ -198,6 +201,41 @@
       ["peak power, model / full scale", `${fmt(d.max_power_w)} W / ${fmt(d.max_power_full_w)} W`], ["damping, full scale", `${fmt(d.damping_full)} ${d.damping_unit}`]]);
   }
 
+  // "Compare with a reference": the chosen file is read here (file.text()) and sent with the options; the server
+  // compares it with the run's tracks (eq. 4.5–4.7) and keeps nothing.  Plots: both traces, and S − Q.
+  const MAX_REF_BYTES = 20 * 1024 * 1024;
+  async function compare() {
+    const id = st.run, file = $("mc-ref-file").files[0], out = $("mc-compare-result");
+    if (!file) { $("mc-compare-status").textContent = "Choose a reference file first (.tsv QTM export or .csv trace)."; return; }
+    if (file.size > MAX_REF_BYTES) {
+      $("mc-compare-status").textContent = `Refused: ${file.name} is ${(file.size / 2 ** 20).toFixed(1)} MiB; the limit is 20 MiB.`;
+      return;
+    }
+    $("mc-compare-status").textContent = `Comparing with ${file.name}…`;
+    const body = { name: file.name, content: await file.text(), quantity: $("mc-cmp-q").value,
+      pair: [Number($("mc-cmp-a").value), Number($("mc-cmp-b").value)], remove_offset: $("mc-cmp-offset").checked,
+      align_space: $("mc-cmp-align").checked, min_reference: Number($("mc-cmp-min").value || 0), zero: $("mc-cmp-zero").value,
+      max_points: 1500 };
+    if ($("mc-cmp-lag").value !== "") body.lag_s = Number($("mc-cmp-lag").value);
+    const r = await api("POST", `/api/runs/${id}/tracks/compare`, body);
+    if (st.run !== id) return;
+    if (!r.ok) { $("mc-compare-status").textContent = `Comparison refused (${r.status}): ${detail(r)}`; return; }
+    const d = r.data, u = d.unit;
+    $("mc-compare-status").textContent = `${d.measured_name} (S) against ${d.reference_name} (Q) from ${d.reference_file}.`;
+    drawPlot($("mc-plot-cmp"), { xlabel: "time (s)", ylabel: `${d.quantity} (${u})`, series: [
+      { x: d.t_s, y: d.reference, color: "#c62828", label: `reference Q: ${d.reference_name} (${u})` },
+      { x: d.t_s, y: d.measured, color: "#1565c0", label: `stereo S: ${d.measured_name} (${u})`, dash: [6, 4] }] });
+    drawPlot($("mc-plot-diff"), { xlabel: "time (s)", ylabel: `S − Q (${u})`, series: [
+      { x: d.t_s, y: d.difference, color: "#6a1b9a", label: `difference S − Q (${u})` }], hlines: [{ y: 0, color: "#555" }] });
+    const rows = [["mean % difference (eq. 4.6)", `${fmt(d.mean_percent_difference)} %`], ["SD of % difference", `${fmt(d.sd_percent_difference)} %`],
+      ["RMSE (eq. 4.7)", `${fmt(d.rmse)} ${u}`], ["lag (S behind Q)", `${fmt(d.lag_s)} s`],
+      ["offset removed", d.remove_offset ? `${fmt(d.offset)} ${u}` : "none"],
+      ["samples (in %)", `${d.n_samples} (${d.n_percent_samples} with |Q| > ${fmt(d.min_reference)} ${u})`]];
+    if (d.space_rms_mm !== undefined) rows.push(["space fit RMS", `${fmt(d.space_rms_mm)} mm`],
+      ["translation", `${d.translation_mm.map((v) => fmt(v)).join(", ")} mm`]);
+    summary(out, rows);
+  }
+
   for (const c of [0, 1]) $(`mc-svg-${c}`).addEventListener("click", (ev) => click(c, ev));
   $("mc-clear").addEventListener("click", () => { st.pairs = []; st.pending = null; st.auto = false; draw(); });
   $("mc-auto").addEventListener("click", () => {
@@ -207,5 +245,6 @@
   $("mc-track").addEventListener("click", track);
   $("mc-decay").addEventListener("submit", (e) => { e.preventDefault(); decay(); });
   $("mc-power").addEventListener("submit", (e) => { e.preventDefault(); power(); });
+  $("mc-compare").addEventListener("submit", (e) => { e.preventDefault(); compare(); });
   window.tanksideMotion = open;
 })();

@@ -99,6 +99,8 @@ def test_pitch_against_qtm_6d(tracked: tuple[TestClient, int, Path, PitchingBody
     assert plain["rmse_deg"] > 5 and plain["offset"] == 0  # without it the zeros differ by the release angle
     fixed = sup.post(f"/api/runs/{rid}/tracks/compare", json={**req, "lag_s": -LEAD_6D_S}).json()
     assert fixed["lag_s"] == -LEAD_6D_S and fixed["rmse_deg"] < 0.05
+    mean = sup.post(f"/api/runs/{rid}/tracks/compare", json={**req, "zero": "mean"}).json()
+    assert mean["zero"] == "mean" and abs(mean["offset"]) < 3 and mean["measured_name"].endswith("(zero: mean pose)")
     assert _snapshot(d) == before and _leftovers() == tmp_before
 
 

@@ -2,16 +2,21 @@
 Record page (Scene: floating body — free decay), open it in Review, click the first pair in both images with real
 mouse events (positions from the candidates the API returns), track, and read the plots, ζ and the power.
 
-Screenshot: ``build/screenshots/review-motion.png`` (git-ignored).
+Then compare the tracks with a QTM 6D export uploaded through the page's file input.
+
+Screenshots: ``build/screenshots/review-motion.png``, ``review-compare.png`` (git-ignored).
 """
 
 from __future__ import annotations
 
 import json
 import re
+import sys
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from cdp import Browser, Page
 from test_browser import SHOTS, running_station, sign_in, take_control, wait_run_finished
@@ -123,3 +128,82 @@ def test_click_pairs_track_decay_power(browser: Browser, station: tuple[Any, str
     page.click("#rv-open")
     page.wait_for("document.getElementById('mc-status').textContent.includes('dots mode')", what="dots-mode refusal")
     assert page.eval("document.getElementById('mc-body').hidden") is True
+
+
+def _tracked_run(page: Page, app: Any) -> int:
+    """A run of this station with marker tracks: the one the test above tracked, else one recorded and tracked now."""
+    from tankside.server.archive_access import open_archive
+
+    a = open_archive(app, app.state.station)
+    for r, _session in a.runs(state="complete"):
+        if (a.run_dir(r) / "tracks.nc").exists():
+            return int(r.id)
+    take_control(page)
+    rid = _record(page, "decay", "raw", "6", "25")
+    st = page.eval(f"api('POST', '/api/runs/{rid}/tracks', {{}}).then(r => r.status)")
+    assert st == 202, st
+    page.wait_for(f"fetch('/api/runs/{rid}/tracks/status').then(r => r.json()).then(s => s.state === 'done')",
+                  timeout=60, what="tracked")
+    return rid
+
+
+def test_compare_with_a_qtm_6d_export(browser: Browser, station: tuple[Any, str], tmp_path: Path) -> None:
+    """Upload a QTM 6D export of the float's true pitch (QTM's clock 0.137 s ahead, its zero level) through the file
+    input (CDP DOM.setFileInputFiles): both traces and S − Q plotted, the lag and the release-angle offset recovered."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sessions"))
+    from tankside.pipeline.flume.body import PitchingBody
+    from tankside.server.archive_access import open_archive
+    from test_qtm import write_qtm_6d
+
+    app, base = station
+    page = browser.new_page()
+    sign_in(page, base, "technician")
+    rid = _tracked_run(page, app)
+    a = open_archive(app, app.state.station)
+    b = json.loads((a.run_dir(a.get_run(rid)) / "run.json").read_text())["rig"]["body"]
+    body = PitchingBody(**{**b, "hinge_mm": tuple(b["hinge_mm"]), "markers_mm": tuple(map(tuple, b["markers_mm"]))})
+    lead = 0.137
+    t_q = np.arange(0.0, 6.2, 0.01)
+    pitch = np.degrees(body.pitch_rad(t_q - lead)) + np.random.default_rng(3).normal(0, 0.005, t_q.size)
+    z = np.zeros_like(t_q)
+    ref = write_qtm_6d(tmp_path / "float_6D.tsv", t_q, np.stack([z, z, z + 50], 1), np.stack([z, pitch, z], 1),
+                       name="FLOAT")
+
+    page.eval(f"document.getElementById('rv-run').value = '{rid}'; location.hash = '#review'")
+    page.click("#rv-open")
+    page.wait_for("!document.getElementById('mc-results').hidden", timeout=30, what="tracks shown")
+    assert page.eval("document.getElementById('mc-cmp-q').value") == "pitch"  # 4 markers: the body pitch
+    obj = page.s.call("Runtime.evaluate", expression="document.getElementById('mc-ref-file')")["result"]["objectId"]
+    page.s.call("DOM.setFileInputFiles", files=[str(ref)], objectId=obj)
+    assert page.eval("document.getElementById('mc-ref-file').files[0].name") == "float_6D.tsv"
+
+    page.eval("document.getElementById('mc-cmp-q').value = 'distance'")  # a 6D file holds no marker distance
+    page.click("#mc-compare-run")
+    refused = page.wait_for("(() => { const t = document.getElementById('mc-compare-status').textContent;"
+                            " return t.startsWith('Comparison refused') ? t : false })()", what="refusal shown")
+    assert "(422)" in refused and "not in a 6D export" in refused, refused
+
+    page.eval("document.getElementById('mc-cmp-q').value = 'pitch';"
+              " document.getElementById('mc-cmp-offset').checked = true;"
+              " document.getElementById('mc-cmp-min').value = '2'")
+    page.click("#mc-compare-run")
+    page.wait_for("document.getElementById('mc-compare-status').textContent.includes('against FLOAT pitch')",
+                  timeout=30, what="comparison shown")
+    page.wait_for("(() => { const u = plotChart(document.getElementById('mc-plot-cmp'));"
+                  " return !!u && u.series.length === 3 && u.data.slice(1).every(c => c.filter(v => v !== null).length"
+                  " > 100) })()", what="both traces plotted")
+    diff = page.eval("plotChart(document.getElementById('mc-plot-diff')).data[1].filter(v => v !== null)")
+    assert len(diff) > 100 and max(abs(v) for v in diff) < 0.3  # degrees: S − Q after the offset
+    text = page.eval("document.getElementById('mc-compare-result').textContent")
+    lag = float(re.search(r"lag \(S behind Q\)(-?[0-9.]+) s", text).group(1))  # type: ignore[union-attr]
+    offset = float(re.search(r"offset removed(-?[0-9.]+) deg", text).group(1))  # type: ignore[union-attr]
+    rmse = float(re.search(r"RMSE \(eq. 4.7\)([0-9.e-]+) deg", text).group(1))  # type: ignore[union-attr]
+    print(f"\nthrough the page: lag {lag} s (true {-lead}), offset {offset}° (release {body.pitch0_deg}°), "
+          f"RMSE {rmse}°; {text}")
+    assert lag == pytest.approx(-lead, abs=0.004)
+    assert offset == pytest.approx(-body.pitch0_deg, abs=0.05)
+    assert rmse < 0.05 and "mean % difference" in text
+    page.s.call("Emulation.setDeviceMetricsOverride", width=1366, height=1400, deviceScaleFactor=1, mobile=False)
+    page.eval("document.getElementById('mc-compare').scrollIntoView({block: 'start'})")
+    page.screenshot(SHOTS / "review-compare.png")
+    page.s.call("Emulation.clearDeviceMetricsOverride")
