@@ -165,8 +165,7 @@ def _check_request(run_id: int, d: Path, body: TrackRequest) -> np.ndarray | Non
 def start_tracking(run_id: int, body: TrackRequest, request: Request, p: Principal = Depends(staff),
                    a: Archive = Depends(get_archive)) -> dict[str, Any]:
     """Track the run's markers in the background; poll ``GET /api/runs/{id}/tracks/status``."""
-    from ..sessions.run_tracks import TRACKS_FILE, track_run_dir
-    from ..sessions.tracks_nc import write_tracks
+    from ..sessions.run_tracks import store_run_tracks, track_run_dir
 
     jobs = _jobs(request)
     with _lock:
@@ -187,9 +186,7 @@ def start_tracking(run_id: int, body: TrackRequest, request: Request, p: Princip
         try:
             tracks, sha = track_run_dir(d, markers=body.markers, initial_uv=init,
                                         max_residual_px=body.max_residual_px, progress=progress)
-            write_tracks(d / TRACKS_FILE, tracks, {"calibration_sha256": sha, "run_id": run_id, "tracked_by": p.name})
-            row = a.get_run(run_id)
-            a.update_run(run_id, products={**(row.products or {}), "tracks": TRACKS_FILE})
+            store_run_tracks(a, run_id, tracks, {"calibration_sha256": sha, "run_id": run_id, "tracked_by": p.name})
             job.update(state="done", markers=len(tracks.names), measured_percent=100 * float(tracks.measured.mean()))
         except (SessionsError, PipelineError, OSError, RuntimeError) as exc:
             job.update(state="failed", error=str(exc))

@@ -170,19 +170,21 @@ def compare(
     align: bool = typer.Option(False, "--align-space", help="x/y/z: map the QTM markers into the stereo frame "
                                "first (rigid fit over all markers, matched by order)."),
     plot: Path | None = typer.Option(None, "--plot", help="Write both traces and their difference (PNG/SVG)."),
+    zero: str = typer.Option("first", "--zero", help="Angles of TRACKS.nc: the pose taken as 0 (first, last, mean)."),
 ) -> None:
     """Stereo trace against a reference (eq. 4.5–4.7): mean and SD of % difference, RMSE, lag.
 
     x/y/z compare positions as given (both systems in one world frame), or after --align-space.
     roll/pitch/yaw compare the rigid body of all markers (≥ 3) with a QTM 6D export's first body; the
-    stereo body's zero is its first frame, so give --remove-offset unless that frame is the reference's zero.
+    stereo body's zero is its first frame (--zero), so give --remove-offset unless that is the reference's zero.
     """
     from ...sessions.wec_compare import compare_files
 
     ab = _pair(pair)
     try:
         res, s, q, space = compare_files(tracks, reference, quantity, ab, column=column, lag_s=lag,
-                                         min_reference=min_reference, remove_offset=remove_offset, align_space=align)
+                                         min_reference=min_reference, remove_offset=remove_offset, align_space=align,
+                                         zero=zero)
         if plot is not None:
             from ...sessions.wec_figures import comparison_figure
 

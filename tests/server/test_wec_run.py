@@ -108,6 +108,10 @@ def test_pitch_against_a_qtm_6d_reference(decay_run: tuple[Path, Path, PitchingB
     assert d["lag_s"] == pytest.approx(-lead, abs=0.002)  # the stereo trace runs early on the QTM clock
     assert d["offset"] == pytest.approx(-body.pitch0_deg, abs=0.05)
     assert d["rmse_deg"] < 0.05 and d["mean_percent_difference"] < 1.0
+    last = json.loads(_cli("wec", "compare", out, ref, "--quantity", "pitch", "--remove-offset", "--zero", "last",
+                           "--min-reference", "2", "--json").output)  # zero at the last frame, t = 4.99 s
+    assert last["offset"] == pytest.approx(-np.degrees(body.pitch_rad(4.99)), abs=0.05)
+    assert last["rmse_deg"] == pytest.approx(d["rmse_deg"], rel=0.05)
     img = cv2.imread(str(fig))
     assert img is not None and img.shape[0] > 600  # three panels: traces, % difference, difference
     plain = _cli("wec", "compare", out, ref, "--quantity", "pitch", "--min-reference", "1", "--json")
