@@ -26,7 +26,7 @@ from ..sessions.archive import Archive
 from ..sessions.errors import SessionsError
 from .archive_access import find_run, get_archive
 from .auth import Principal, current_user, require_role
-from .track_analysis import decay_response, power_response, tracks_response
+from .track_analysis import decay_response, power_response, rao_response, tracks_response
 from .track_compare import CompareRequest, compare_response
 
 router = APIRouter()  # paths under /api: api_runs includes it under its prefix
@@ -255,6 +255,21 @@ def tracks_power(
     """Absorbed power P(t) = c θ̇² + k θ θ̇ (W, eq. 4.11–4.13), its mean over ``window`` (t0:t1 s) at model scale and
     Froude-scaled to full scale (λ = ``scale``)."""
     return power_response(_tracks(a, run_id), quantity, marker, damping, stiffness, scale, window, max_points)
+
+
+@router.get("/runs/{run_id}/tracks/rao")
+def tracks_rao(
+    run_id: int, quantity: str = Query("pitch", max_length=16), probe: str | None = Query(None, max_length=64),
+    window: str | None = Query(None, max_length=64), freq_hz: float | None = Query(None),
+    scale: float = Query(10.0), zero: str = Query("first", max_length=8),
+    max_points: int = Query(2000, ge=10, le=20000),
+    _: Principal = Depends(current_user), a: Archive = Depends(get_archive),
+) -> dict[str, Any]:
+    """Regular-wave response (eq. 4.10): motion amplitude over the front probe's wave amplitude at the plan's
+    frequency (or ``freq_hz``, or the probe's dominant one), by harmonic fit over ``window`` (t0:t1 s); model and
+    full scale (λ = ``scale``)."""
+    tr = _tracks(a, run_id)  # 404 when the run has no tracks yet
+    return rao_response(_run_dir(a, run_id)[1], tr, quantity, probe, window, freq_hz, scale, zero, max_points)
 
 
 @router.post("/runs/{run_id}/tracks/compare")

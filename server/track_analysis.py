@@ -123,3 +123,29 @@ def power_response(tr: MarkerTracks, quantity: str, marker: int, damping: float,
         raise HTTPException(422, str(exc)) from None
     k = _step(len(t), max_points)
     return {"quantity": quantity, "name": trace.name, "t_s": _list(t, k), "power_w": _list(p, k, 7), **d}
+
+
+def rao_response(run_dir: Any, tr: MarkerTracks, quantity: str, probe: str | None, window: str | None,
+                 freq_hz: float | None, scale: float, zero: str, max_points: int) -> dict[str, Any]:
+    """Regular-wave response of the run (eq. 4.10): :func:`tankside.sessions.wec_rao.rao_row` of its tracks and
+    front probe, plus both traces (motion in its unit, probe η mm) decimated for plotting."""
+    from ..sessions.wec_rao import rao_row, run_test
+
+    if quantity not in QUANTITIES:
+        raise HTTPException(422, f"quantity {quantity!r} must be one of {', '.join(QUANTITIES)}")
+    if freq_hz is not None and not (np.isfinite(freq_hz) and freq_hz > 0):
+        raise HTTPException(422, f"frequency {freq_hz} Hz must be finite and > 0 Hz")
+    win = _window(window)
+    try:
+        test = run_test(run_dir, quantity, probe, name="this run", zero=zero)
+        if freq_hz is not None:
+            test.freq_hz, test.freq_from = float(freq_hz), "given"
+        row = rao_row(test, win, scale)
+    except (PipelineError, SessionsError) as exc:
+        raise HTTPException(422, str(exc)) from None
+    km, kp = _step(len(test.motion.t_s), max_points), _step(len(test.probe.t_s), max_points)
+    return {**row, "window_s": list(win) if win else None,
+            "motion": {"name": test.motion.name, "unit": test.motion.unit, "t_s": _list(test.motion.t_s, km),
+                       "values": _list(test.motion.values, km)},
+            "probe": {"name": test.probe.name, "t_s": _list(test.probe.t_s, kp),
+                      "eta_mm": _list(test.probe.values, kp)}}

@@ -37,6 +37,7 @@ class RaoTest:
     probe: Trace
     freq_hz: float | None = None
     config: str = ""
+    freq_from: str = "plan"  # where freq_hz came from: "plan" (run.json) or "given" (by the user)
 
 
 def rao_row(test: RaoTest, window: tuple[float, float] | None = None, scale: float = 10.0) -> dict[str, Any]:
@@ -61,7 +62,7 @@ def rao_row(test: RaoTest, window: tuple[float, float] | None = None, scale: flo
     unit = f"{test.motion.unit}/m"
     return {
         "test": test.name, "config": test.config, "quantity": test.motion.name, "freq_hz": float(f),
-        "frequency_from": "plan" if test.freq_hz is not None else "probe",
+        "frequency_from": test.freq_from if test.freq_hz is not None else "probe",
         "motion_amplitude": float(motion_amp), "motion_unit": test.motion.unit, "wave_amplitude_mm": float(wave_mm),
         "rao": float(rao), "rao_unit": unit,
         "full_scale": {"scale": scale, "freq_hz": float(f / np.sqrt(scale)), "period_s": float(np.sqrt(scale) / f),

@@ -88,7 +88,7 @@
     if (st.poll) { clearTimeout(st.poll); st.poll = null; }
     $("mc-body").hidden = true; $("mc-results").hidden = true;
     $("mc-track-status").textContent = ""; $("mc-progress").value = 0;
-    $("mc-decay-result").replaceChildren(); $("mc-power-result").replaceChildren();
+    $("mc-decay-result").replaceChildren(); $("mc-power-result").replaceChildren(); $("mc-rao-result").replaceChildren();
     $("mc-compare-result").replaceChildren(); $("mc-compare-status").textContent = "";
     $("mc-status").textContent = "Looking for markers in the first frame pair…";
     const r = await api("GET", `/api/runs/${id}/markers/first`);
@@ -201,6 +201,23 @@
       ["peak power, model / full scale", `${fmt(d.max_power_w)} W / ${fmt(d.max_power_full_w)} W`], ["damping, full scale", `${fmt(d.damping_full)} ${d.damping_unit}`]]);
   }
 
+  // Regular-wave response: the run's motion and its front probe, both amplitudes by harmonic fit (eq. 4.10).
+  async function rao() {
+    const q = new URLSearchParams({ quantity: $("mc-rao-q").value, max_points: "1500" });
+    param(q, "probe", "mc-rao-probe"); param(q, "freq_hz", "mc-rao-freq"); param(q, "window", "mc-rao-window");
+    param(q, "scale", "mc-rao-scale");
+    const r = await api("GET", `/api/runs/${st.run}/tracks/rao?${q}`);
+    if (!r.ok) { summary($("mc-rao-result"), [["refused", detail(r)]]); return; }
+    const d = r.data, fs = d.full_scale;
+    drawPlot($("mc-plot-rao"), { xlabel: "time (s)", ylabel: `${d.motion_unit} | mm`, series: [
+      { x: d.motion.t_s, y: d.motion.values, color: "#1565c0", label: `${d.motion.name} (${d.motion_unit})` },
+      { x: d.probe.t_s, y: d.probe.eta_mm, color: "#2e7d32", label: `η ${d.probe.name} (mm)` }] });
+    summary($("mc-rao-result"), [["frequency", `${fmt(d.freq_hz)} Hz (from the ${d.frequency_from})`],
+      ["motion amplitude", `${fmt(d.motion_amplitude)} ${d.motion_unit}`], ["wave amplitude", `${fmt(d.wave_amplitude_mm)} mm`],
+      ["RAO, model", `${fmt(d.rao)} ${d.rao_unit}`],
+      [`RAO, full scale (1:${fmt(fs.scale)})`, `${fmt(fs.rao)} ${fs.rao_unit} at a ${fmt(fs.period_s)} s period`]]);
+  }
+
   // "Compare with a reference": the chosen file is read here (file.text()) and sent with the options; the server
   // compares it with the run's tracks (eq. 4.5–4.7) and keeps nothing.  Plots: both traces, and S − Q.
   const MAX_REF_BYTES = 20 * 1024 * 1024;
@@ -246,5 +263,6 @@
   $("mc-decay").addEventListener("submit", (e) => { e.preventDefault(); decay(); });
   $("mc-power").addEventListener("submit", (e) => { e.preventDefault(); power(); });
   $("mc-compare").addEventListener("submit", (e) => { e.preventDefault(); compare(); });
+  $("mc-rao").addEventListener("submit", (e) => { e.preventDefault(); rao(); });
   window.tanksideMotion = open;
 })();

@@ -64,12 +64,12 @@ def rao(
         for i, (m, p) in enumerate(zip(motions, probe, strict=True)):
             tests.append(RaoTest(name=str(m), motion=load_trace(m, quantity, column=column, zero=zero),
                                  probe=load_trace(p, column=probe_column), freq_hz=freq[i] if freq else None,
-                                 config=config[i] if config else ""))
+                                 config=config[i] if config else "", freq_from="given"))
         if run:
             tests += _run_tests(run, data, quantity, probe_column, config[len(motions):] if config else None, zero)
             if freq:
                 for t, f in zip(tests[len(motions):], freq[len(motions):], strict=True):
-                    t.freq_hz = f
+                    t.freq_hz, t.freq_from = f, "given"
         rows = rao_table(tests, win, scale)
         if plot is not None:
             from ...sessions.wec_figures import rao_curves

@@ -207,3 +207,30 @@ def test_compare_with_a_qtm_6d_export(browser: Browser, station: tuple[Any, str]
     page.eval("document.getElementById('mc-compare').scrollIntoView({block: 'start'})")
     page.screenshot(SHOTS / "review-compare.png")
     page.s.call("Emulation.clearDeviceMetricsOverride")
+
+
+def test_rao_panel(browser: Browser, station: tuple[Any, str]) -> None:
+    """The RAO sub-panel on a tracked decay run (no plan): the frequency comes from the front probe, both traces are
+    plotted, and a refusal (a window outside the record) is shown in words."""
+    app, base = station
+    page = browser.new_page()
+    sign_in(page, base, "technician")
+    rid = _tracked_run(page, app)
+    page.eval(f"document.getElementById('rv-run').value = '{rid}'; location.hash = '#review'")
+    page.click("#rv-open")
+    page.wait_for("!document.getElementById('mc-results').hidden", timeout=30, what="tracks shown")
+    page.eval("document.getElementById('mc-rao-window').value = '0:99'")
+    page.click("#mc-rao-run")
+    refused = page.wait_for("(() => { const t = document.getElementById('mc-rao-result').textContent;"
+                            " return t.startsWith('refused') ? t : false })()", what="refusal shown")
+    assert "outside" in refused or "window" in refused, refused
+    page.eval("document.getElementById('mc-rao-window').value = '1:5.5'")
+    page.click("#mc-rao-run")
+    text = page.wait_for("(() => { const t = document.getElementById('mc-rao-result').textContent;"
+                         " return t.includes('RAO, model') ? t : false })()", what="RAO shown")
+    assert "(from the probe)" in text and "deg/m" in text, text
+    page.wait_for("(() => { const u = plotChart(document.getElementById('mc-plot-rao'));"
+                  " return !!u && u.series.length === 3 && u.data.slice(1).every(c => c.filter(v => v !== null).length"
+                  " > 50) })()", what="motion and probe plotted")
+    page.eval("document.getElementById('mc-rao').scrollIntoView({block: 'center'})")
+    page.screenshot(SHOTS / "review-rao.png")
