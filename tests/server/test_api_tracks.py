@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import time
 from collections.abc import Callable
 from typing import Any
 
@@ -13,23 +12,13 @@ from fastapi.testclient import TestClient
 from tankside.server.archive_access import open_archive
 from tankside.server.cli import build_app
 from tankside.sessions.tracks_nc import read_tracks
-from track_helpers import prepared_marker_run, recorded_body_run, run_dir
+from track_helpers import prepared_marker_run, recorded_body_run, run_dir, wait_tracked
 from typer.testing import CliRunner
 
 
 def _archive(client: TestClient) -> Any:
     app: Any = client.app
     return open_archive(app, app.state.station)
-
-
-def _wait_done(c: TestClient, run_id: int, timeout: float = 60.0) -> dict[str, Any]:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        st = c.get(f"/api/runs/{run_id}/tracks/status").json()
-        if st["state"] != "running":
-            return dict(st)
-        time.sleep(0.05)
-    raise AssertionError(f"tracking of run {run_id} did not finish in {timeout} s")
 
 
 @pytest.fixture
@@ -112,7 +101,7 @@ def test_track_decay_power_end_to_end(client: TestClient, as_role: Callable[[str
     assert r.status_code == 202, r.text
     again = tech.post(f"/api/runs/{rid}/tracks", json={})
     assert again.status_code == 409 and "being tracked already" in again.json()["detail"]
-    st = _wait_done(tech, rid)
+    st = wait_tracked(tech, rid)
     assert st["state"] == "done", st
     assert st["done"] == st["total"] == 150 and st["markers"] == 4
     print(f"\ntracking run {rid}: {st['total']} frame pairs (2 × 320×240) in {st['seconds']:.2f} s")

@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import sys
 import tempfile
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -15,13 +14,11 @@ from typing import Any
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
-from station_helpers import PASSWORD, ROLES, login, make_config
+from station_helpers import login
 from tankside.pipeline.flume.body import PitchingBody
-from tankside.server.accounts import add_user
-from tankside.server.app import create_app
 from tankside.server.archive_access import open_archive
 from tankside.sessions.tracks_nc import read_tracks
-from track_helpers import recorded_body_run, run_dir
+from track_helpers import recorded_body_run, run_dir, station_app, track_through_api
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sessions"))
 from test_qtm import write_qtm_3d, write_qtm_6d
@@ -33,20 +30,13 @@ LEAD_3D_S = 0.08
 @pytest.fixture(scope="module")
 def tracked(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[TestClient, int, Path, PitchingBody]]:
     """(anonymous client on the app, run id, run directory, the float's true motion) of a tracked decay run."""
-    app = create_app(make_config(tmp_path_factory.mktemp("compare") / "data"))
-    for role in ROLES:
-        add_user(app.state.station.db, role, role, PASSWORD)
+    app = station_app(tmp_path_factory.mktemp("compare") / "data")
     with TestClient(app) as anon:
         a = open_archive(app, app.state.station)
         rid = recorded_body_run(a, "decay", seconds=6.0, fps=25.0, preroll_s=0.5)
         tech = TestClient(app)
         login(tech, "technician")
-        assert tech.post(f"/api/runs/{rid}/tracks", json={"markers": 4}).status_code == 202
-        end = time.monotonic() + 60
-        while (st := tech.get(f"/api/runs/{rid}/tracks/status").json())["state"] == "running":
-            assert time.monotonic() < end, st
-            time.sleep(0.05)
-        assert st["state"] == "done", st
+        track_through_api(tech, rid)
         d = run_dir(a, rid)
         b = json.loads((d / "run.json").read_text())["rig"]["body"]
         body = PitchingBody(**{**b, "hinge_mm": tuple(b["hinge_mm"]), "markers_mm": tuple(map(tuple, b["markers_mm"]))})

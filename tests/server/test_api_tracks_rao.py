@@ -3,22 +3,16 @@ wave frequency comes from the front probe) and tracked through the API; refusals
 
 from __future__ import annotations
 
-import time
-
 import pytest
 from fastapi.testclient import TestClient
-from station_helpers import PASSWORD, ROLES, login, make_config
-from tankside.server.accounts import add_user
-from tankside.server.app import create_app
+from station_helpers import login
 from tankside.server.archive_access import open_archive
 from tankside.sessions.sim_rig import SimRigSpec
-from track_helpers import recorded_body_run
+from track_helpers import recorded_body_run, station_app, track_through_api
 
 
 def test_rao_of_a_tracked_regular_run(tmp_path_factory: pytest.TempPathFactory) -> None:
-    app = create_app(make_config(tmp_path_factory.mktemp("rao") / "data"))
-    for role in ROLES:
-        add_user(app.state.station.db, role, role, PASSWORD)
+    app = station_app(tmp_path_factory.mktemp("rao") / "data")
     with TestClient(app) as anon:
         a = open_archive(app, app.state.station)
         rid = recorded_body_run(a, "regular", seconds=5.0, fps=50.0, preroll_s=0.5)
@@ -27,12 +21,7 @@ def test_rao_of_a_tracked_regular_run(tmp_path_factory: pytest.TempPathFactory) 
         assert sup.get(f"/api/runs/{rid}/tracks/rao").status_code == 404  # not tracked yet
         tech = TestClient(app)
         login(tech, "technician")
-        assert tech.post(f"/api/runs/{rid}/tracks", json={"markers": 4}).status_code == 202
-        end = time.monotonic() + 60
-        while (st := tech.get(f"/api/runs/{rid}/tracks/status").json())["state"] == "running":
-            assert time.monotonic() < end, st
-            time.sleep(0.05)
-        assert st["state"] == "done", st
+        track_through_api(tech, rid)
         assert anon.get(f"/api/runs/{rid}/tracks/rao").status_code == 401
         r = sup.get(f"/api/runs/{rid}/tracks/rao", params={"window": "2:4.9", "max_points": 100})
         assert r.status_code == 200, r.text

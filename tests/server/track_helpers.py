@@ -88,3 +88,37 @@ def recorded_body_run(archive: Archive, body: str = "decay", seconds: float = 6.
     row = record_sim_run(archive, SimRunRequest(session, None, settings, SimRigSpec(body=body), wavemaker=False))
     assert row.state == "complete", row.reason
     return int(row.id)
+
+
+def wait_tracked(client: Any, run_id: int, timeout: float = 60.0) -> dict[str, Any]:
+    """Poll ``/api/runs/{id}/tracks/status`` until the tracking job is no longer running; its last status."""
+    import time
+
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        st = client.get(f"/api/runs/{run_id}/tracks/status").json()
+        if st["state"] != "running":
+            return dict(st)
+        time.sleep(0.05)
+    raise AssertionError(f"tracking of run {run_id} did not finish in {timeout} s")
+
+
+def station_app(data: Path) -> Any:
+    """A station app on ``data`` with one user per role (password ``station_helpers.PASSWORD``)."""
+    from station_helpers import PASSWORD, ROLES, make_config
+    from tankside.server.accounts import add_user
+    from tankside.server.app import create_app
+
+    app = create_app(make_config(data))
+    for role in ROLES:
+        add_user(app.state.station.db, role, role, PASSWORD)
+    return app
+
+
+def track_through_api(tech: Any, run_id: int, markers: int = 4) -> dict[str, Any]:
+    """Start tracking ``run_id`` as the signed-in technician ``tech`` and wait for it; asserts it finished."""
+    r = tech.post(f"/api/runs/{run_id}/tracks", json={"markers": markers})
+    assert r.status_code == 202, r.text
+    st = wait_tracked(tech, run_id)
+    assert st["state"] == "done", st
+    return st
