@@ -35,6 +35,7 @@ CSRF_HEADER = "x-csrf-token"
 UNSAFE_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 LOGIN_PATH = "/api/login"
 PUBLIC_API = frozenset({"/api/health", LOGIN_PATH})  # the only /api/ paths answered without a session
+MAX_BODY_BYTES = 48 * 2**20  # the largest request body a state change may declare (a 20 MiB QTM export as JSON)
 
 
 @dataclass(frozen=True)
@@ -140,6 +141,10 @@ class SessionCsrfMiddleware(BaseHTTPMiddleware):
                 expected = None  # no session: answered 401 above (or a public path)
             if expected is not None and not (sent and expected and hmac.compare_digest(sent, expected)):
                 return JSONResponse({"detail": "CSRF token missing or wrong"}, status_code=403)
+            declared = request.headers.get("content-length", "")
+            if declared.isdigit() and int(declared) > MAX_BODY_BYTES:  # refused before the body is read
+                return JSONResponse({"detail": f"request body of {int(declared)} bytes exceeds the limit of "
+                                               f"{MAX_BODY_BYTES} bytes"}, status_code=413)
         return await call_next(request)
 
 

@@ -154,3 +154,14 @@ def test_openapi_served(client: TestClient) -> None:
     spec = client.get("/openapi.json").json()
     assert spec["info"]["title"] == "Tankside station"
     assert "/api/health" in spec["paths"] and "/api/estop" in spec["paths"]
+
+
+def test_oversized_request_body_refused_before_reading(client: TestClient) -> None:
+    from tankside.server.auth import MAX_BODY_BYTES
+
+    login(client, "technician")
+    big = b"x" * (MAX_BODY_BYTES + 1)
+    r = client.post("/api/control/take", content=big, headers={"Content-Type": "application/json"})
+    assert r.status_code == 413 and f"{MAX_BODY_BYTES + 1} bytes exceeds the limit" in r.json()["detail"]
+    assert client.app.state.station.lease.holder is None  # type: ignore[attr-defined]
+    assert client.post("/api/control/take", json={}).status_code == 200  # an ordinary body still passes
