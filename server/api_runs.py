@@ -126,11 +126,7 @@ def run_maps(run_id: int, _: Principal = Depends(current_user), a: Archive = Dep
     the RAO map (amplitude / the reference run's amplitude, thesis eq. 3.2) when the run has a reference."""
     import xarray as xr
 
-    r, _n = find_run(a, run_id)
-    p = a.run_dir(r) / "PRODUCTS.nc"
-    if not p.exists():
-        raise HTTPException(404, f"run {run_id} has no analysis products (regular-wave plan needed; "
-                                 "tankside reprocess makes them)")
+    r, p = _products(a, run_id)
     with NC_LOCK, xr.open_dataset(p) as ds:
         amp, phase, eta, t = ds["amplitude"].values, ds["phase"].values, ds["eta"].values, ds["time"].values
         freq = float(ds.attrs.get("freq_hz", 0.0))
@@ -138,15 +134,10 @@ def run_maps(run_id: int, _: Principal = Depends(current_user), a: Archive = Dep
     out: dict[str, Any] = {"freq_hz": freq, "amplitude_mm": _grid(amp), "phase_rad": _grid(phase),
                            "xtz": {"t": [round(float(x), 4) for x in t[::step]],
                                    "eta_mm": _grid(eta[::step, eta.shape[1] // 2, :])}, "rao": None}
-    if r.reference_run_id:
-        ref = a.get_run(r.reference_run_id)
-        rp = a.run_dir(ref) / "PRODUCTS.nc"
-        if rp.exists():
-            with NC_LOCK, xr.open_dataset(rp) as rds:
-                ref_amp = rds["amplitude"].values
-            if ref_amp.shape == amp.shape:
-                with np.errstate(all="ignore"):
-                    out["rao"] = _grid(amp / ref_amp)
+    ref_amp = _reference_amplitude(a, r, amp.shape)
+    if ref_amp is not None:
+        with np.errstate(all="ignore"):
+            out["rao"] = _grid(amp / ref_amp)
     return out
 
 
@@ -169,11 +160,7 @@ def run_map_figure(run_id: int, kind: str, _: Principal = Depends(current_user),
 
     if kind not in MAP_FIGURES:
         raise HTTPException(404, f"map {kind!r} is not one of {', '.join(MAP_FIGURES)}")
-    r, _n = find_run(a, run_id)
-    p = a.run_dir(r) / "PRODUCTS.nc"
-    if not p.exists():
-        raise HTTPException(404, f"run {run_id} has no analysis products (regular-wave plan needed; "
-                                 "tankside reprocess makes them)")
+    r, p = _products(a, run_id)
     with NC_LOCK, xr.open_dataset(p) as ds:
         amp, phase = ds["amplitude"].values, ds["phase"].values
         x0, y0, freq = ds["x0"].values, ds["y0"].values, float(ds.attrs.get("freq_hz", 0.0))
@@ -215,6 +202,16 @@ def _axis(v: np.ndarray, axis: int) -> np.ndarray:
         return m[good[0]] + idx - good[0]
     fit = np.polyval(np.polyfit(good, m[good], 1), idx)  # grid rows/columns are near-evenly spaced
     return np.where(np.isfinite(m), m, fit)
+
+
+def _products(a: Archive, run_id: int) -> tuple[Any, Path]:
+    """(run row, its PRODUCTS.nc path); 404 naming what makes them when the run has none."""
+    r, _n = find_run(a, run_id)
+    p = a.run_dir(r) / "PRODUCTS.nc"
+    if not p.exists():
+        raise HTTPException(404, f"run {run_id} has no analysis products (regular-wave plan needed; "
+                                 "tankside reprocess makes them)")
+    return r, p
 
 
 def _reference_amplitude(a: Archive, r: Any, shape: tuple[int, ...]) -> np.ndarray | None:

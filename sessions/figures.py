@@ -22,7 +22,7 @@ from tankside.pipeline.harmonic import unwrap_phase
 from .errors import ProductError
 
 
-def _save(fig: Figure, path: str | os.PathLike[str]) -> Path:
+def save_figure(fig: Figure, path: str | os.PathLike[str]) -> Path:
     target = Path(path)
     fmt = target.suffix.lower().lstrip(".")
     if fmt not in ("png", "svg"):
@@ -56,7 +56,7 @@ def rao_figure(ds: xr.Dataset, path: str | os.PathLike[str], outline: np.ndarray
     _outline(ax, outline)
     ax.set(xlabel="X along flume (mm)", ylabel="Y across (mm)", aspect="equal",
            title=f"Wave-Surface RAO at {ds.attrs.get('freq_hz', '?')} Hz")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def amplitude_map(x0: np.ndarray, y0: np.ndarray, amplitude_mm: np.ndarray, path: str | os.PathLike[str],
@@ -68,7 +68,7 @@ def amplitude_map(x0: np.ndarray, y0: np.ndarray, amplitude_mm: np.ndarray, path
     _outline(ax, outline)
     ax.set(xlabel="X along flume (mm)", ylabel="Y across (mm)", aspect="equal",
            title="Amplitude" + (f" at {freq_hz:g} Hz" if freq_hz else ""))
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def phase_contours(x0: np.ndarray, y0: np.ndarray, phase: np.ndarray, path: str | os.PathLike[str],
@@ -79,7 +79,7 @@ def phase_contours(x0: np.ndarray, y0: np.ndarray, phase: np.ndarray, path: str 
     ax.clabel(cs, fontsize=7, fmt="%.1f")
     _outline(ax, outline)
     ax.set(xlabel="X along flume (mm)", ylabel="Y across (mm)", aspect="equal", title="Phase contours (rad)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def xtz_figure(x_mm: np.ndarray, t_s: np.ndarray, eta_tc: np.ndarray, path: str | os.PathLike[str],
@@ -92,7 +92,7 @@ def xtz_figure(x_mm: np.ndarray, t_s: np.ndarray, eta_tc: np.ndarray, path: str 
     fig.colorbar(m, ax=ax, label="η (mm)")
     ax.set(xlabel="X along flume (mm)", ylabel="time (s)", title=f"XTZ slice, row {row}" if row is not None
            else "XTZ slice")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def time_histories(t_s: np.ndarray, series: dict[str, np.ndarray], path: str | os.PathLike[str]) -> Path:
@@ -102,7 +102,7 @@ def time_histories(t_s: np.ndarray, series: dict[str, np.ndarray], path: str | o
         ax.plot(t_s, v, lw=1, label=label)
     ax.set(xlabel="time (s)", ylabel="η (mm)", title="Time histories")
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def spectrum_figure(f_hz: np.ndarray, s: np.ndarray, path: str | os.PathLike[str],
@@ -114,4 +114,4 @@ def spectrum_figure(f_hz: np.ndarray, s: np.ndarray, path: str | os.PathLike[str
         ax.plot(f_hz, reference, "--", label="reference")
     ax.set(xlabel="frequency (Hz)", ylabel="S (mm²/Hz)", title="Spectrum")
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from ..pipeline.motion_compare import Comparison
 from ..pipeline.wec import DecayResult
-from .figures import _save, plt
+from .figures import plt, save_figure
 
 Array = NDArray[np.float64]
 
@@ -45,7 +45,7 @@ def comparison_figure(res: Comparison, path: str | os.PathLike[str], unit: str, 
     ax[2].set_xlabel("time (s)")
     ax[2].set_title(f"RMSE {res.rmse:.4g} {unit} (eq. 4.7), {res.n_samples} samples")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def decay_figure(t_s: Array, x: Array, res: DecayResult, path: str | os.PathLike[str], label: str) -> Path:
@@ -58,7 +58,7 @@ def decay_figure(t_s: Array, x: Array, res: DecayResult, path: str | os.PathLike
                  f"f_d {res.damped_frequency_hz:.4f} Hz")
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def rao_curves(rows: list[dict[str, Any]], path: str | os.PathLike[str]) -> Path:
@@ -76,7 +76,7 @@ def rao_curves(rows: list[dict[str, Any]], path: str | os.PathLike[str]) -> Path
         a.legend(fontsize=8)
         a.grid(alpha=0.3)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def power_figure(t_s: Array, p_w: Array, summary: dict[str, Any], path: str | os.PathLike[str]) -> Path:
@@ -90,4 +90,4 @@ def power_figure(t_s: Array, p_w: Array, summary: dict[str, Any], path: str | os
                  f"peak {summary['max_power_full_w']:.4g} W")
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import shutil
 from collections.abc import Callable
 
 import numpy as np
@@ -16,11 +14,7 @@ GAIN = 187.5  # ADC counts per mm of the simulated probe
 
 
 @pytest.fixture
-def tech(client: TestClient, as_role: Callable[[str], TestClient]) -> TestClient:
-    if shutil.which("g++") is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail("g++ missing: docker/system-deps.sh installs it")
-        pytest.skip("g++ not installed")
+def tech(client: TestClient, as_role: Callable[[str], TestClient], simulator: None) -> TestClient:
     # 316 s of routine in simulated time, about 0.6 s of wall time
     client.app.state.board_sim = SimOptions(speed=500.0, probe_gain=GAIN, probe_offset=30000.0)
     t = as_role("technician")

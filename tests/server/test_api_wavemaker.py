@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import shutil
 from collections.abc import Callable
 
 import numpy as np
@@ -19,14 +17,6 @@ REGULAR = {"type": "regular", "freq_hz": 2.0, "amp_mm": 1.5, "cycles": 3}
 SHORT = {"type": "regular", "freq_hz": 0.5, "amp_mm": 0.5, "cycles": 2}  # 2000 steps, 4 s simulated
 LONG = {"type": "regular", "freq_hz": 0.5, "amp_mm": 0.5, "cycles": 30}  # 30000 steps, 60 s simulated
 OVER = {"type": "regular", "freq_hz": 4.0, "amp_mm": 5.0, "cycles": 2}  # peak speed 126 mm/s > 100 mm/s
-
-
-@pytest.fixture(scope="module")
-def simulator() -> None:
-    if shutil.which("g++") is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail("g++ missing: docker/system-deps.sh installs it")
-        pytest.skip("g++ not installed")
 
 
 @pytest.fixture

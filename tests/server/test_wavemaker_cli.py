@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 
 import pytest
 from tankside.server.cli import build_app
@@ -13,14 +12,6 @@ from typer.testing import CliRunner
 
 def _run(args: list[str]):
     return CliRunner().invoke(build_app(), args)
-
-
-@pytest.fixture(scope="module")
-def simulator() -> None:
-    if shutil.which("g++") is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail("g++ missing: docker/system-deps.sh installs it")
-        pytest.skip("g++ not installed")
 
 
 def test_plan_then_run_on_sim(tmp_path, simulator) -> None:

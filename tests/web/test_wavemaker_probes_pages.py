@@ -8,8 +8,6 @@ probe and accepts the fit.  Screenshots go to ``build/screenshots/`` (git-ignore
 from __future__ import annotations
 
 import json
-import os
-import shutil
 from collections.abc import Iterator
 from typing import Any
 
@@ -26,11 +24,7 @@ GAIN = 200.0  # simulated probe, ADC counts per mm
 
 
 @pytest.fixture(scope="module")
-def station(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, str]]:
-    if shutil.which("g++") is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail("g++ missing: docker/system-deps.sh installs it")
-        pytest.skip("g++ not installed")
+def station(tmp_path_factory: pytest.TempPathFactory, simulator: None) -> Iterator[tuple[Any, str]]:
     port = _free_port()
     cfg = parse_config({"station": {"data_dir": str(tmp_path_factory.mktemp("wm")), "viser": False, "port": port}},
                        "browser-test")
