@@ -16,6 +16,7 @@ from ..pipeline.markers import MarkerTracks, marker_distance
 from ..pipeline.rigid_body import rigid_body_poses
 from ..sessions.errors import SessionsError
 from ..sessions.wec_traces import Trace, from_tracks
+from .values import parse_window
 
 QUANTITIES = ("pitch", "roll", "yaw", "distance", "x", "y", "z")
 
@@ -100,12 +101,13 @@ def decay_response(tr: MarkerTracks, quantity: str, marker: int, inertia: float 
 
 
 def _window(text: str | None) -> tuple[float, float] | None:
-    if not text:
-        return None
     try:
-        a, b = (float(v) for v in text.split(":"))
-    except ValueError:
-        raise HTTPException(422, f"window {text!r} must read t0:t1 in seconds, e.g. 1:4") from None
+        win = parse_window(text)
+    except ValueError as exc:
+        raise HTTPException(422, str(exc)) from None
+    if win is None:
+        return None
+    a, b = win
     if not (np.isfinite(a) and np.isfinite(b) and a < b):
         raise HTTPException(422, f"window {text!r} s must be finite with t0 < t1")
     return a, b

@@ -15,6 +15,8 @@ from tankside.pipeline.errors import PipelineError
 from tankside.sessions import wave_analysis as core
 from tankside.sessions.errors import SessionsError
 
+from ..values import parse_window
+
 
 def _fail(exc: Exception) -> typer.Exit:
     typer.echo(f"error: {exc}", err=True)
@@ -22,13 +24,10 @@ def _fail(exc: Exception) -> typer.Exit:
 
 
 def _parse_window(text: str | None) -> tuple[float, float] | None:
-    if text is None:
-        return None
     try:
-        a, b = text.split(":")
-        return float(a), float(b)
+        return parse_window(text)
     except ValueError as exc:
-        raise PipelineErrorText(f"window {text!r} must read t0:t1 in seconds, e.g. 1.5:4.0") from exc
+        raise PipelineErrorText(str(exc)) from None
 
 
 class PipelineErrorText(PipelineError):

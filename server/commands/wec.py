@@ -15,6 +15,7 @@ import typer
 
 from ...pipeline.errors import PipelineError
 from ...sessions.errors import SessionsError
+from ..values import parse_window
 
 if TYPE_CHECKING:
     from ...pipeline.markers import MarkerTracks
@@ -33,13 +34,10 @@ def _fail(message: str) -> typer.Exit:
 
 
 def _window(text: str | None) -> tuple[float, float] | None:
-    if text is None:
-        return None
     try:
-        a, b = text.split(":")
-        return float(a), float(b)
-    except ValueError:
-        raise _fail(f"--window {text!r} must read t0:t1 in seconds, e.g. 10:30") from None
+        return parse_window(text, "--window")
+    except ValueError as exc:
+        raise _fail(str(exc)) from None
 
 
 def _pair(text: str) -> tuple[int, int]:
