@@ -141,11 +141,15 @@ class LiveCameras:
                 except Exception:  # stopped by the e-stop or closed: wait for re-arm
                     self._stop.wait(0.5)
                     continue
-            f = cam.grab(0.5)
-            if f is None:
+            try:
+                f = cam.grab(0.5)
+                if f is None:
+                    continue
+                while (newer := cam.grab(0.0)) is not None:  # preview the newest frame: never queue up latency
+                    f = newer
+            except CameraError:  # acquisition stopped under us (close, e-stop, a run taking the camera)
+                self._stop.wait(0.05)
                 continue
-            while (newer := cam.grab(0.0)) is not None:  # preview the newest frame: never queue up latency
-                f = newer
             try:
                 newer = self._publish(p, f)
                 if newer is not None:  # it went stale while we worked on it: show the newer one instead

@@ -39,3 +39,41 @@ def test_station_close_stops_the_preview_threads(tmp_path: Path) -> None:
     assert app.state.station._live_cameras is None
     assert all(cam.state.value == "closed" for cam in live.cameras.values())
     assert [t.name for t in _ours() if t not in before] == []
+
+
+def test_a_preview_worker_survives_acquisition_stopped_under_it() -> None:
+    """A GenICam camera's grab raises once its acquisition is stopped (close, e-stop, a run taking it); the preview
+    worker must wait for re-arm, not die with an exception in its thread."""
+    from tankside.drivers.errors import CameraError
+    from tankside.server.camera_live import LiveCameras
+
+    live = LiveCameras(["cam0", "cam1"])
+    try:
+        cam = live.cameras["cam0"]
+        plain = cam.grab
+        raised = served = 0
+
+        def strict_grab(timeout_s: float = 1.0):  # type: ignore[no-untyped-def]
+            nonlocal raised, served
+            if not cam.acquiring:  # as AravisCamera.grab does
+                raised += 1
+                raise CameraError("cam0: not acquiring; call start() first")
+            f = plain(timeout_s)
+            if f is not None:
+                served += 1
+                if served % 3 == 0:  # stopped right after a frame came: the worker's next grab finds it stopped
+                    cam.stop_acquisition()
+            return f
+
+        cam.grab = strict_grab  # type: ignore[method-assign]
+        p = live.previews["cam0"]
+        end = time.monotonic() + 20
+        while raised < 5:  # stopped under the worker five times
+            assert time.monotonic() < end, (raised, served)
+            time.sleep(0.05)
+        worker = next(t for t in live.threads() if t.name == "preview-cam0")
+        seq = p.latest()[0]
+        got, _, _ = p.wait_newer(seq, timeout_s=10)
+        assert worker.is_alive() and got > seq, (worker.is_alive(), seq, got, raised)
+    finally:
+        live.close()
