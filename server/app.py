@@ -13,7 +13,8 @@ from fastapi import FastAPI
 
 from ..drivers.registry import DeviceRegistry
 from . import api_auth, api_control, api_probes, api_records, api_wavemaker, live, pages, viser_proxy
-from .auth import SessionCsrfMiddleware
+from .auth import MAX_BODY_BYTES, SessionCsrfMiddleware
+from .body_limit import BodyLimitMiddleware
 from .config import RigConfig
 from .station import Station, version
 
@@ -43,6 +44,7 @@ def create_app(config: RigConfig | None = None, registry: DeviceRegistry | None 
     )
     app.state.station = station
     app.add_middleware(SessionCsrfMiddleware, db=station.db)
+    app.add_middleware(BodyLimitMiddleware, limit=MAX_BODY_BYTES)  # outermost: counts chunked bodies too
     app.include_router(__import__("tankside.server.api_cameras", fromlist=["router"]).router)  # Setup: cameras
     app.include_router(__import__("tankside.server.api_camera_presets", fromlist=["router"]).router)  # presets
     app.include_router(api_wavemaker.router)

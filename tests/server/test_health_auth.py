@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
+from pathlib import Path
 
 from fastapi.testclient import TestClient
 from httpx import Response
@@ -165,3 +167,54 @@ def test_oversized_request_body_refused_before_reading(client: TestClient) -> No
     assert r.status_code == 413 and f"{MAX_BODY_BYTES + 1} bytes exceeds the limit" in r.json()["detail"]
     assert client.app.state.station.lease.holder is None  # type: ignore[attr-defined]
     assert client.post("/api/control/take", json={}).status_code == 200  # an ordinary body still passes
+
+
+def _chunks(total: int, size: int = 2**20) -> Iterator[bytes]:
+    sent = 0
+    while sent < total:
+        n = min(size, total - sent)
+        yield b" " * n
+        sent += n
+
+
+def test_a_chunked_body_over_the_limit_is_refused_as_it_streams(client: TestClient) -> None:
+    """No Content-Length (chunked transfer): the body is counted as it arrives; 413, and nothing changes."""
+    from tankside.server.auth import MAX_BODY_BYTES
+
+    login(client, "technician")
+    r = client.post("/api/control/take", content=_chunks(MAX_BODY_BYTES + 1),
+                    headers={"Content-Type": "application/json"})
+    assert "content-length" not in {k.lower() for k in r.request.headers}  # really sent chunked
+    assert r.status_code == 413 and f"limit of {MAX_BODY_BYTES} bytes" in r.json()["detail"], r.text
+    assert client.app.state.station.lease.holder is None  # type: ignore[attr-defined]
+    r = client.post("/api/control/take", content=_chunks(2, 1), headers={"Content-Type": "application/json"})
+    assert r.status_code == 422  # a small chunked body is read and judged as usual ("  " is not JSON)
+
+
+def test_a_chunked_body_over_the_limit_is_refused_by_the_real_server(tmp_path: Path) -> None:
+    """The same through uvicorn on loopback, streamed in 1 MiB chunks by ``requests``."""
+    import requests
+    from live_server import LiveServer
+    from station_helpers import make_config
+    from tankside.server.accounts import add_user
+    from tankside.server.app import create_app
+    from tankside.server.auth import MAX_BODY_BYTES
+
+    app = create_app(make_config(tmp_path / "data"))
+    add_user(app.state.station.db, "technician", "technician", PASSWORD)
+    server = LiveServer(app, log_level="critical")
+    server.start()
+    try:
+        s = requests.Session()
+        csrf = s.get(f"{server.base}/api/login").json()["csrf"]
+        me = s.post(f"{server.base}/api/login", json={"name": "technician", "password": PASSWORD},
+                    headers={"X-CSRF-Token": csrf}).json()
+        s.headers["X-CSRF-Token"] = me["csrf"]
+        r = s.post(f"{server.base}/api/control/take", data=_chunks(MAX_BODY_BYTES + 2**20),
+                   headers={"Content-Type": "application/json"})
+        assert r.request.headers.get("Transfer-Encoding") == "chunked"
+        assert r.status_code == 413 and f"limit of {MAX_BODY_BYTES} bytes" in r.json()["detail"], r.text
+        assert app.state.station.lease.holder is None
+        assert s.post(f"{server.base}/api/control/take", json={}).status_code == 200
+    finally:
+        server.stop()

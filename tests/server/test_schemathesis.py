@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import os
 import re
-import socket
-import threading
 import time
 from collections import Counter
 from collections.abc import Iterator
@@ -32,9 +30,9 @@ from typing import Any
 import pytest
 import requests
 import schemathesis
-import uvicorn
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
+from live_server import LiveServer
 from schemathesis import GenerationMode
 from station_helpers import PASSWORD, make_config
 from tankside.pipeline import step_schedule, waveforms
@@ -58,12 +56,6 @@ VALID_BODIES = {
 LAST = [("POST", "/api/control/release"), ("POST", "/api/estop"), ("POST", "/api/login"), ("POST", "/api/logout")]
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 @dataclass
 class Live:
     """One station under uvicorn in a thread, at ``base``."""
@@ -81,17 +73,10 @@ def live(tmp_path: Path) -> Iterator[Live]:
         data / "plans" / "PLAN.csv")
     app = create_app(make_config(data))
     add_user(app.state.station.db, "technician", "technician", PASSWORD)
-    port = _free_port()
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="critical", lifespan="on"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    end = time.monotonic() + 20
-    while not server.started:
-        assert thread.is_alive() and time.monotonic() < end, "uvicorn did not start"
-        time.sleep(0.05)
-    yield Live(f"http://127.0.0.1:{port}", app, data)
-    server.should_exit = True
-    thread.join(20)
+    server = LiveServer(app, log_level="critical")
+    server.start()
+    yield Live(server.base, app, data)
+    server.stop()
 
 
 def _operations(base: str) -> list[Any]:

@@ -13,10 +13,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from cdp import Browser, require_chromium
+from live_server import LiveServer
+from live_server import free_port as _free_port
 from tankside.server.accounts import add_user
 from tankside.server.app import create_app
 from tankside.server.config import parse_config
-from test_browser import LiveServer, _free_port, sign_in
+from test_browser import sign_in
 
 
 def main(seconds: float = 10.0) -> None:

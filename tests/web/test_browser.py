@@ -5,8 +5,6 @@ Screenshots go to ``build/screenshots/`` (git-ignored).
 
 from __future__ import annotations
 
-import socket
-import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -15,8 +13,9 @@ from typing import Any
 
 import numpy as np
 import pytest
-import uvicorn
 from cdp import Browser, Page
+from live_server import LiveServer
+from live_server import free_port as _free_port
 from tankside.drivers.base import DeviceState
 from tankside.server.accounts import add_user
 from tankside.server.app import create_app
@@ -33,36 +32,6 @@ PAGES = {
     "review": "Review",
     "view3d": "3D view",
 }
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-class LiveServer:
-    """The station under uvicorn in a thread; ``stop()``/``start()`` simulate a dropped link."""
-
-    def __init__(self, app: Any, port: int) -> None:
-        self.app, self.port = app, port
-        self.server: uvicorn.Server | None = None
-        self.thread: threading.Thread | None = None
-
-    def start(self) -> None:
-        cfg = uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning", lifespan="on")
-        self.server = uvicorn.Server(cfg)
-        self.thread = threading.Thread(target=self.server.run, daemon=True)
-        self.thread.start()
-        end = time.monotonic() + 20
-        while not self.server.started:
-            assert time.monotonic() < end, "uvicorn did not start"
-            time.sleep(0.05)
-
-    def stop(self) -> None:
-        assert self.server is not None and self.thread is not None
-        self.server.should_exit = True
-        self.thread.join(20)
 
 
 @contextmanager

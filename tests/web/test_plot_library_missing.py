@@ -10,11 +10,13 @@ from typing import Any
 
 import pytest
 from cdp import Browser, require_chromium
+from live_server import LiveServer
+from live_server import free_port as _free_port
 from tankside.server import pages
 from tankside.server.accounts import add_user
 from tankside.server.app import create_app
 from tankside.server.config import parse_config
-from test_browser import PASSWORD, SHOTS, LiveServer, _free_port, sign_in
+from test_browser import PASSWORD, SHOTS, sign_in
 
 
 @pytest.fixture
