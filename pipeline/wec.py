@@ -203,12 +203,22 @@ def pto_damping(results: dict[str, DecayResult], reference: str) -> dict[str, di
 # --- regular waves ----------------------------------------------------------------------------
 def response_amplitude(t_s: Array, x: Array, freq_hz: float, window: tuple[float, float] | None = None) -> float:
     """Amplitude (units of x) of the harmonic at ``freq_hz`` over ``window`` (s), by least squares."""
+    return harmonic_amplitude_share(t_s, x, freq_hz, window)[0]
+
+
+def harmonic_amplitude_share(t_s: Array, x: Array, freq_hz: float,
+                             window: tuple[float, float] | None = None) -> tuple[float, float]:
+    """Amplitude A (units of x) of the harmonic at ``freq_hz`` over ``window`` (s), and the share of the trace's
+    variance about its mean that it explains, (A²/2) / (A²/2 + r²) with r the fit's RMS residual: near 1 for a
+    regular wave, near 0 for still water, noise or a free decay."""
     t, v = finite_trace(t_s, x)
     try:
         fit = harmonic_fit(v.reshape(-1, 1, 1), t, freq_hz, window)
     except AnalysisError as exc:
         raise WecError(str(exc)) from exc
-    return float(fit.amplitude[0, 0])
+    a, r = float(fit.amplitude[0, 0]), float(fit.fit_residual[0, 0])
+    power = 0.5 * a * a
+    return a, (power / (power + r * r) if power + r * r > 0 else 0.0)
 
 
 def dominant_frequency(t_s: Array, x: Array, fmin_hz: float = 0.0) -> float:

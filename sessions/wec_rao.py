@@ -9,7 +9,8 @@ divided by λ and a mm/m RAO is unchanged.
 
 A recorded run supplies a test by itself (:func:`run_test`): its ``tracks.nc`` (Review page or
 ``tankside wec track``), the probe samples in its journal, the plan frequency in run.json and its campaign
-factors as the configuration.
+factors as the configuration.  A free-decay run is refused, and so is any test whose probe is not a regular
+wave at the frequency (the harmonic explains under :data:`MIN_WAVE_SHARE` of its variance).
 """
 
 from __future__ import annotations
@@ -22,10 +23,12 @@ from typing import Any
 import numpy as np
 
 from ..pipeline.errors import WecError
-from ..pipeline.wec import dominant_frequency, response_amplitude
+from ..pipeline.wec import dominant_frequency, harmonic_amplitude_share, response_amplitude
 from .errors import ProductError
 from .run_tracks import TRACKS_FILE
 from .wec_traces import Trace, from_tracks
+
+MIN_WAVE_SHARE = 0.5  # of the probe's variance the wave harmonic must explain: below it, there is no regular wave
 
 
 @dataclass
@@ -53,9 +56,14 @@ def rao_row(test: RaoTest, window: tuple[float, float] | None = None, scale: flo
         if not f > 0:
             raise WecError(f"wave frequency {f} Hz must be > 0 Hz")
         motion_amp = response_amplitude(test.motion.t_s, test.motion.values, f, window)
-        wave_mm = response_amplitude(test.probe.t_s, test.probe.values, f, window)
+        wave_mm, share = harmonic_amplitude_share(test.probe.t_s, test.probe.values, f, window)
     except WecError as exc:
         raise ProductError(f"{test.name}: {exc}") from None
+    if share < MIN_WAVE_SHARE:
+        raise ProductError(f"{test.name}: probe {test.probe.name} is not a regular wave at {f:.4g} Hz: the harmonic "
+                           f"fit explains {100 * share:.1f} % of its variance (an RAO needs at least "
+                           f"{100 * MIN_WAVE_SHARE:.0f} %); is it a free-decay or irregular-wave test, or is the "
+                           "window before the waves arrive?")
     if not wave_mm > 0:
         raise ProductError(f"{test.name}: incoming wave amplitude {wave_mm:.4g} mm must be > 0 mm")
     rao = motion_amp / (wave_mm / 1000.0)
@@ -98,6 +106,10 @@ def run_test(run_dir: str | Path, quantity: str | None = None, probe: str | None
     if k < 0:
         raise ProductError(f"{name or d}: no probe {probe!r} (has {names})")
     meta = json.loads((d / "run.json").read_text()) if (d / "run.json").is_file() else {}
+    body = (meta.get("rig") or {}).get("body") or {}
+    if body.get("motion") == "decay":
+        raise ProductError(f"{name or d}: a free-decay run (run.json rig.body.motion = decay) has no regular-wave "
+                           "response; its RAO is meaningless. Use the free-decay analysis (tankside wec decay)")
     freq = (meta.get("rig") or {}).get("wave_freq_hz")
     return RaoTest(name=name or str(d), motion=from_tracks(read_tracks(tracks), quantity, zero=zero),
                    probe=Trace(table[:, 0], table[:, 1 + k], "mm", names[k]),

@@ -146,6 +146,8 @@ def test_track_decay_power_end_to_end(client: TestClient, as_role: Callable[[str
     for params, words in cases:
         bad = sup.get(f"/api/runs/{rid}/tracks/power", params=params)
         assert bad.status_code == 422 and words in bad.json()["detail"], (params, bad.text)
+    bad = sup.get(f"/api/runs/{rid}/tracks/rao")  # a free decay has no regular-wave response
+    assert bad.status_code == 422 and "free-decay run" in bad.json()["detail"], bad.text
 
 
 def test_cli_tracks_an_archived_run(client: TestClient, body_run: tuple[int, dict[str, Any]]) -> None:

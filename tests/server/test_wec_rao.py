@@ -73,3 +73,22 @@ def test_rao_refusals(tmp_path: Path) -> None:
     assert bad.exit_code == 2 and "probe trace is in deg" in bad.output
     bad = _cli("wec", "rao", "--run", "3", "--data", tmp_path / "none")
     assert bad.exit_code == 2 and "no run archive" in bad.output
+
+
+def test_rao_refused_without_a_regular_wave(tmp_path: Path) -> None:
+    """Still water (probe noise only) or a free decay: the harmonic explains too little of the probe to be a wave."""
+    rng = np.random.default_rng(9)
+    t = np.arange(0, 20, 0.01)
+    pitch = _csv(tmp_path / "pitch.csv", t, "pitch_deg", 3.0 * np.exp(-0.3 * t) * np.cos(2 * np.pi * 1.2 * t))
+    still = _csv(tmp_path / "still.csv", t, "front_mm", rng.normal(0, 0.02, t.size))
+    bad = _cli("wec", "rao", pitch, "--probe", still, "--freq", "1.2")
+    assert bad.exit_code == 2 and "is not a regular wave at 1.2 Hz" in bad.output, bad.output
+    assert "an RAO needs at least 50 %" in bad.output
+    bad = _cli("wec", "rao", pitch, "--probe", still)  # the probe's own dominant frequency: still noise
+    assert bad.exit_code == 2 and "is not a regular wave" in bad.output, bad.output
+    late = np.where(t > 15, 2.0 * np.sin(2 * np.pi * 1.2 * t), 0.0) + rng.normal(0, 0.02, t.size)
+    front = _csv(tmp_path / "late.csv", t, "front_mm", late)
+    bad = _cli("wec", "rao", pitch, "--probe", front, "--freq", "1.2", "--window", "2:12")  # before the waves
+    assert bad.exit_code == 2 and "is not a regular wave" in bad.output, bad.output
+    ok = _cli("wec", "rao", pitch, "--probe", front, "--freq", "1.2", "--window", "15.5:19.5", "--json")
+    assert ok.exit_code == 0, ok.output
