@@ -68,6 +68,9 @@ def wait_run_finished(page: Page) -> str:
 
 
 def take_control(page: Page, name: str = "technician") -> None:
+    """Take control with the header button (it toggles: nothing is clicked when ``name`` holds it already)."""
+    if page.eval("document.getElementById('control-state').textContent") == f"Control: {name}":
+        return
     page.click("#control-button")
     page.wait_for(f"document.getElementById('control-state').textContent === 'Control: {name}'", what="control")
 

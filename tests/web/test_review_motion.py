@@ -210,25 +210,39 @@ def test_compare_with_a_qtm_6d_export(browser: Browser, station: tuple[Any, str]
 
 
 def test_rao_panel(browser: Browser, station: tuple[Any, str]) -> None:
-    """The RAO sub-panel on a tracked decay run (no plan): the frequency comes from the front probe, both traces are
-    plotted, and a refusal (a window outside the record) is shown in words."""
+    """The RAO sub-panel: on the tracked free-decay run it refuses (no regular-wave response); on a regular-wave float
+    run recorded and tracked here (no plan) the frequency comes from the front probe, both traces are plotted, and
+    a window outside the record is refused in words."""
     app, base = station
     page = browser.new_page()
     sign_in(page, base, "technician")
-    rid = _tracked_run(page, app)
-    page.eval(f"document.getElementById('rv-run').value = '{rid}'; location.hash = '#review'")
-    page.click("#rv-open")
-    page.wait_for("!document.getElementById('mc-results').hidden", timeout=30, what="tracks shown")
-    page.eval("document.getElementById('mc-rao-window').value = '0:99'")
-    page.click("#mc-rao-run")
-    refused = page.wait_for("(() => { const t = document.getElementById('mc-rao-result').textContent;"
-                            " return t.startsWith('refused') ? t : false })()", what="refusal shown")
+
+    def rao(rid: int, motion: str, window: str, words: str) -> str:
+        page.eval(f"document.getElementById('rv-run').value = '{rid}'; location.hash = '#review'")
+        page.click("#rv-open")
+        page.wait_for(f"document.getElementById('mc-status').textContent.includes('Simulated float ({motion};')"
+                      " && !document.getElementById('mc-results').hidden", timeout=30, what=f"{motion} run's tracks")
+        page.eval(f"document.getElementById('mc-rao-window').value = '{window}';"
+                  " document.getElementById('mc-rao-result').textContent = ''")
+        page.click("#mc-rao-run")
+        return str(page.wait_for("(() => { const t = document.getElementById('mc-rao-result').textContent;"
+                                 f" return t.includes({json.dumps(words)}) ? t : false }})()", what=words))
+
+    decay = _tracked_run(page, app)
+    text = rao(decay, "decay", "", "refused")
+    assert "free-decay run" in text, text
+    take_control(page)
+    rid = _record(page, "regular", "raw", "5", "50")
+    st = page.eval(f"api('POST', '/api/runs/{rid}/tracks', {{}}).then(r => r.status)")
+    assert st == 202, st
+    page.wait_for(f"fetch('/api/runs/{rid}/tracks/status').then(r => r.json()).then(s => s.state === 'done')",
+                  timeout=60, what="tracked")
+    refused = rao(rid, "regular", "0:99", "refused")
     assert "outside" in refused or "window" in refused, refused
-    page.eval("document.getElementById('mc-rao-window').value = '1:5.5'")
-    page.click("#mc-rao-run")
-    text = page.wait_for("(() => { const t = document.getElementById('mc-rao-result').textContent;"
-                         " return t.includes('RAO, model') ? t : false })()", what="RAO shown")
+    text = rao(rid, "regular", "2:4.9", "RAO, model")
     assert "(from the probe)" in text and "deg/m" in text, text
+    value = float(re.search(r"RAO, model([0-9.]+) deg/m", text).group(1))  # type: ignore[union-attr]
+    assert value == pytest.approx(2000.0, rel=0.01), text  # SimRigSpec.BODY_RAO_DEG_PER_MM × 1000
     page.wait_for("(() => { const u = plotChart(document.getElementById('mc-plot-rao'));"
                   " return !!u && u.series.length === 3 && u.data.slice(1).every(c => c.filter(v => v !== null).length"
                   " > 50) })()", what="motion and probe plotted")
