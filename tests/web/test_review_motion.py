@@ -131,15 +131,22 @@ def test_click_pairs_track_decay_power(browser: Browser, station: tuple[Any, str
 
 
 def _tracked_run(page: Page, app: Any) -> int:
-    """A run of this station with marker tracks: the one the test above tracked, else one recorded and tracked now."""
+    """A free-decay run of this station with marker tracks: the one the test above tracked, else one recorded now."""
     from tankside.server.archive_access import open_archive
 
     a = open_archive(app, app.state.station)
     for r, _session in a.runs(state="complete"):
-        if (a.run_dir(r) / "tracks.nc").exists():
+        d = a.run_dir(r)
+        body = (json.loads((d / "run.json").read_text()).get("rig") or {}).get("body") or {}
+        if (d / "tracks.nc").exists() and body.get("motion") == "decay":
             return int(r.id)
+    return _record_and_track(page, "decay", "6", "25")
+
+
+def _record_and_track(page: Page, scene: str, duration: str, fps: str) -> int:
+    """Record a float run from the Record page and track it through the API (automatic first-pair match)."""
     take_control(page)
-    rid = _record(page, "decay", "raw", "6", "25")
+    rid = _record(page, scene, "raw", duration, fps)
     st = page.eval(f"api('POST', '/api/runs/{rid}/tracks', {{}}).then(r => r.status)")
     assert st == 202, st
     page.wait_for(f"fetch('/api/runs/{rid}/tracks/status').then(r => r.json()).then(s => s.state === 'done')",
@@ -231,12 +238,7 @@ def test_rao_panel(browser: Browser, station: tuple[Any, str]) -> None:
     decay = _tracked_run(page, app)
     text = rao(decay, "decay", "", "refused")
     assert "free-decay run" in text, text
-    take_control(page)
-    rid = _record(page, "regular", "raw", "5", "50")
-    st = page.eval(f"api('POST', '/api/runs/{rid}/tracks', {{}}).then(r => r.status)")
-    assert st == 202, st
-    page.wait_for(f"fetch('/api/runs/{rid}/tracks/status').then(r => r.json()).then(s => s.state === 'done')",
-                  timeout=60, what="tracked")
+    rid = _record_and_track(page, "regular", "5", "50")
     refused = rao(rid, "regular", "0:99", "refused")
     assert "outside" in refused or "window" in refused, refused
     text = rao(rid, "regular", "2:4.9", "RAO, model")
