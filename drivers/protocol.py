@@ -100,6 +100,7 @@ class ConfigKey(enum.IntEnum):
     LED_MS_BITS = 16
     LED_S_BITS = 17
     TIMER_CLK_HZ = 18
+    BOARD_MAX_STEP_RATE_HZ = 19  # read-only: the board's own ceiling (0: none)
 
 
 def crc16_ccitt(data: bytes, crc: int = 0xFFFF) -> int:

@@ -228,6 +228,13 @@ class SerialLink:
             raise CommandRefused(f"board refused {key.name} = {value}: {p.Result(exc.result).name}",
                                  exc.result) from None
 
+    def get_config(self, key: p.ConfigKey) -> int:
+        """The board's value of ``key`` (CommandRefused when this firmware does not know it)."""
+        data = self.request(p.Cmd.GET_CONFIG, struct.pack("<B", int(key)))
+        if len(data) != 4:
+            raise ProtocolError(f"GET_CONFIG {key.name}: {len(data)} data bytes, expected 4")
+        return int(struct.unpack("<i", data)[0])
+
     def status(self) -> p.Status:
         return p.Status.unpack(self.request(p.Cmd.STATUS))
 

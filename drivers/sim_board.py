@@ -45,6 +45,7 @@ class SimOptions:
     steps_per_mm: float = 500.0
     switch_mm: float = -5.0
     step_log: str | None = None
+    board_max_step_rate_hz: int = 0  # a board that cannot step faster (0: no ceiling), as the AVR port's 15 kHz
 
     def argv(self) -> list[str]:
         args = ["--speed", repr(self.speed), "--probe-gain", repr(self.probe_gain),
@@ -53,6 +54,8 @@ class SimOptions:
                 "--switch-mm", repr(self.switch_mm)]
         if self.step_log:
             args += ["--step-log", self.step_log]
+        if self.board_max_step_rate_hz:
+            args += ["--board-max-step-rate", str(int(self.board_max_step_rate_hz))]
         return args
 
 

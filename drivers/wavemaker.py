@@ -12,7 +12,7 @@ import math
 import struct
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -54,7 +54,7 @@ class RunReport:
     trigger: TriggerTiming | None
 
 
-def check_plan(plan: StepPlan, rig: WavemakerRig) -> None:
+def check_plan(plan: StepPlan, rig: WavemakerRig, rate_what: str = "step rate") -> None:
     """Refuse a plan (read from a file, say) that does not fit this rig, before anything is sent."""
     if not math.isclose(plan.step_mm, rig.step_mm, rel_tol=1e-12):
         raise PlanLimitError("microstepping", plan.step_mm, rig.step_mm, "mm/step", 0.0,
@@ -66,7 +66,7 @@ def check_plan(plan: StepPlan, rig: WavemakerRig) -> None:
     if fast.size:
         i = int(fast[0])
         raise PlanLimitError("max_step_rate_hz", 1e6 / plan.interval_us[i], rig.max_step_rate_hz, "Hz",
-                             float(plan.t_us[i] - plan.interval_us[i] * (plan.steps[i] - 1)) / 1e6, "step rate")
+                             float(plan.t_us[i] - plan.interval_us[i] * (plan.steps[i] - 1)) / 1e6, rate_what)
     pos_mm = plan.position_steps * plan.step_mm
     for name, bad, limit in (("travel_max_mm", pos_mm > rig.travel_max_mm + 1e-12, rig.travel_max_mm),
                              ("travel_min_mm", pos_mm < rig.travel_min_mm - 1e-12, rig.travel_min_mm)):
@@ -84,14 +84,39 @@ class Wavemaker(Device):
     def __init__(self, link: SerialLink, rig: WavemakerRig, name: str = "wavemaker") -> None:
         super().__init__(name)
         self.link, self.rig = link, rig
+        self._board_ceiling_hz: float | None = None  # read from the board on first use
 
     @property
     def simulated(self) -> bool:
         return self.link.sim is not None
 
+    def board_max_step_rate_hz(self) -> float:
+        """The board's own step-rate ceiling (Hz; 0 = none, or firmware that does not report one)."""
+        if self._board_ceiling_hz is None:
+            try:
+                self._board_ceiling_hz = float(max(self.link.get_config(p.ConfigKey.BOARD_MAX_STEP_RATE_HZ), 0))
+            except CommandRefused:
+                self._board_ceiling_hz = 0.0
+        return self._board_ceiling_hz
+
+    def limits(self) -> WavemakerRig:
+        """The rig's limits with the step rate lowered to the board's ceiling when that is slower."""
+        ceiling = self.board_max_step_rate_hz()
+        if ceiling and ceiling < self.rig.max_step_rate_hz:
+            return replace(self.rig, max_step_rate_hz=ceiling)
+        return self.rig
+
+    def check(self, plan: StepPlan) -> None:
+        """:func:`check_plan` against the rig and then this board (PlanLimitError; nothing is sent)."""
+        check_plan(plan, self.rig)
+        lim = self.limits()
+        if lim is not self.rig:
+            check_plan(plan, lim, f"step rate (this board steps at most {lim.max_step_rate_hz:g} Hz)")
+
     def configure(self) -> None:
-        """Send the rig's limits to the firmware (it enforces them again on its own)."""
-        r, s = self.rig, self.rig.step_mm
+        """Send the rig's limits to the firmware (it enforces them again on its own); the step-rate limit is
+        the slower of the rig's and the board's ceiling (:meth:`limits`)."""
+        r, s = self.limits(), self.rig.step_mm
         self.link.set_config(p.ConfigKey.MAX_STEP_RATE_HZ, math.floor(r.max_step_rate_hz))
         self.link.set_config(p.ConfigKey.TRAVEL_MIN_STEPS, math.ceil(r.travel_min_mm / s - 1e-9))
         self.link.set_config(p.ConfigKey.TRAVEL_MAX_STEPS, math.floor(r.travel_max_mm / s + 1e-9))
@@ -154,7 +179,7 @@ class Wavemaker(Device):
     def run(self, plan: StepPlan, trigger: TriggerSettings | None = None,
             progress: Callable[[int, int], None] | None = None, timeout_s: float | None = None) -> RunReport:
         """Play ``plan``; returns the board's report or raises BoardFault / PlanLimitError."""
-        check_plan(plan, self.rig)
+        self.check(plan)
         segs = plan.segments()
         if not segs:
             raise DriverError("plan has no segments")

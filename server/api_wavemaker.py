@@ -27,7 +27,7 @@ from pydantic import BaseModel, Field
 from ..drivers import protocol as p
 from ..drivers.base import DeviceState
 from ..drivers.errors import BoardFault, DeviceStopped, DriverError
-from ..pipeline.errors import PipelineError, WaveformError
+from ..pipeline.errors import PipelineError, PlanLimitError, WaveformError
 from ..pipeline.step_schedule import StepPlan
 from . import wave_preview
 from .api_control import require_control, technician
@@ -113,6 +113,13 @@ def arm(req: WaveRequest, request: Request, who: Principal = Depends(require_con
         raise HTTPException(409, f"the rig controller is busy with a {board.job_kind}; wait or stop it")
     _not_stopped(board)
     wm, _rail = board.connect()
+    try:
+        wm.check(planned.plan)  # the board's own step-rate ceiling (read from it) may be below the rig's
+    except PlanLimitError as exc:
+        raise HTTPException(422, {"message": str(exc), "limit": exc.limit, "value": exc.value,
+                                  "limit_value": exc.limit_value, "unit": exc.unit, "t_s": exc.t_s}) from None
+    except DriverError as exc:
+        raise HTTPException(409, f"board refused to arm: {exc}") from None
     try:
         wm.configure()
         wm.arm()

@@ -120,6 +120,10 @@ def record_sim_run(archive: Archive, req: SimRunRequest, run_id: int | None = No
             except DriverError as exc:
                 raise RecordingError(f"wavemaker board: {exc}") from None
             wm = Wavemaker(link, wm_rig)
+            try:
+                wm.check(plan)  # this board's own step-rate ceiling too, before anything is recorded
+            except (DriverError, PipelineError) as exc:
+                raise RecordingError(f"plan {req.plan_path}: {exc}") from None
         recon = ReconstructionConfig(rows=spec.rows, cols=spec.cols)
         source.apply_preset(sess.camera_presets or {})
         rec = Recorder(archive, run_id, source, source.rig, recon, req.settings, wavemaker=wm, plan=plan,

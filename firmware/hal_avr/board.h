@@ -25,6 +25,9 @@ constexpr uint8_t kStepBit = PA0;    // D22, rising edge = one micro-step
 constexpr uint8_t kDirBit = PA1;     // D23, high = positive direction
 constexpr uint8_t kEnableBit = PA2;  // D24, LOW = driver enabled (ENA active low)
 constexpr uint8_t kStepHighUs = 3;   // step pulse width (DM542 needs 2.5 µs, DRV8825 1.9 µs)
+// The fastest schedule this port keeps up with: back-to-back steps take ~43 µs of CPU (simavr), so a
+// 15 kHz schedule (66.7 µs) is met with no drift; faster ones fall behind.  BOARD_MAX_STEP_RATE_HZ.
+constexpr uint32_t kMaxStepRateHz = 15000;
 
 // Inputs on port E with pull-ups.  E-stop: normally-closed contact to GND on D2 (INT4); the input
 // reads HIGH when the button is pressed or the wire is cut (fail-safe).  Limit switch: normally-open

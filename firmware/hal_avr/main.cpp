@@ -104,6 +104,7 @@ void paint_stack() {
 
 int main() {
   g_hal.init();
+  g_ctl.set_board_step_ceiling(board::kMaxStepRateHz);
   board::clock_init();
   board::uart_init();
   EICRB = (EICRB & uint8_t(~(_BV(ISC41) | _BV(ISC40)))) | _BV(ISC40);  // INT4 on any edge

@@ -3,6 +3,7 @@
 // exact scheduled simulated time, so step times do not depend on host load.
 //   rig_sim [--speed S] [--probe-gain COUNTS_PER_MM] [--probe-offset COUNTS] [--probe-noise COUNTS]
 //           [--seed N] [--steps-per-mm N] [--switch-mm MM] [--step-log PATH]
+//           [--board-max-step-rate HZ]   (a board that cannot step faster: BOARD_MAX_STEP_RATE_HZ)
 // Prints "PTY <path>" on stdout once the port is ready.  SIGUSR1 asserts the e-stop input,
 // SIGUSR2 releases it, SIGTERM/SIGINT end the simulator.
 #include <fcntl.h>
@@ -37,6 +38,7 @@ int main(int argc, char** argv) {
   SimHal hal;
   double speed = 1.0, switch_mm = -5.0;
   const char* log_path = nullptr;
+  long board_max_step_rate = 0;
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
     if (i + 1 >= argc) return usage(("missing value after " + a).c_str());
@@ -49,10 +51,12 @@ int main(int argc, char** argv) {
     else if (a == "--steps-per-mm") hal.steps_per_mm = std::atof(v);
     else if (a == "--switch-mm") switch_mm = std::atof(v);
     else if (a == "--step-log") log_path = v;
+    else if (a == "--board-max-step-rate") board_max_step_rate = std::atol(v);
     else return usage(("unknown option " + a).c_str());
   }
   if (!(speed > 0 && speed <= 10000)) return usage("--speed must be in (0, 10000]");
   if (!(hal.steps_per_mm > 0)) return usage("--steps-per-mm must be > 0");
+  if (board_max_step_rate < 0) return usage("--board-max-step-rate must be >= 0 Hz");
   hal.switch_at = int64_t(std::floor(switch_mm * hal.steps_per_mm));
   if (log_path && !(hal.step_log = std::fopen(log_path, "w"))) return usage("cannot open --step-log");
 
@@ -74,6 +78,7 @@ int main(int argc, char** argv) {
   signal(SIGPIPE, SIG_IGN);
 
   rig::Controller ctl(hal, uint32_t(std::lround(speed * 1000.0)));
+  ctl.set_board_step_ceiling(uint32_t(board_max_step_rate));
   using clock = std::chrono::steady_clock;
   const auto wall0 = clock::now();
   auto sim_at_wall = [&]() {

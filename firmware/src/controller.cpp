@@ -115,6 +115,11 @@ void Controller::service(uint64_t now_us) {
   }
 }
 
+void Controller::set_board_step_ceiling(uint32_t hz) {
+  ex_.board_max_step_rate_hz = hz;
+  if (hz && ex_.max_step_rate_hz > hz) ex_.max_step_rate_hz = hz;
+}
+
 bool Controller::get_config(uint8_t key, int32_t& v) const {
   switch (key) {
     case kCfgMaxStepRateHz: v = int32_t(ex_.max_step_rate_hz); return true;
@@ -135,6 +140,7 @@ bool Controller::get_config(uint8_t key, int32_t& v) const {
     case kCfgLedMsBits: v = led_ms_bits_; return true;
     case kCfgLedSBits: v = led_s_bits_; return true;
     case kCfgTimerClkHz: v = int32_t(timer_clk_hz_); return true;
+    case kCfgBoardMaxStepRateHz: v = int32_t(ex_.board_max_step_rate_hz); return true;
     default: return false;
   }
 }
@@ -143,7 +149,11 @@ uint8_t Controller::set_config(uint8_t key, int32_t v) {
   if (ex_.moving() || cal_.active() || trig_.running()) return kBusy;
   const bool pos = v > 0;
   switch (key) {
-    case kCfgMaxStepRateHz: if (!pos) return kBadValue; ex_.max_step_rate_hz = uint32_t(v); break;
+    case kCfgMaxStepRateHz:
+      if (!pos) return kBadValue;
+      if (ex_.board_max_step_rate_hz && uint32_t(v) > ex_.board_max_step_rate_hz) return kRateLimit;
+      ex_.max_step_rate_hz = uint32_t(v);
+      break;
     case kCfgTravelMinSteps: if (v > ex_.travel_max) return kBadValue; ex_.travel_min = v; break;
     case kCfgTravelMaxSteps: if (v < ex_.travel_min) return kBadValue; ex_.travel_max = v; break;
     case kCfgWatchdogMs: if (v < 0) return kBadValue; watchdog_ms_ = uint32_t(v); break;

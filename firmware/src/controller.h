@@ -32,6 +32,9 @@ class Controller : public EventSink {
   void send_event(uint8_t type, const uint8_t* payload, size_t n) override;
 
   const Executor& executor() const { return ex_; }
+  // The fastest step rate this board keeps up with (Hz): read-only BOARD_MAX_STEP_RATE_HZ, the cap on
+  // MAX_STEP_RATE_HZ (lowered to it now).  Called once by the board port before any command.
+  void set_board_step_ceiling(uint32_t hz);
   const Trigger& trigger() const { return trig_; }
   bool armed() const { return armed_; }
   uint8_t fault() const { return fault_; }

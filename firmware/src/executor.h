@@ -34,6 +34,7 @@ class Executor {
 
   // Configuration (host-settable through SET_CONFIG).
   uint32_t max_step_rate_hz = 50000;
+  uint32_t board_max_step_rate_hz = 0;  // what this board can step (0: no ceiling); max_step_rate_hz stays below
   int32_t travel_min = -12500, travel_max = 12500;  // micro-steps
   uint32_t homing_interval_us = 500, homing_max_steps = 200000, homing_backoff_steps = 500;
 

@@ -31,7 +31,7 @@ enum ConfigKey : uint8_t {
   kCfgHomingIntervalUs = 5, kCfgHomingMaxSteps = 6, kCfgHomingBackoffSteps = 7, kCfgStepsPerMm = 8,
   kCfgCalStepUm = 9, kCfgCalNUp = 10, kCfgCalNDown = 11, kCfgCalNUp2 = 12, kCfgCalMoveMs = 13,
   kCfgCalDwellMs = 14, kCfgCalSampleHz = 15, kCfgLedMsBits = 16, kCfgLedSBits = 17,
-  kCfgTimerClkHz = 18, kCfgKeyCount = 19,
+  kCfgTimerClkHz = 18, kCfgBoardMaxStepRateHz = 19, kCfgKeyCount = 20,
 };
 
 }  // namespace rig

@@ -97,6 +97,31 @@ static void test_limits_rejected_before_queueing() {
   CHECK_EQ(h.cmd(kSetConfig, RigHarness::cfg(kCfgTravelMaxSteps, 5000))[0], kBusy);
 }
 
+static int32_t get_cfg(RigHarness& h, uint8_t key) {
+  auto r = h.cmd(kGetConfig, {key});
+  CHECK_EQ(r[0], kOk);
+  return int32_t(uint32_t(r[1]) | uint32_t(r[2]) << 8 | uint32_t(r[3]) << 16 | uint32_t(r[4]) << 24);
+}
+
+static void test_board_step_ceiling() {
+  RigHarness none;  // a port without a ceiling reports 0 and takes any positive rate
+  CHECK_EQ(get_cfg(none, kCfgBoardMaxStepRateHz), 0);
+  CHECK_EQ(none.cmd(kSetConfig, RigHarness::cfg(kCfgMaxStepRateHz, 200000))[0], kOk);
+  RigHarness h;
+  h.ctl.set_board_step_ceiling(15000);
+  CHECK_EQ(get_cfg(h, kCfgBoardMaxStepRateHz), 15000);
+  CHECK_EQ(get_cfg(h, kCfgMaxStepRateHz), 15000);  // the 50 kHz default is lowered to the ceiling
+  CHECK_EQ(h.cmd(kSetConfig, RigHarness::cfg(kCfgMaxStepRateHz, 15001))[0], kRateLimit);
+  CHECK_EQ(get_cfg(h, kCfgMaxStepRateHz), 15000);  // refused: unchanged
+  CHECK_EQ(h.cmd(kSetConfig, RigHarness::cfg(kCfgMaxStepRateHz, 10000))[0], kOk);
+  CHECK_EQ(get_cfg(h, kCfgMaxStepRateHz), 10000);
+  CHECK_EQ(h.cmd(kSetConfig, RigHarness::cfg(kCfgBoardMaxStepRateHz, 50000))[0], kBadValue);  // read-only
+  CHECK_EQ(get_cfg(h, kCfgBoardMaxStepRateHz), 15000);
+  arm(h);
+  auto r = h.cmd(kAppend, RigHarness::segs({{10, 1, 99}}));  // 10.1 kHz over the 10 kHz limit now set
+  CHECK_EQ(r[0], kRateLimit);
+}
+
 static void test_bad_frames_never_execute() {
   RigHarness h;
   arm(h);
@@ -389,6 +414,7 @@ int main(int argc, char** argv) {
   test_vectors(dir);
   test_schedule_timing();
   test_limits_rejected_before_queueing();
+  test_board_step_ceiling();
   test_bad_frames_never_execute();
   test_estop();
   test_watchdog();

@@ -62,6 +62,36 @@ def test_plan_refused_before_sending_when_rig_is_stricter(tmp_path) -> None:
         assert st.executed_steps == 0 and st.queued == 0 and st.position_steps == 0
 
 
+def test_a_board_step_ceiling_lowers_the_rate_limit_and_refuses_faster_plans() -> None:
+    """A board that steps at most 15 kHz (the AVR port's BOARD_MAX_STEP_RATE_HZ, here the simulator's option):
+    the rig's 50 kHz limit is lowered to it, a plan needing 18.8 kHz is refused by name before anything is sent,
+    and a 9.4 kHz plan runs."""
+    rig = WavemakerRig()
+    fast = ss.plan(wf.regular(2.0, 3.0, 1), rig)  # 2π · 2 Hz · 3 mm = 37.7 mm/s = 18.8 kHz at 500 steps/mm
+    slow = ss.plan(wf.regular(2.0, 1.5, 1), rig)
+    assert 15_000 < 1e6 / fast.interval_us[fast.steps > 0].min() < rig.max_step_rate_hz
+    with SerialLink("sim") as link:  # the PC build has no ceiling
+        wm = Wavemaker(link, rig)
+        assert wm.board_max_step_rate_hz() == 0 and wm.limits() is rig
+        wm.configure()
+        assert link.get_config(p.ConfigKey.MAX_STEP_RATE_HZ) == 50_000
+    with SerialLink("sim", sim=SimOptions(speed=5.0, board_max_step_rate_hz=15_000)) as link:
+        assert link.get_config(p.ConfigKey.MAX_STEP_RATE_HZ) == 15_000  # lowered on the board at power-on
+        with pytest.raises(CommandRefused, match="MAX_STEP_RATE_HZ = 50000: RATE_LIMIT"):
+            link.set_config(p.ConfigKey.MAX_STEP_RATE_HZ, 50_000)
+        wm = Wavemaker(link, rig)
+        assert wm.board_max_step_rate_hz() == 15_000 and wm.limits().max_step_rate_hz == 15_000
+        with pytest.raises(PlanLimitError, match=r"step rate \(this board steps at most 15000 Hz\) 15151\.5 Hz exceeds "
+                                                 r"the limit max_step_rate_hz = 15000 Hz, first at t = 0\.0731"):
+            wm.run(fast)
+        st = link.status()
+        assert st.executed_steps == 0 and st.queued == 0 and st.position_steps == 0
+        wm.configure()  # the rig's 50 kHz is sent as the board's 15 kHz, not refused
+        assert link.get_config(p.ConfigKey.MAX_STEP_RATE_HZ) == 15_000
+        rep = wm.run(slow)
+        assert rep.executed_steps == slow.total_steps and rep.final_position_steps == 0
+
+
 def test_estop_input_stops_the_run() -> None:
     rig = WavemakerRig()
     plan = ss.plan(wf.regular(1.0, 2.0, 5), rig)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 from avr_board import BUILD, CYCLES_PER_US, ELF, FIRMWARE, AvrScript, build_avr, build_runner
-from tankside.drivers.protocol import BadFrame, Cmd, Evt, Fault, Result, Status, pack_segments
+from tankside.drivers.protocol import BadFrame, Cmd, ConfigKey, Evt, Fault, Result, Status, pack_config, pack_segments
 
 VECTORS = json.loads((FIRMWARE / "vectors" / "frames.json").read_text())["vectors"]
 IOM2560 = Path("/usr/lib/avr/include/avr/iom2560.h")
@@ -136,6 +136,46 @@ def test_schedule_runs_on_the_step_pins_at_planned_times(runner: Path) -> None:
     assert max(abs(e) for e in err_us) < 200, err_us
     levels = [lv for _, lv in run.enable]
     assert levels[-2:] == [0, 1]  # driver enabled by ARM, disabled by DISARM
+
+
+def _cfg_value(run: object, seq: int) -> tuple[int, int]:
+    payload = run.response(seq, Cmd.GET_CONFIG)[1].payload  # type: ignore[attr-defined]
+    return payload[0], (struct.unpack("<i", payload[1:5])[0] if len(payload) == 5 else -1)
+
+
+def test_the_board_reports_its_step_ceiling_and_keeps_up_at_it(runner: Path) -> None:
+    """BOARD_MAX_STEP_RATE_HZ is 15 kHz on this port and caps MAX_STEP_RATE_HZ; a 2 000-step schedule at that rate
+    (67 µs apart) is stepped without falling behind (simulated CPU cycles, not wall-clock time)."""
+    s = AvrScript()
+    _boot(s)
+    ceiling = s.cmd(Cmd.GET_CONFIG, bytes([ConfigKey.BOARD_MAX_STEP_RATE_HZ]))
+    default = s.cmd(Cmd.GET_CONFIG, bytes([ConfigKey.MAX_STEP_RATE_HZ]))
+    over = s.cmd(Cmd.SET_CONFIG, pack_config(ConfigKey.MAX_STEP_RATE_HZ, 50_000))
+    after = s.cmd(Cmd.GET_CONFIG, bytes([ConfigKey.MAX_STEP_RATE_HZ]))
+    readonly = s.cmd(Cmd.SET_CONFIG, pack_config(ConfigKey.BOARD_MAX_STEP_RATE_HZ, 50_000))
+    s.cmd(Cmd.ARM)
+    fast = s.cmd(Cmd.APPEND, pack_segments([(10, 1, 66)]))  # 15.15 kHz: over the ceiling
+    segments = [(500, 1, 67)] * 4
+    ap = s.cmd(Cmd.APPEND, pack_segments(segments))
+    s.cmd(Cmd.END)
+    s.cmd(Cmd.START, wait_us=200_000)
+    run = s.execute()
+    assert _cfg_value(run, ceiling) == (Result.OK, 15_000)
+    assert _cfg_value(run, default) == (Result.OK, 15_000)  # the protocol's 50 kHz default, lowered
+    assert run.response(over, Cmd.SET_CONFIG)[1].payload[0] == Result.RATE_LIMIT
+    assert _cfg_value(run, after) == (Result.OK, 15_000)
+    assert run.response(readonly, Cmd.SET_CONFIG)[1].payload[0] == Result.BAD_VALUE
+    assert run.response(fast, Cmd.APPEND)[1].payload[0] == Result.RATE_LIMIT
+    assert run.response(ap, Cmd.APPEND)[1].payload[0] == Result.OK
+    plan = _plan_us(segments)
+    assert len(run.steps) == len(plan) == 2000
+    c0 = run.steps[0][0]
+    rel = [(c - c0) / CYCLES_PER_US - (p - plan[0]) for (c, _), p in zip(run.steps, plan, strict=True)]
+    late = [e - min(rel) for e in rel]  # no step comes before its due time: the earliest one was on time
+    before, last = sum(late[1000:1500]) / 500, sum(late[1500:]) / 500
+    print(f"\n2000 steps at 67 µs: worst {max(late):.1f} µs late; mean lateness over steps 1000-1499 {before:.1f} µs, "
+          f"over 1500-1999 {last:.1f} µs")
+    assert max(late) < 300 and abs(last - before) < 20, (max(late), before, last)  # it keeps up: no growing lag
 
 
 def test_estop_pin_cuts_the_driver_at_once_and_latches(runner: Path) -> None:

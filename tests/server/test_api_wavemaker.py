@@ -139,6 +139,22 @@ def test_refused_plan_sends_no_frame(client: TestClient, tech: TestClient) -> No
     assert tech.get("/api/wavemaker/state").json()["summary"]["total_steps"] == 2000  # previous arm kept
 
 
+def test_arm_refuses_a_plan_over_the_boards_step_ceiling(client: TestClient, tech: TestClient) -> None:
+    """A board that steps at most 15 kHz: REGULAR (9.4 kHz) arms; 3 mm at 2 Hz (18.8 kHz, inside the rig's 50 kHz
+    and 100 mm/s) is refused with the board's limit named, and no plan file is written."""
+    client.app.state.board_sim = SimOptions(speed=10.0, board_max_step_rate_hz=15_000)
+    assert tech.post("/api/wavemaker/arm", json=REGULAR).status_code == 200
+    folder = client.app.state.station.data_dir / "wavemaker" / "plans"
+    plans = sorted(folder.iterdir())
+    r = tech.post("/api/wavemaker/arm", json={**REGULAR, "amp_mm": 3.0})
+    assert r.status_code == 422, r.text
+    d = r.json()["detail"]
+    assert d["limit"] == "max_step_rate_hz" and d["limit_value"] == 15_000 and d["value"] > 15_000
+    assert "this board steps at most 15000 Hz" in d["message"]
+    assert sorted(folder.iterdir()) == plans
+    assert client.app.state.board.link.status().queued == 0
+
+
 def test_estop_stops_the_wavemaker_driver(client: TestClient, tech: TestClient) -> None:
     assert tech.post("/api/wavemaker/arm", json=LONG).status_code == 200
     st, board = client.app.state.station, client.app.state.board
