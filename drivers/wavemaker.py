@@ -99,6 +99,11 @@ class Wavemaker(Device):
                 self._board_ceiling_hz = 0.0
         return self._board_ceiling_hz
 
+    @property
+    def board_ceiling_read(self) -> bool:
+        """Whether :meth:`board_max_step_rate_hz` has been read from the board (so :meth:`limits` needs no I/O)."""
+        return self._board_ceiling_hz is not None
+
     def limits(self) -> WavemakerRig:
         """The rig's limits with the step rate lowered to the board's ceiling when that is slower."""
         ceiling = self.board_max_step_rate_hz()

@@ -58,18 +58,28 @@ def _public(s: dict[str, Any]) -> dict[str, Any]:
     return public_state(s)
 
 
+def _board_words(body: dict[str, Any], board: Board) -> dict[str, Any]:
+    """Say so when the step-rate limit that refused a plan is the board's own ceiling, not the rig's."""
+    ceiling = board.rig().max_step_rate_hz
+    if body.get("limit") == "max_step_rate_hz" and ceiling < station_rig(board.station).max_step_rate_hz:
+        return body | {"message": f"{body['message']} (this board steps at most {ceiling:g} Hz)",
+                       "board_limit": True}
+    return body
+
+
 @router.get("/rig")
-def rig_limits(_: Principal = Depends(current_user), st: Station = Depends(get_station)) -> dict[str, Any]:
-    return {"limits": limits(station_rig(st))}
+def rig_limits(_: Principal = Depends(current_user), board: Board = Depends(get_board)) -> dict[str, Any]:
+    return {"limits": limits(board.rig())}
 
 
 @router.post("/plan")
-def plan(req: WaveRequest, _: Principal = Depends(current_user), st: Station = Depends(get_station)) -> dict[str, Any]:
-    rig = station_rig(st)
+def plan(req: WaveRequest, _: Principal = Depends(current_user), st: Station = Depends(get_station),
+         board: Board = Depends(get_board)) -> dict[str, Any]:
+    rig = board.rig()
     try:
         planned = plan_request(req, rig, st.data_dir)
     except Refused as exc:
-        raise HTTPException(422, exc.body) from None
+        raise HTTPException(422, _board_words(exc.body, board)) from None
     return {"summary": summary(planned, rig), "limits": limits(rig),
             "preview": wave_preview.preview(planned.traj, planned.ratio, rig, planned.plan)}
 
@@ -104,11 +114,11 @@ def _not_stopped(board: Board) -> None:
 @router.post("/arm")
 def arm(req: WaveRequest, request: Request, who: Principal = Depends(require_control),
         st: Station = Depends(get_station), board: Board = Depends(get_board)) -> dict[str, Any]:
-    rig = station_rig(st)
+    rig = board.rig()
     try:
         planned = plan_request(req, rig, st.data_dir)  # refused → 422; nothing stored, nothing sent
     except Refused as exc:
-        raise HTTPException(422, exc.body) from None
+        raise HTTPException(422, _board_words(exc.body, board)) from None
     if board.busy:
         raise HTTPException(409, f"the rig controller is busy with a {board.job_kind}; wait or stop it")
     _not_stopped(board)

@@ -147,12 +147,24 @@ class Board:
                 raise HTTPException(503, f"rig controller at {cfg.serial.port!r}: {exc}") from None
             self.link = link
             self.wavemaker = StationWavemaker(link, rig)
+            try:
+                self.wavemaker.board_max_step_rate_hz()  # read once now: planning uses it without I/O
+            except DriverError:
+                pass  # asked again on the next check, which then reports the link
             self.rail = ProbeRail(link)
             self.station.registry.replace(self.wavemaker)
             self.station.registry.replace(self.rail)
             if self.station.hub is not None:
                 self.station.hub.check_health()
             return self.wavemaker, self.rail
+
+    def rig(self) -> WavemakerRig:
+        """The limits plans are made and checked against: the station's rig, with the step rate lowered to the
+        board's own ceiling once the board is connected (``Wavemaker.limits``)."""
+        wm, link = self.wavemaker, self.link
+        if wm is not None and link is not None and link.info is not None and wm.board_ceiling_read:
+            return wm.limits()
+        return station_rig(self.station)
 
     @property
     def busy(self) -> bool:

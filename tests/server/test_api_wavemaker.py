@@ -153,6 +153,12 @@ def test_arm_refuses_a_plan_over_the_boards_step_ceiling(client: TestClient, tec
     assert "this board steps at most 15000 Hz" in d["message"]
     assert sorted(folder.iterdir()) == plans
     assert client.app.state.board.link.status().queued == 0
+    # Connected now: the page's limits and the planner use the board's ceiling, and say whose limit it is.
+    assert tech.get("/api/wavemaker/rig").json()["limits"]["max_step_rate_hz"] == 15_000
+    r = tech.post("/api/wavemaker/plan", json={**REGULAR, "amp_mm": 3.0})
+    assert r.status_code == 422 and r.json()["detail"]["limit"] == "max_step_rate_hz", r.text
+    assert r.json()["detail"]["message"].endswith("(this board steps at most 15000 Hz)")
+    assert tech.post("/api/wavemaker/plan", json=REGULAR).status_code == 200
 
 
 def test_estop_stops_the_wavemaker_driver(client: TestClient, tech: TestClient) -> None:
