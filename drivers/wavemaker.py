@@ -112,11 +112,10 @@ class Wavemaker(Device):
         return self.rig
 
     def check(self, plan: StepPlan) -> None:
-        """:func:`check_plan` against the rig and then this board (PlanLimitError; nothing is sent)."""
-        check_plan(plan, self.rig)
+        """:func:`check_plan` against :meth:`limits` (PlanLimitError naming the board when its ceiling binds)."""
         lim = self.limits()
-        if lim is not self.rig:
-            check_plan(plan, lim, f"step rate (this board steps at most {lim.max_step_rate_hz:g} Hz)")
+        check_plan(plan, lim, "step rate" if lim is self.rig else
+                   f"step rate (this board steps at most {lim.max_step_rate_hz:g} Hz)")
 
     def configure(self) -> None:
         """Send the rig's limits to the firmware (it enforces them again on its own); the step-rate limit is

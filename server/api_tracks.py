@@ -98,30 +98,21 @@ def frame_png(run_id: int, frame: int, camera: int, _: Principal = Depends(curre
     return Response(png.tobytes(), media_type="image/png", headers={"Cache-Control": "no-store"})
 
 
-def _body(d: Path) -> dict[str, Any] | None:
-    import json
-
-    try:
-        body = json.loads((d / "run.json").read_text()).get("rig", {}).get("body")
-    except (OSError, ValueError):
-        return None
-    return body if isinstance(body, dict) and body else None
-
-
 @router.get("/runs/{run_id}/markers/first")
 def first_markers(run_id: int, _: Principal = Depends(current_user),
                   a: Archive = Depends(get_archive)) -> dict[str, Any]:
     """Markers detected in the first complete frame pair (per camera, px) and the automatic epipolar match
     (pairs of indices, ordered by u in the left camera) or ``match_error`` saying why there is none."""
-    from ..sessions.run_tracks import first_pair_candidates
+    from ..sessions.run_tracks import first_pair_candidates, run_rig
 
     d = _raw_run(a, run_id)
     try:
         out = first_pair_candidates(d)
     except (SessionsError, PipelineError) as exc:
         raise HTTPException(409, f"run {run_id}: {exc}") from None
+    body = run_rig(d).get("body")
     out["run_id"] = run_id
-    out["body"] = _body(d)  # the simulated float's true parameters, when the run was recorded with one
+    out["body"] = body if isinstance(body, dict) and body else None  # the simulated float's true parameters
     return out
 
 
@@ -210,16 +201,23 @@ def tracking_status(run_id: int, request: Request, _: Principal = Depends(curren
     return {"run_id": run_id, "state": "done" if (d / TRACKS_FILE).exists() else "none"}
 
 
-def _tracks(a: Archive, run_id: int) -> Any:
+def _tracks_path(a: Archive, run_id: int) -> Path:
+    """The run's tracks.nc, 404 when it has none yet."""
     from ..sessions.run_tracks import TRACKS_FILE
-    from ..sessions.tracks_nc import read_tracks
 
     _r, d = _run_dir(a, run_id)
     p = d / TRACKS_FILE
     if not p.exists():
         raise HTTPException(404, f"run {run_id} has no marker tracks yet (POST /api/runs/{run_id}/tracks makes them)")
+    return p
+
+
+def _tracks(a: Archive, run_id: int, path: Path | None = None) -> Any:
+    """The run's marker tracks (read from ``path`` when the caller has looked it up already)."""
+    from ..sessions.tracks_nc import read_tracks
+
     try:
-        return read_tracks(p)
+        return read_tracks(path or _tracks_path(a, run_id))
     except SessionsError as exc:
         raise HTTPException(409, f"run {run_id}: {exc}") from None
 
@@ -268,8 +266,8 @@ def tracks_rao(
     """Regular-wave response (eq. 4.10): motion amplitude over the front probe's wave amplitude at the plan's
     frequency (or ``freq_hz``, or the probe's dominant one), by harmonic fit over ``window`` (t0:t1 s); model and
     full scale (λ = ``scale``)."""
-    tr = _tracks(a, run_id)  # 404 when the run has no tracks yet
-    return rao_response(_run_dir(a, run_id)[1], tr, quantity, probe, window, freq_hz, scale, zero, max_points)
+    run_dir = _tracks_path(a, run_id).parent  # 404 when the run has no tracks yet; run_test reads them
+    return rao_response(run_dir, quantity, probe, window, freq_hz, scale, zero, max_points)
 
 
 @router.post("/runs/{run_id}/tracks/compare")
@@ -277,8 +275,5 @@ def tracks_compare(run_id: int, body: CompareRequest, _: Principal = Depends(cur
                    a: Archive = Depends(get_archive)) -> dict[str, Any]:
     """The run's tracks against an uploaded reference (QTM 3D/6D TSV or CSV trace, sent as text; nothing is stored):
     mean and SD of the % difference (eq. 4.5–4.6), RMSE (eq. 4.7), lag, offset, space fit, the aligned series."""
-    from ..sessions.run_tracks import TRACKS_FILE
-
-    tr = _tracks(a, run_id)
-    _r, d = _run_dir(a, run_id)
-    return compare_response(d / TRACKS_FILE, tr.xyz.shape[1], body)
+    path = _tracks_path(a, run_id)
+    return compare_response(path, _tracks(a, run_id, path).xyz.shape[1], body)

@@ -15,35 +15,41 @@ from ..pipeline.errors import PipelineError
 from ..pipeline.markers import MarkerTracks, marker_distance
 from ..pipeline.rigid_body import rigid_body_poses
 from ..sessions.errors import SessionsError
-from ..sessions.wec_traces import Trace, from_tracks
+from ..sessions.wec_traces import QUANTITIES, Trace, from_tracks
 from .values import parse_window
 
-QUANTITIES = ("pitch", "roll", "yaw", "distance", "x", "y", "z")
 
-
-def _step(n: int, max_points: int) -> int:
+def decimation(n: int, max_points: int) -> int:
+    """The step k that keeps every k-th of ``n`` samples, at most ``max_points`` of them."""
     return max(1, -(-n // max_points))
 
 
-def _list(v: Any, step: int = 1, digits: int = 5) -> list[float | None]:
+def json_list(v: Any, step: int = 1, digits: int = 5) -> list[float | None]:
+    """Every ``step``-th value rounded to ``digits``; NaN (not measured) → None."""
     arr = np.asarray(v, dtype=np.float64)[::step]
     return [None if not np.isfinite(x) else round(float(x), digits) for x in arr]
 
 
+def check_quantity(quantity: str) -> None:
+    """422 unless ``quantity`` is one a stereo trace can be of."""
+    if quantity not in QUANTITIES:
+        raise HTTPException(422, f"quantity {quantity!r} must be one of {', '.join(QUANTITIES)}")
+
+
 def tracks_response(tr: MarkerTracks, max_points: int) -> dict[str, Any]:
     T, N = tr.xyz.shape[:2]
-    k = _step(T, max_points)
+    k = decimation(T, max_points)
     measured = tr.measured
     markers = []
     for m in range(N):
         res = tr.residual_px[:, m]
         markers.append({
-            "name": tr.names[m], "x": _list(tr.xyz[:, m, 0], k, 4), "y": _list(tr.xyz[:, m, 1], k, 4),
-            "z": _list(tr.xyz[:, m, 2], k, 4), "measured_percent": round(100 * float(measured[:, m].mean()), 2),
+            "name": tr.names[m], "x": json_list(tr.xyz[:, m, 0], k, 4), "y": json_list(tr.xyz[:, m, 1], k, 4),
+            "z": json_list(tr.xyz[:, m, 2], k, 4), "measured_percent": round(100 * float(measured[:, m].mean()), 2),
             "median_residual_px": float(np.nanmedian(res)) if np.isfinite(res).any() else None,
         })
     out: dict[str, Any] = {
-        "t_s": _list(tr.t_s, k, 5), "frames": T, "step": k, "names": tr.names, "markers": markers,
+        "t_s": json_list(tr.t_s, k, 5), "frames": T, "step": k, "names": tr.names, "markers": markers,
         "measured_percent": round(100 * float(measured.mean()), 2) if measured.size else 0.0,
         "median_residual_px": float(np.nanmedian(tr.residual_px)) if np.isfinite(tr.residual_px).any() else None,
         "angles_deg": None, "distance_mm": None,
@@ -55,15 +61,14 @@ def tracks_response(tr: MarkerTracks, max_points: int) -> dict[str, Any]:
             poses = None
         if poses is not None:
             ang = np.degrees(poses.angles)
-            out["angles_deg"] = {name: _list(ang[:, i], k, 4) for i, name in enumerate(("roll", "pitch", "yaw"))}
+            out["angles_deg"] = {name: json_list(ang[:, i], k, 4) for i, name in enumerate(("roll", "pitch", "yaw"))}
     if N == 2:
-        out["distance_mm"] = _list(marker_distance(tr, 0, 1), k, 4)
+        out["distance_mm"] = json_list(marker_distance(tr, 0, 1), k, 4)
     return out
 
 
 def _trace(tr: MarkerTracks, quantity: str, marker: int) -> Trace:
-    if quantity not in QUANTITIES:
-        raise HTTPException(422, f"quantity {quantity!r} must be one of {', '.join(QUANTITIES)}")
+    check_quantity(quantity)
     n = tr.xyz.shape[1]
     if quantity in ("pitch", "roll", "yaw") and n < 3:
         raise HTTPException(422, f"quantity {quantity} needs ≥ 3 markers (a rigid-body pose); the tracks hold {n}")
@@ -95,22 +100,16 @@ def decay_response(tr: MarkerTracks, quantity: str, marker: int, inertia: float 
                          stiffness=stiffness)
     except PipelineError as exc:
         raise HTTPException(422, f"{trace.name}: {exc}") from None
-    k = _step(len(trace.t_s), max_points)
+    k = decimation(len(trace.t_s), max_points)
     return {"quantity": quantity, "name": trace.name, "unit": trace.unit, **res.as_dict(),
-            "t_s": _list(trace.t_s, k), "values": _list(trace.values, k)}
+            "t_s": json_list(trace.t_s, k), "values": json_list(trace.values, k)}
 
 
 def _window(text: str | None) -> tuple[float, float] | None:
     try:
-        win = parse_window(text)
+        return parse_window(text)
     except ValueError as exc:
         raise HTTPException(422, str(exc)) from None
-    if win is None:
-        return None
-    a, b = win
-    if not (np.isfinite(a) and np.isfinite(b) and a < b):
-        raise HTTPException(422, f"window {text!r} s must be finite with t0 < t1")
-    return a, b
 
 
 def power_response(tr: MarkerTracks, quantity: str, marker: int, damping: float, stiffness: float, scale: float,
@@ -123,18 +122,17 @@ def power_response(tr: MarkerTracks, quantity: str, marker: int, damping: float,
         d, t, p = power_summary(trace, damping, stiffness, scale, win)
     except SessionsError as exc:
         raise HTTPException(422, str(exc)) from None
-    k = _step(len(t), max_points)
-    return {"quantity": quantity, "name": trace.name, "t_s": _list(t, k), "power_w": _list(p, k, 7), **d}
+    k = decimation(len(t), max_points)
+    return {"quantity": quantity, "name": trace.name, "t_s": json_list(t, k), "power_w": json_list(p, k, 7), **d}
 
 
-def rao_response(run_dir: Any, tr: MarkerTracks, quantity: str, probe: str | None, window: str | None,
+def rao_response(run_dir: Any, quantity: str, probe: str | None, window: str | None,
                  freq_hz: float | None, scale: float, zero: str, max_points: int) -> dict[str, Any]:
     """Regular-wave response of the run (eq. 4.10): :func:`tankside.sessions.wec_rao.rao_row` of its tracks and
     front probe, plus both traces (motion in its unit, probe η mm) decimated for plotting."""
     from ..sessions.wec_rao import rao_row, run_test
 
-    if quantity not in QUANTITIES:
-        raise HTTPException(422, f"quantity {quantity!r} must be one of {', '.join(QUANTITIES)}")
+    check_quantity(quantity)
     if freq_hz is not None and not (np.isfinite(freq_hz) and freq_hz > 0):
         raise HTTPException(422, f"frequency {freq_hz} Hz must be finite and > 0 Hz")
     win = _window(window)
@@ -145,9 +143,9 @@ def rao_response(run_dir: Any, tr: MarkerTracks, quantity: str, probe: str | Non
         row = rao_row(test, win, scale)
     except (PipelineError, SessionsError) as exc:
         raise HTTPException(422, str(exc)) from None
-    km, kp = _step(len(test.motion.t_s), max_points), _step(len(test.probe.t_s), max_points)
+    km, kp = decimation(len(test.motion.t_s), max_points), decimation(len(test.probe.t_s), max_points)
     return {**row, "window_s": list(win) if win else None,
-            "motion": {"name": test.motion.name, "unit": test.motion.unit, "t_s": _list(test.motion.t_s, km),
-                       "values": _list(test.motion.values, km)},
-            "probe": {"name": test.probe.name, "t_s": _list(test.probe.t_s, kp),
-                      "eta_mm": _list(test.probe.values, kp)}}
+            "motion": {"name": test.motion.name, "unit": test.motion.unit, "t_s": json_list(test.motion.t_s, km),
+                       "values": json_list(test.motion.values, km)},
+            "probe": {"name": test.probe.name, "t_s": json_list(test.probe.t_s, kp),
+                      "eta_mm": json_list(test.probe.values, kp)}}

@@ -20,8 +20,8 @@ from pydantic import BaseModel, Field
 from ..pipeline.errors import PipelineError
 from ..pipeline.rigid_body import ZEROS
 from ..sessions.errors import SessionsError
-from ..sessions.wec_compare import QUANTITIES, compare_files
-from .track_analysis import _list, _step
+from ..sessions.wec_compare import compare_files
+from .track_analysis import check_quantity, decimation, json_list
 
 MAX_REFERENCE_BYTES = 20 * 1024 * 1024
 
@@ -54,8 +54,7 @@ def _check(body: CompareRequest, n_markers: int) -> str:
                                  "export (.tsv, 3D or 6D) or a trace (.csv: t_s + one value column)")
     if not body.content.strip():
         raise HTTPException(422, f"reference {body.name!r} is empty (0 data rows)")
-    if body.quantity not in QUANTITIES:
-        raise HTTPException(422, f"quantity {body.quantity!r} must be one of {', '.join(QUANTITIES)}")
+    check_quantity(body.quantity)
     if body.zero not in ZEROS:
         raise HTTPException(422, f"zero {body.zero!r} must be one of {', '.join(ZEROS)}")
     for k, m in enumerate(body.pair):
@@ -88,12 +87,13 @@ def compare_response(tracks_path: Path, n_markers: int, body: CompareRequest) ->
                                              zero=body.zero)
         except (PipelineError, SessionsError, OSError, ValueError) as exc:
             raise HTTPException(422, f"reference {body.name!r}: {str(exc).replace(str(ref), body.name)}") from None
-    k = _step(len(res.t_s), body.max_points)
+    k = decimation(len(res.t_s), body.max_points)
     return {
         "reference_file": body.name, "quantity": body.quantity, "pair": list(pair), "unit": s.unit,
         "measured_name": s.name, "reference_name": q.name, "remove_offset": body.remove_offset,
         "align_space": body.align_space, "zero": body.zero, "min_reference": body.min_reference,
         **res.as_dict(s.unit), "rmse": res.rmse, **extra, "step": k,
-        "t_s": _list(res.t_s, k, 5), "reference": _list(res.reference, k, 5), "measured": _list(res.measured, k, 5),
-        "difference": _list(res.measured - res.reference, k, 6),
+        "t_s": json_list(res.t_s, k, 5), "reference": json_list(res.reference, k, 5),
+        "measured": json_list(res.measured, k, 5),
+        "difference": json_list(res.measured - res.reference, k, 6),
     }

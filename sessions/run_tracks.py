@@ -76,6 +76,15 @@ def open_run_frames(run_dir: str | Path) -> RunFrames:
     return RunFrames(d, meta, read_json(d / "calibration.json"), reader, frames)
 
 
+def run_rig(run_dir: str | Path) -> dict[str, Any]:
+    """The ``rig`` block of a run's run.json (plan frequency, the simulated body…); {} when absent or unreadable."""
+    try:
+        rig = json.loads((Path(run_dir) / "run.json").read_text()).get("rig")
+    except (OSError, ValueError, AttributeError):
+        return {}
+    return rig if isinstance(rig, dict) else {}
+
+
 def calibration_sha256(run_dir: str | Path) -> str:
     return hashlib.sha256((Path(run_dir) / "calibration.json").read_bytes()).hexdigest()
 

@@ -18,8 +18,6 @@ from .errors import ProductError
 from .wec_align import align_positions
 from .wec_traces import Trace, load_trace
 
-QUANTITIES = ("distance", "x", "y", "z", "roll", "pitch", "yaw")
-
 
 def compare_files(
     tracks: str | Path,

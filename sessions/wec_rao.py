@@ -15,7 +15,6 @@ wave at the frequency (the harmonic explains under :data:`MIN_WAVE_SHARE` of its
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,7 +24,7 @@ import numpy as np
 from ..pipeline.errors import WecError
 from ..pipeline.wec import dominant_frequency, harmonic_amplitude_share, response_amplitude
 from .errors import ProductError
-from .run_tracks import TRACKS_FILE
+from .run_tracks import TRACKS_FILE, run_rig
 from .wec_traces import Trace, from_tracks
 
 MIN_WAVE_SHARE = 0.5  # of the probe's variance the wave harmonic must explain: below it, there is no regular wave
@@ -105,12 +104,12 @@ def run_test(run_dir: str | Path, quantity: str | None = None, probe: str | None
     k = 0 if probe is None else (names.index(probe) if probe in names else -1)
     if k < 0:
         raise ProductError(f"{name or d}: no probe {probe!r} (has {names})")
-    meta = json.loads((d / "run.json").read_text()) if (d / "run.json").is_file() else {}
-    body = (meta.get("rig") or {}).get("body") or {}
+    rig = run_rig(d)
+    body = rig.get("body") or {}
     if body.get("motion") == "decay":
         raise ProductError(f"{name or d}: a free-decay run (run.json rig.body.motion = decay) has no regular-wave "
                            "response; its RAO is meaningless. Use the free-decay analysis (tankside wec decay)")
-    freq = (meta.get("rig") or {}).get("wave_freq_hz")
+    freq = rig.get("wave_freq_hz")
     return RaoTest(name=name or str(d), motion=from_tracks(read_tracks(tracks), quantity, zero=zero),
                    probe=Trace(table[:, 0], table[:, 1 + k], "mm", names[k]),
                    freq_hz=float(freq) if freq else None, config=config or "")

@@ -28,6 +28,7 @@ from .tracks_nc import read_tracks
 Array = NDArray[np.float64]
 UNITS = ("deg", "rad", "mm", "m")
 _ANGLES = ("roll", "pitch", "yaw")
+QUANTITIES = ("distance", "x", "y", "z", *_ANGLES)  # what a stereo trace can be of (TRACKS.nc)
 
 
 @dataclass

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from fastapi.testclient import TestClient
 from tankside.server.config import RigConfig, parse_config
@@ -13,6 +14,13 @@ ROLES = ("technician", "supervisor", "admin")
 
 def make_config(data: Path, **station: object) -> RigConfig:
     return parse_config({"station": {"data_dir": str(data), "viser": False, **station}}, "test")
+
+
+def signed_in(app: Any, name: str) -> TestClient:
+    """A new client on ``app`` signed in as ``name`` (see :func:`login`)."""
+    c = TestClient(app)
+    login(c, name)
+    return c
 
 
 def login(client: TestClient, name: str, password: str = PASSWORD) -> dict[str, object]:

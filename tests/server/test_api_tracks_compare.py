@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
-from station_helpers import login
+from station_helpers import signed_in
 from tankside.pipeline.flume.body import PitchingBody
 from tankside.server.archive_access import open_archive
 from tankside.sessions.tracks_nc import read_tracks
@@ -34,19 +34,11 @@ def tracked(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[TestClie
     with TestClient(app) as anon:
         a = open_archive(app, app.state.station)
         rid = recorded_body_run(a, "decay", seconds=6.0, fps=25.0, preroll_s=0.5)
-        tech = TestClient(app)
-        login(tech, "technician")
-        track_through_api(tech, rid)
+        track_through_api(signed_in(app, "technician"), rid)
         d = run_dir(a, rid)
         b = json.loads((d / "run.json").read_text())["rig"]["body"]
         body = PitchingBody(**{**b, "hinge_mm": tuple(b["hinge_mm"]), "markers_mm": tuple(map(tuple, b["markers_mm"]))})
         yield anon, rid, d, body
-
-
-def _as(anon: TestClient, role: str) -> TestClient:
-    c = TestClient(anon.app)
-    login(c, role)
-    return c
 
 
 def _qtm_6d(tmp: Path, body: PitchingBody) -> str:
@@ -67,7 +59,7 @@ def _leftovers() -> list[str]:
 
 def test_pitch_against_qtm_6d(tracked: tuple[TestClient, int, Path, PitchingBody], tmp_path: Path) -> None:
     anon, rid, d, body = tracked
-    sup = _as(anon, "supervisor")  # reading: any signed-in user, no control lease
+    sup = signed_in(anon.app, "supervisor")  # reading: any signed-in user, no control lease
     before, tmp_before = _snapshot(d), _leftovers()
     req = {"name": "float_6D.tsv", "content": _qtm_6d(tmp_path, body), "quantity": "pitch",
            "remove_offset": True, "min_reference": 2, "max_points": 100}
@@ -106,7 +98,7 @@ def test_z_against_qtm_3d_in_a_lab_frame(tracked: tuple[TestClient, int, Path, P
     lab = (world[:, order] - np.array([300.0, -120.0, 40.0])) @ R + np.random.default_rng(4).normal(0, 0.01,
                                                                                                      world.shape)
     text = write_qtm_3d(tmp_path / "float.tsv", t_q, lab, ["M0", "M1", "M2", "M3"]).read_text()
-    tech = _as(anon, "technician")
+    tech = signed_in(anon.app, "technician")
     req = {"name": "float.tsv", "content": text, "quantity": "z", "pair": [2, 0], "align_space": True}
     r = tech.post(f"/api/runs/{rid}/tracks/compare", json=req)
     assert r.status_code == 200, r.text
@@ -134,9 +126,8 @@ def test_roles_and_refusals(tracked: tuple[TestClient, int, Path, PitchingBody],
     six = _qtm_6d(tmp_path, body)
     ok = {"name": "float_6D.tsv", "content": six, "quantity": "pitch"}
     assert anon.post(f"/api/runs/{rid}/tracks/compare", json=ok).status_code == 401
-    sup = _as(anon, "supervisor")
-    no_csrf = TestClient(anon.app)
-    login(no_csrf, "supervisor")
+    sup = signed_in(anon.app, "supervisor")
+    no_csrf = signed_in(anon.app, "supervisor")
     del no_csrf.headers["X-CSRF-Token"]
     assert no_csrf.post(f"/api/runs/{rid}/tracks/compare", json=ok).status_code == 403
     before, tmp_before = _snapshot(d), _leftovers()
@@ -171,6 +162,6 @@ def test_no_tracks_yet(tracked: tuple[TestClient, int, Path, PitchingBody], tmp_
     anon, _rid, _d, body = tracked
     app: Any = anon.app
     other, _ = prepared_marker_run(open_archive(app, app.state.station), seconds=1.0)
-    r = _as(anon, "supervisor").post(f"/api/runs/{other}/tracks/compare",
+    r = signed_in(anon.app, "supervisor").post(f"/api/runs/{other}/tracks/compare",
                                      json={"name": "f_6D.tsv", "content": _qtm_6d(tmp_path, body), "quantity": "pitch"})
     assert r.status_code == 404 and "no marker tracks yet" in r.json()["detail"]

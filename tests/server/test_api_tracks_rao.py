@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 from fastapi.testclient import TestClient
-from station_helpers import login
+from station_helpers import signed_in
 from tankside.server.archive_access import open_archive
 from tankside.sessions.sim_rig import SimRigSpec
 from track_helpers import recorded_body_run, station_app, track_through_api
@@ -16,12 +16,9 @@ def test_rao_of_a_tracked_regular_run(tmp_path_factory: pytest.TempPathFactory) 
     with TestClient(app) as anon:
         a = open_archive(app, app.state.station)
         rid = recorded_body_run(a, "regular", seconds=5.0, fps=50.0, preroll_s=0.5)
-        sup = TestClient(app)
-        login(sup, "supervisor")
+        sup = signed_in(app, "supervisor")
         assert sup.get(f"/api/runs/{rid}/tracks/rao").status_code == 404  # not tracked yet
-        tech = TestClient(app)
-        login(tech, "technician")
-        track_through_api(tech, rid)
+        track_through_api(signed_in(app, "technician"), rid)
         assert anon.get(f"/api/runs/{rid}/tracks/rao").status_code == 401
         r = sup.get(f"/api/runs/{rid}/tracks/rao", params={"window": "2:4.9", "max_points": 100})
         assert r.status_code == 200, r.text

@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import sqlite3
 import subprocess
 import time
@@ -16,6 +15,7 @@ import httpx
 import numpy as np
 import pytest
 from disk_limits import LimitedDisk
+from live_server import free_port
 from rec_helpers import TANKSIDE, record_cmd, run_cli, run_json, wait_frames, write_plan
 from tankside.sessions.journal import Journal
 from tankside.sessions.rawstore import RawReader
@@ -60,12 +60,6 @@ def _finish(proc: subprocess.Popen[str]) -> tuple[int, dict]:
     return proc.returncode, (json.loads(out) if out.strip() else {"stderr": err})
 
 
-def _free_port() -> int:
-    with socket.socket() as sk:
-        sk.bind(("127.0.0.1", 0))
-        return int(sk.getsockname()[1])
-
-
 def _serve(data: Path, cfg: Path, port: int) -> subprocess.Popen[str]:
     return subprocess.Popen([*TANKSIDE, "serve", "--config", str(cfg), "--data", str(data), "--port", str(port)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -104,7 +98,7 @@ def test_kill_9_of_the_station_then_restart_marks_interrupted(tmp_path: Path) ->
     cfg.write_text("[station]\nviser = false\n")
     run_cli("user", "add", "tech", "--role", "technician", "--password-stdin", "--data", str(data),
             "--config", str(cfg), stdin=PASSWORD + "\n")
-    port = _free_port()
+    port = free_port()
     base = f"http://127.0.0.1:{port}"
     station = _serve(data, cfg, port)
     try:

@@ -13,8 +13,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from cdp import Browser, require_chromium
-from live_server import LiveServer
-from live_server import free_port as _free_port
+from live_server import LiveServer, free_port
 from tankside.server.accounts import add_user
 from tankside.server.app import create_app
 from tankside.server.config import parse_config
@@ -22,7 +21,7 @@ from test_browser import sign_in
 
 
 def main(seconds: float = 10.0) -> None:
-    port = _free_port()
+    port = free_port()
     cfg = parse_config({"station": {"data_dir": tempfile.mkdtemp(), "viser": False, "port": port}}, "bench")
     app = create_app(cfg)
     add_user(app.state.station.db, "technician", "technician", "correct horse battery")

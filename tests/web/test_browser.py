@@ -14,8 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 from cdp import Browser, Page
-from live_server import LiveServer
-from live_server import free_port as _free_port
+from live_server import LiveServer, free_port
 from tankside.drivers.base import DeviceState
 from tankside.server.accounts import add_user
 from tankside.server.app import create_app
@@ -38,7 +37,7 @@ PAGES = {
 def running_station(data: Path, name: str, roles: Sequence[str] = ("technician",), viser: bool = False,
                     prepare: Callable[[Any], None] | None = None) -> Iterator[tuple[Any, str]]:
     """A station on a free port (data folder ``data``, users ``roles`` with PASSWORD): (app, base URL)."""
-    port = _free_port()
+    port = free_port()
     app = create_app(parse_config({"station": {"data_dir": str(data), "viser": viser, "port": port}}, name))
     if prepare is not None:
         prepare(app)

@@ -10,8 +10,7 @@ from typing import Any
 
 import pytest
 from cdp import Browser, require_chromium
-from live_server import LiveServer
-from live_server import free_port as _free_port
+from live_server import LiveServer, free_port
 from tankside.server import pages
 from tankside.server.accounts import add_user
 from tankside.server.app import create_app
@@ -22,7 +21,7 @@ from test_browser import PASSWORD, SHOTS, sign_in
 @pytest.fixture
 def bare_station(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[str]:
     monkeypatch.setattr(pages, "NODE_MODULES", tmp_path / "node_modules")  # nothing installed there
-    port = _free_port()
+    port = free_port()
     cfg = parse_config({"station": {"data_dir": str(tmp_path / "data"), "viser": False, "port": port}}, "browser-test")
     app: Any = create_app(cfg)
     add_user(app.state.station.db, "technician", "technician", PASSWORD)

@@ -11,17 +11,18 @@ from typing import Any
 
 import pytest
 from cdp import Browser, require_chromium
+from live_server import LiveServer, free_port
 from tankside.server.accounts import add_user
 from tankside.server.app import create_app
 from tankside.server.config import parse_config
-from test_browser import SHOTS, LiveServer, _free_port, sign_in
+from test_browser import SHOTS, sign_in
 
 PASSWORD = "correct horse battery"
 
 
 @pytest.fixture(scope="module")
 def setup_station(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, str]]:
-    port = _free_port()
+    port = free_port()
     cfg = parse_config({"station": {"data_dir": str(tmp_path_factory.mktemp("setup")), "viser": False,
                                     "port": port}}, "setup-test")
     app = create_app(cfg)

@@ -13,8 +13,7 @@ from typing import Any
 
 import pytest
 from cdp import Browser, Page, require_chromium
-from live_server import LiveServer
-from live_server import free_port as _free_port
+from live_server import LiveServer, free_port
 from tankside.drivers.base import DeviceState
 from tankside.drivers.sim_board import SimOptions
 from tankside.server.accounts import add_user
@@ -27,7 +26,7 @@ GAIN = 200.0  # simulated probe, ADC counts per mm
 
 @pytest.fixture(scope="module")
 def station(tmp_path_factory: pytest.TempPathFactory, simulator: None) -> Iterator[tuple[Any, str]]:
-    port = _free_port()
+    port = free_port()
     cfg = parse_config({"station": {"data_dir": str(tmp_path_factory.mktemp("wm")), "viser": False, "port": port}},
                        "browser-test")
     app = create_app(cfg)
