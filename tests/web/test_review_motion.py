@@ -224,24 +224,27 @@ def test_rao_panel(browser: Browser, station: tuple[Any, str]) -> None:
     page = browser.new_page()
     sign_in(page, base, "technician")
 
-    def rao(rid: int, motion: str, window: str, words: str) -> str:
+    def open_run(rid: int, motion: str) -> None:  # once per run: a reopen would reset the panel under a click
         page.eval(f"document.getElementById('rv-run').value = '{rid}'; location.hash = '#review'")
         page.click("#rv-open")
         page.wait_for(f"document.getElementById('mc-status').textContent.includes('Simulated float ({motion};')"
                       " && !document.getElementById('mc-results').hidden", timeout=30, what=f"{motion} run's tracks")
+
+    def rao(window: str, words: str) -> str:
         page.eval(f"document.getElementById('mc-rao-window').value = '{window}';"
                   " document.getElementById('mc-rao-result').textContent = ''")
         page.click("#mc-rao-run")
         return str(page.wait_for("(() => { const t = document.getElementById('mc-rao-result').textContent;"
                                  f" return t.includes({json.dumps(words)}) ? t : false }})()", what=words))
 
-    decay = _tracked_run(page, app)
-    text = rao(decay, "decay", "", "refused")
+    open_run(_tracked_run(page, app), "decay")
+    text = rao("", "refused")
     assert "free-decay run" in text, text
     rid = _record_and_track(page, "regular", "5", "50")
-    refused = rao(rid, "regular", "0:99", "refused")
+    open_run(rid, "regular")
+    refused = rao("0:99", "refused")
     assert "outside" in refused or "window" in refused, refused
-    text = rao(rid, "regular", "2:4.9", "RAO, model")
+    text = rao("2:4.9", "RAO, model")
     assert "(from the probe)" in text and "deg/m" in text, text
     value = float(re.search(r"RAO, model([0-9.]+) deg/m", text).group(1))  # type: ignore[union-attr]
     assert value == pytest.approx(2000.0, rel=0.01), text  # SimRigSpec.BODY_RAO_DEG_PER_MM × 1000
