@@ -1,11 +1,13 @@
 // Setup page: both cameras live (WebSocket JPEG + metadata), peaking toggles, focus metric and history,
 // exposure / gain / frame-rate bounded by the camera's limits, histogram, saturation, sync check.
-"use strict";
-const cams = {};  // name -> {el, fps, latency, meta}
-const el = (tag, attrs = {}, text = "") => { const e = document.createElement(tag); Object.assign(e, attrs); if (text) e.textContent = text; return e; };
+import { api, wsUrl } from "../lib/api.js";
+import { el } from "../lib/dom.js";
+import { drawPlot } from "../lib/plot.js";
+
+export const cams = {};  // name -> {img, stats, fps, latency, meta, frames, …} (tests read it as tankside.cameras)
 
 // Histogram (64 bins over the camera's full scale, counts of the preview image) and the focus-metric history
-// as uPlot charts (drawPlot, web/plot.js): the first call builds each chart, later ones update it in place.
+// as uPlot charts (drawPlot, lib/plot.js): the first call builds each chart, later ones update it in place.
 const HIST_X = Array.from({ length: 64 }, (_, i) => (100 * (i + 0.5)) / 64);
 function drawLive(c, meta) {
   const h = meta.histogram, n = h.length;
@@ -106,7 +108,7 @@ function showSettings(name, s) {
 
 function stream(name) {
   const c = cams[name];
-  const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + `/api/cameras/${name}/live`);
+  const ws = new WebSocket(wsUrl(`/api/cameras/${name}/live`));
   ws.binaryType = "blob";
   let pending = null;
   ws.onmessage = (m) => {
@@ -181,5 +183,4 @@ function presetControls() {
   box.append(el("h3", {}, "Session preset"), label, input, list, save, apply, out);
   return box;
 }
-window.tanksideCameras = cams;
 setupCameras();

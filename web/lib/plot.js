@@ -1,5 +1,6 @@
-// Plots of the Wavemaker and Probes pages, drawn by uPlot (npm package `uplot`, served by the station under
-// /vendor/uplot/ after `npm ci`).  A thin adapter that keeps the pages' one call:
+// Plots of the pages, drawn by uPlot (npm package `uplot`, served by the station under /vendor/uplot/ after
+// `npm ci`; its ES module build is imported here, so a station without it still serves working pages that say
+// plots are unavailable).  A thin adapter that keeps the pages' one call:
 //   drawPlot(el, { series: [{ x, y, color, label, mode: "line" | "points" | "bars" | "steps", hollow, dash, width }],
 //                  xlabel, ylabel, ymin, legend, vlines: [{ x, color, label }], hlines: [{ y, color, label }] })
 //   → { x0, x1, y0, y1 } or null;  plotChart(el) → the uPlot instance living in el (or undefined).
@@ -9,12 +10,14 @@
 // (setData) while the series keep their labels and styles, rebuilt when they change; it follows el's width.
 // Series may have different x (each is merged onto one sorted x column, null elsewhere, lines span the gaps).
 // Marker lines are drawn on uPlot's canvas by a draw hook; a horizontal one outside the data range is left out.
-"use strict";
-const PLOT_MISSING = "Plots unavailable: the plotting library uPlot is not installed on the station " +
+export const PLOT_MISSING = "Plots unavailable: the plotting library uPlot is not installed on the station " +
   "(run `npm ci` in the Tankside folder — `make run` does it — then reload the page).";
 const plotCharts = new WeakMap();  // element -> { u, key, spec, observer }
 
-function plotLibraryMissing() { return typeof uPlot === "undefined"; }
+// null when the library is not installed on the station (the import fails: 404)
+const uPlot = await import("/vendor/uplot/uPlot.esm.js").then((m) => m.default, () => null);
+
+export function plotLibraryMissing() { return uPlot === null; }
 
 function plotNum(v) { return typeof v === "number" && isFinite(v) ? v : null; }
 
@@ -82,7 +85,7 @@ function plotShowMissing(el) {
   el.replaceChildren(p);
 }
 
-function drawPlot(el, spec) {
+export function drawPlot(el, spec) {
   if (plotLibraryMissing()) { plotShowMissing(el); return null; }
   const series = (spec.series || []).filter((s) => s.x && s.x.length);
   const key = JSON.stringify([spec.xlabel, spec.ylabel, spec.ymin, spec.legend, series.map((s) => [s.label, s.color, s.mode, !!s.hollow, s.dash, s.width])]);
@@ -123,12 +126,12 @@ function drawPlot(el, spec) {
   return { x0: sx.min, x1: sx.max, y0: sy.min, y1: sy.max };
 }
 
-function plotChart(el) { const c = plotCharts.get(el); return c && c.u; }
+export function plotChart(el) { const c = plotCharts.get(el); return c && c.u; }
 
 // Say so at once, on every page, when the library did not load (not only when a plot is first drawn).
-document.addEventListener("DOMContentLoaded", () => {
-  if (!plotLibraryMissing()) return;
+// Modules run after the document is parsed, so every plot box is there.
+if (plotLibraryMissing()) {
   const banner = document.getElementById("vendor-banner");
   if (banner) { banner.textContent = PLOT_MISSING; banner.hidden = false; }
   document.querySelectorAll("div.plot").forEach(plotShowMissing);
-});
+}

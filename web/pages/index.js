@@ -1,0 +1,18 @@
+// The station shell's one entry module (index.html loads only this): every page module is imported here, so all
+// of them have registered their listeners before the shell signs in and opens the event stream.
+import { plotChart } from "../lib/plot.js";
+import { start } from "./shell.js";
+import { cams } from "./setup.js";
+import "./wavemaker.js";
+import "./probes.js";
+import "./record.js";
+import "./archive.js";
+import "./review.js";
+import "./motion.js";
+
+// What the browser tests (and a curious user's console) may inspect; nothing in the pages reads it.
+window.tankside = { plotChart, cameras: cams };
+// TEMPORARY until tests/web read window.tankside (tests/ are frozen during the restructure)
+Object.assign(window, { plotChart, tanksideCameras: cams });
+
+start();

@@ -1,0 +1,182 @@
+// Record page: start/stop a run, live frame counters from the event stream, campaign checklist.
+import { api } from "../lib/api.js";
+import { $, fillSummary } from "../lib/dom.js";
+import { fixed as fmt } from "../lib/format.js";
+import { drawPlot } from "../lib/plot.js";
+import { hasControl, on, onLease, station } from "../lib/station.js";
+
+const msg = (t) => { $("rec-message").textContent = t; };
+const PROBE_WINDOW_S = 10;  // the live probe plot shows the last 10 s
+const COLOURS = ["#c62828", "#2e7d32", "#6a1b9a", "#ef6c00"];
+const live = { run: null, t: [], mm: [], names: [] };
+
+function resetLive(run) {
+  live.run = run; live.t = []; live.mm = []; live.names = [];
+  $("rec-time-left").textContent = ""; $("rec-bar").value = 0;
+  $("rec-surface").replaceChildren();
+  drawPlot($("rec-probe-plot"), { series: [], xlabel: "time in the run (s)", ylabel: "η at the probes (mm)" });
+}
+
+function onProgress(ev) {
+  if (ev.run !== live.run) resetLive(ev.run);
+  $("rec-progress").textContent = `frames ${ev.frames_recorded} / ${ev.frames_planned}, dropped ${ev.frames_dropped}, reconstructed ${ev.reconstructed}`;
+  $("rec-bar").max = ev.frames_planned || 1; $("rec-bar").value = ev.frames_recorded;
+  if (ev.time_left_s != null) $("rec-time-left").textContent = `${ev.time_left_s.toFixed(1)} s left of ${ev.recording_s.toFixed(1)} s`;
+  if (ev.probe_t_s && ev.probe_t_s.length) {
+    live.names = ev.probe_names || live.names;
+    live.t.push(...ev.probe_t_s); live.mm.push(...ev.probe_mm);
+    const t0 = live.t[live.t.length - 1] - PROBE_WINDOW_S;
+    const keep = live.t.findIndex((t) => t >= t0);
+    if (keep > 0) { live.t.splice(0, keep); live.mm.splice(0, keep); }
+    drawPlot($("rec-probe-plot"), { xlabel: "time in the run (s)", ylabel: "η at the probes (mm)",
+      series: live.names.map((n, k) => ({ x: live.t, y: live.mm.map((v) => v[k]), color: COLOURS[k % 4], label: `${n} (mm)` })) });
+  }
+  const sf = ev.surface;
+  if (sf) {
+    const rows = [["η centre", `${fmt(sf.eta_centre_mm)} mm`], ["η min … max", `${fmt(sf.eta_min_mm)} … ${fmt(sf.eta_max_mm)} mm`],
+      ["η RMS", `${fmt(sf.eta_rms_mm)} mm`], ["Measured nodes", `${sf.measured_points} of ${sf.points}`],
+      ["Surfaces reconstructed", String(sf.surfaces)]];
+    fillSummary($("rec-surface"), rows);
+  }
+}
+
+on("record.progress", ["run", "frames_recorded", "frames_planned", "frames_dropped", "reconstructed", "time_left_s",
+  "recording_s", "probe_names", "probe_t_s", "probe_mm", "surface"], onProgress);
+on("run", ["run", "state", "reason", "frames_recorded", "frames_planned"], (ev) => {
+  if (ev.reason === undefined || ev.state === "recording") return;
+  msg(`run ${ev.run} ${ev.state}${ev.reason ? ": " + ev.reason : ""}`);
+  if (ev.frames_planned) $("rec-time-left").textContent = `ended: ${ev.frames_recorded} of ${ev.frames_planned} frames`;
+});
+on("hello", [], () => loadPlans());
+on("wavemaker", ["state"], (ev) => { if (ev.state === "armed") loadPlans(); });
+onLease(buttons);  // the lease (or who is signed in) changed
+
+// Only the technician holding control records (the station refuses anyone else): nobody is offered a
+// button that will be refused; campaigns are planned by technicians and admins.
+function buttons() {
+  const role = station.me ? station.me.role : "";
+  const canRecord = role === "technician" && hasControl();
+  ["rec-start", "rec-stop", "camp-next"].forEach((id) => { $(id).disabled = !canRecord; });
+  $("camp-create").disabled = !(role === "technician" || role === "admin");
+  $("rec-readonly").hidden = canRecord || !station.me;
+  $("rec-readonly").textContent = role === "technician" ? "Take control (header) to record runs."
+    : "Read-only: only the technician holding control records runs.";
+}
+
+// The plans a recording can play: the Wavemaker page's kept plans (the armed one first choice) and plans/.
+const plans = { list: [], touched: false };
+async function loadPlans() {
+  const r = await api("GET", "/api/record/plans");
+  if (!r.ok) { $("rec-plan-info").textContent = `plan list unavailable (${r.status})`; return; }
+  plans.list = r.data.plans;
+  const sel = $("rec-plan-pick"), was = sel.value;
+  const opts = [new Option("none — still water, wavemaker not driven", "")];
+  for (const pl of plans.list) {
+    const what = pl.parameters && pl.parameters.freq_hz ? `${pl.waveform} ${pl.parameters.freq_hz} Hz` : pl.waveform || "plan";
+    const o = new Option(`${pl.armed ? "armed on the Wavemaker page: " : ""}${what}, ${pl.duration_s != null ? pl.duration_s.toFixed(1) + " s" : "?"} — ${pl.path}`, pl.path);
+    opts.push(o);
+  }
+  sel.replaceChildren(...opts);
+  const armed = plans.list.find((pl) => pl.armed);
+  if (!plans.touched && armed && !$("rec-plan").value) sel.value = armed.path;
+  else sel.value = plans.list.some((pl) => pl.path === was) ? was : "";
+  pick(false);
+}
+function pick(byUser) {
+  const pl = plans.list.find((x) => x.path === $("rec-plan-pick").value);
+  if (byUser) plans.touched = true;
+  if (pl) $("rec-plan").value = pl.path; else if (byUser) $("rec-plan").value = "";
+  $("rec-plan-info").textContent = pl ? `${pl.total_steps} steps, ${pl.duration_s != null ? pl.duration_s.toFixed(2) : "?"} s of motion (${pl.abs_path})` : "";
+  if (pl && byUser && pl.duration_s != null && $("rec-stop-at").value === "duration") {
+    $("rec-duration").value = String(Math.ceil(pl.duration_s * 10) / 10);
+  }
+}
+$("rec-plan-pick").addEventListener("change", () => pick(true));
+$("rec-plan-refresh").addEventListener("click", loadPlans);
+$("rec-plan").addEventListener("input", () => { plans.touched = true; $("rec-plan-pick").value = plans.list.some((pl) => pl.path === $("rec-plan").value) ? $("rec-plan").value : ""; });
+window.addEventListener("hashchange", () => { if (location.hash === "#record") loadPlans(); });
+let nextRun = null;
+async function start(runId) {
+  const body = { session: $("rec-session").value, fps: Number($("rec-fps").value), mode: $("rec-mode").value,
+    stop: $("rec-stop-at").value };
+  if (body.stop === "duration") body.duration_s = Number($("rec-duration").value);
+  else {  // the station computes the reflection-free duration from the session's flume (fields given here are stored)
+    const num = (id) => ($(id).value === "" ? null : Number($(id).value));
+    if (num("rec-flume-length") !== null) body.flume_length_mm = num("rec-flume-length");
+    if (num("rec-roi-x0") !== null || num("rec-roi-x1") !== null) body.roi_x_mm = [num("rec-roi-x0"), num("rec-roi-x1")];
+    if (num("rec-depth") !== null) body.depth_mm = num("rec-depth");
+  }
+  if ($("rec-plan").value) body.plan_path = $("rec-plan").value;
+  if ($("rec-body").value) body.body = $("rec-body").value;  // markers on the simulated float (raw frames)
+  if (runId) body.run_id = runId;
+  const r = await api("POST", "/api/record", body);
+  if (r.ok && live.run !== r.data.run_id) resetLive(r.data.run_id);
+  if (r.ok) msg(`run ${r.data.run_id} recording…` + (r.data.stop === "reflection"
+    ? ` (${r.data.duration_s.toFixed(2)} s: stops when the wall reflection reaches the region)` : ""));
+  else msg(`refused (${r.status}): ${r.data && r.data.detail ? JSON.stringify(r.data.detail) : ""}`);
+}
+$("record-form").addEventListener("submit", (e) => { e.preventDefault(); start(null); });
+$("rec-stop-at").addEventListener("change", () => {
+  const refl = $("rec-stop-at").value === "reflection";
+  $("rec-flume").hidden = !refl; $("rec-duration").disabled = refl;
+});
+// A floating body is tracked from raw frames: choosing one selects raw mode (the station refuses dots with a body).
+$("rec-body").addEventListener("change", () => { if ($("rec-body").value) $("rec-mode").value = "raw"; });
+$("camp-next").addEventListener("click", () => { if (nextRun) start(nextRun); });
+$("rec-stop").addEventListener("click", async () => {
+  const r = await api("POST", "/api/record/stop");
+  if (!r.ok) msg(`stop refused (${r.status}): ${r.data ? r.data.detail : ""}`);
+});
+// A campaign from the page: factor lines "name: level, level" (numbers where they read as numbers).
+function factors(text) {
+  const out = {};
+  for (const line of text.split("\n").map((l) => l.trim()).filter(Boolean)) {
+    const at = line.indexOf(":");
+    if (at < 1) throw new Error(`"${line}": write name: level, level…`);
+    const name = line.slice(0, at).trim();
+    const levels = line.slice(at + 1).split(",").map((v) => v.trim()).filter((v) => v !== "")
+      .map((v) => (v !== "" && isFinite(Number(v)) ? Number(v) : v));
+    if (!levels.length) throw new Error(`factor ${name} has no levels`);
+    out[name] = levels;
+  }
+  return out;
+}
+$("camp-form").addEventListener("submit", async (e) => {
+  e.preventDefault();
+  const out = $("camp-create-msg");
+  let matrix;
+  try {
+    matrix = { wave: factors($("camp-wave").value), structure: factors($("camp-structure").value),
+      repeats: Number($("camp-repeats").value || 1) };
+  } catch (err) { out.textContent = `not created: ${err.message}`; out.className = "bad"; return; }
+  const r = await api("POST", "/api/campaigns", { session: $("rec-session").value, name: $("camp-name").value, matrix });
+  if (!r.ok) {
+    const d = r.data && r.data.detail;
+    out.textContent = `not created (${r.status}): ${Array.isArray(d) ? d.map((x) => x.msg).join("; ") : d}`;
+    out.className = "bad"; return;
+  }
+  out.textContent = `campaign ${r.data.id} created: ${r.data.total} runs planned in session ${$("rec-session").value}`;
+  out.className = "ok";
+  $("camp-id").value = r.data.id;
+  showCampaign(r.data);
+});
+$("camp-load").addEventListener("click", async () => {
+  const r = await api("GET", `/api/campaigns/${Number($("camp-id").value)}`);
+  if (!r.ok) { $("camp-list").replaceChildren(); $("camp-progress").textContent = r.data ? r.data.detail : "not found"; return; }
+  showCampaign(r.data);
+});
+function showCampaign(c) {
+  const list = $("camp-list");
+  list.replaceChildren();
+  nextRun = c.next ? c.next.run_id : null;
+  $("camp-next").hidden = nextRun === null;
+  $("camp-progress").textContent = `${c.name}: ${c.done} of ${c.total} complete` +
+    (c.next ? `; next: run ${c.next.run_id} (${c.next.role})` : "; all done");
+  for (const it of c.items.slice(0, 200)) {
+    const li = document.createElement("li");
+    li.className = "state-" + it.state;
+    const ref = it.reference_run_id ? ` — reference run ${it.reference_run_id}` : "";
+    li.textContent = `run ${it.run_id} [${it.state}] ${it.role}: ${JSON.stringify(it.factors)}${ref}`;
+    list.appendChild(li);
+  }
+}
