@@ -4,8 +4,10 @@
 //   rig_sim [--speed S] [--probe-gain COUNTS_PER_MM] [--probe-offset COUNTS] [--probe-noise COUNTS]
 //           [--seed N] [--steps-per-mm N] [--switch-mm MM] [--step-log PATH]
 //           [--board-max-step-rate HZ]   (a board that cannot step faster: BOARD_MAX_STEP_RATE_HZ)
+//           [--trigger-out HOST:PORT]... (the trigger line's rising edges as UDP datagrams: see sim_hal.h)
 // Prints "PTY <path>" on stdout once the port is ready.  SIGUSR1 asserts the e-stop input,
 // SIGUSR2 releases it, SIGTERM/SIGINT end the simulator.
+#include <arpa/inet.h>
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
@@ -56,6 +58,16 @@ int main(int argc, char** argv) {
     else if (a == "--switch-mm") switch_mm = std::atof(v);
     else if (a == "--step-log") log_path = v;
     else if (a == "--board-max-step-rate") board_max_step_rate = std::atol(v);
+    else if (a == "--trigger-out") {
+      const char* colon = std::strrchr(v, ':');
+      if (colon == nullptr || hal.n_trigger_to >= 4) return usage("--trigger-out HOST:PORT (at most 4)");
+      sockaddr_in& to = hal.trigger_to[hal.n_trigger_to];
+      to.sin_family = AF_INET;
+      to.sin_port = htons(uint16_t(std::atoi(colon + 1)));
+      if (inet_pton(AF_INET, std::string(v, colon).c_str(), &to.sin_addr) != 1 || to.sin_port == 0)
+        return usage("--trigger-out needs an IPv4 HOST:PORT such as 127.0.0.1:40000");
+      ++hal.n_trigger_to;
+    }
     else return usage(("unknown option " + a).c_str());
   }
   if (!(speed > 0 && speed <= 10000)) return usage("--speed must be in (0, 10000]");
@@ -63,6 +75,8 @@ int main(int argc, char** argv) {
   if (board_max_step_rate < 0) return usage("--board-max-step-rate must be >= 0 Hz");
   hal.switch_at = int64_t(std::floor(switch_mm * hal.steps_per_mm));
   if (log_path && !(hal.step_log = std::fopen(log_path, "w"))) return usage("cannot open --step-log");
+  if (hal.n_trigger_to > 0 && (hal.trigger_fd = socket(AF_INET, SOCK_DGRAM, 0)) < 0)
+    return usage("cannot open the --trigger-out socket");
 
   int master = posix_openpt(O_RDWR | O_NOCTTY);
   if (master < 0 || grantpt(master) != 0 || unlockpt(master) != 0) return usage("posix_openpt failed");

@@ -1,8 +1,12 @@
 // Simulated board: a stepper axis with a limit switch, an e-stop input, a wave probe on the rail
 // (reading = offset + gain * water level relative to the probe + Gaussian noise, ADC counts, with
 // water level = -rail position), LEDs, the trigger line and the serial port (a pty master).
+// The trigger line can be wired to simulated cameras (rig_sim --trigger-out HOST:PORT, the "trigger cable"):
+// each rising edge is one UDP datagram "TRG1" + u32 edge count + u64 board time in µs (little-endian).
 #pragma once
+#include <netinet/in.h>
 #include <poll.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -49,7 +53,21 @@ struct SimHal : rig::Hal {
     return int32_t(std::lround(v < 0 ? 0 : (v > 65535 ? 65535 : v)));
   }
   void leds(uint32_t mask) override { led = mask; }
-  void trigger_output(bool level, uint64_t) override { trigger_rises += level ? 1 : 0; }
+  int trigger_fd = -1;  // UDP socket of the trigger cable (-1: no cable)
+  sockaddr_in trigger_to[4] = {};
+  int n_trigger_to = 0;
+  void trigger_output(bool level, uint64_t now_us) override {
+    if (!level) return;
+    ++trigger_rises;
+    if (trigger_fd < 0) return;
+    uint8_t msg[16] = {'T', 'R', 'G', '1'};
+    const uint32_t n = uint32_t(trigger_rises);
+    for (int i = 0; i < 4; ++i) msg[4 + i] = uint8_t(n >> (8 * i));
+    for (int i = 0; i < 8; ++i) msg[8 + i] = uint8_t(now_us >> (8 * i));
+    for (int i = 0; i < n_trigger_to; ++i)
+      (void)sendto(trigger_fd, msg, sizeof(msg), MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(&trigger_to[i]),
+                   sizeof(trigger_to[i]));
+  }
   // The controller streams a frame out in pieces (rig::write_frame); they are gathered here and go to
   // the pty as one write() per frame, at its 0x00 delimiter (one wake-up of the host's reader per frame).
   uint8_t frame_buf[rig::kMaxEncoded + 8] = {};
