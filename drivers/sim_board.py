@@ -3,6 +3,9 @@
 The simulator is the real controller code compiled for the PC; it prints ``PTY /dev/pts/N`` and then
 behaves like a board on that port.  ``speed`` is simulated seconds per wall second (fast-forward).
 The probe on its rail reads ``offset + gain * level_mm + noise`` ADC counts (level = -rail position).
+``trigger_out`` wires the simulator's camera trigger line to simulated GigE Vision cameras (``tankside sim gige``
+prints its ``trigger_in`` address): every rising edge is one UDP datagram to each ``HOST:PORT``; the default
+comes from the environment variable ``TANKSIDE_SIM_TRIGGER_OUT`` (comma-separated).
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import shutil
 import signal
 import subprocess
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import BoardNotFound
@@ -41,6 +44,13 @@ def ensure_simulator_built() -> Path:
     return SIM_EXE
 
 
+TRIGGER_OUT_ENV = "TANKSIDE_SIM_TRIGGER_OUT"
+
+
+def _env_trigger_out() -> tuple[str, ...]:
+    return tuple(a.strip() for a in os.environ.get(TRIGGER_OUT_ENV, "").split(",") if a.strip())
+
+
 @dataclass
 class SimOptions:
     """Simulator command-line options (see firmware/sim/rig_sim.cpp)."""
@@ -54,6 +64,7 @@ class SimOptions:
     switch_mm: float = -5.0
     step_log: str | None = None
     board_max_step_rate_hz: int = 0  # a board that cannot step faster (0: no ceiling), as the AVR port's 15 kHz
+    trigger_out: tuple[str, ...] = field(default_factory=_env_trigger_out)  # "HOST:PORT" of camera trigger inputs
 
     def argv(self) -> list[str]:
         args = ["--speed", repr(self.speed), "--probe-gain", repr(self.probe_gain),
@@ -64,6 +75,8 @@ class SimOptions:
             args += ["--step-log", self.step_log]
         if self.board_max_step_rate_hz:
             args += ["--board-max-step-rate", str(int(self.board_max_step_rate_hz))]
+        for addr in self.trigger_out:
+            args += ["--trigger-out", addr]
         return args
 
 
