@@ -19,6 +19,11 @@ have arv-fake-gv-camera-0.8 || need+=(aravis-tools)
 have pkg-config || need+=(pkg-config)
 pkg-config --exists gobject-introspection-1.0 2>/dev/null || need+=(libgirepository1.0-dev)
 pkg-config --exists cairo 2>/dev/null || need+=(libcairo2-dev)
+# Virtual-flume GigE Vision cameras (drivers/gige_sim, C against libaravis; `tankside sim gige`):
+# aravis-0.8.pc requires libusb-1.0.pc, which Debian's libaravis-dev does not pull in.
+have cc || need+=(gcc)
+pkg-config --exists libusb-1.0 2>/dev/null || need+=(libusb-1.0-0-dev)
+[ -e /usr/include/aravis-0.8/arvgvfakecamera.h ] || need+=(libaravis-dev)
 # Arduino Mega 2560 firmware image (firmware/hal_avr) and its simavr run (tests/firmware/test_avr_build.py).
 have avr-g++ || need+=(gcc-avr)
 have avr-size || need+=(binutils-avr)
