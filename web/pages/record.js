@@ -3,12 +3,13 @@ import { api } from "../lib/api.js";
 import { $, fillSummary } from "../lib/dom.js";
 import { fixed as fmt } from "../lib/format.js";
 import { drawPlot } from "../lib/plot.js";
-import { hasControl, on, onLease, station } from "../lib/station.js";
+import { hasControl, on, onLease, onLink, station } from "../lib/station.js";
 
 const msg = (t) => { $("rec-message").textContent = t; };
 const PROBE_WINDOW_S = 10;  // the live probe plot shows the last 10 s
 const COLOURS = ["#c62828", "#2e7d32", "#6a1b9a", "#ef6c00"];
-const live = { run: null, t: [], mm: [], names: [] };
+// starting: the station accepted a run that has not reported yet (its pre-roll): Stop is offered meanwhile
+const live = { run: null, t: [], mm: [], names: [], starting: false };
 
 function resetLive(run) {
   live.run = run; live.t = []; live.mm = []; live.names = [];
@@ -43,20 +44,27 @@ function onProgress(ev) {
 on("record.progress", ["run", "frames_recorded", "frames_planned", "frames_dropped", "reconstructed", "time_left_s",
   "recording_s", "probe_names", "probe_t_s", "probe_mm", "surface"], onProgress);
 on("run", ["run", "state", "reason", "frames_recorded", "frames_planned"], (ev) => {
+  if (ev.state !== "recording") live.starting = false;
+  buttons();
   if (ev.reason === undefined || ev.state === "recording") return;
   msg(`run ${ev.run} ${ev.state}${ev.reason ? ": " + ev.reason : ""}`);
   if (ev.frames_planned) $("rec-time-left").textContent = `ended: ${ev.frames_recorded} of ${ev.frames_planned} frames`;
 });
-on("hello", [], () => loadPlans());
+on("hello", [], () => { live.starting = false; loadPlans(); });
 on("wavemaker", ["state"], (ev) => { if (ev.state === "armed") loadPlans(); });
 onLease(buttons);  // the lease (or who is signed in) changed
+onLink(buttons);
 
 // Only the technician holding control records (the station refuses anyone else): nobody is offered a
-// button that will be refused; campaigns are planned by technicians and admins.
+// button that will be refused; campaigns are planned by technicians and admins. Start while a run records,
+// Stop while none does, and either while the link is down (the run's state unknown) would be refused too.
 function buttons() {
   const role = station.me ? station.me.role : "";
   const canRecord = role === "technician" && hasControl();
-  ["rec-start", "rec-stop", "camp-next"].forEach((id) => { $(id).disabled = !canRecord; });
+  const recording = station.run.state === "recording" || live.starting;
+  $("rec-start").disabled = !(canRecord && station.linkUp && !recording);
+  $("camp-next").disabled = $("rec-start").disabled;
+  $("rec-stop").disabled = !(canRecord && station.linkUp && recording);
   $("camp-create").disabled = !(role === "technician" || role === "admin");
   $("rec-readonly").hidden = canRecord || !station.me;
   $("rec-readonly").textContent = role === "technician" ? "Take control (header) to record runs."
@@ -111,6 +119,7 @@ async function start(runId) {
   if (runId) body.run_id = runId;
   const r = await api("POST", "/api/record", body);
   if (r.ok && live.run !== r.data.run_id) resetLive(r.data.run_id);
+  if (r.ok && station.run.run !== r.data.run_id) { live.starting = true; buttons(); }  // no word of it yet
   if (r.ok) msg(`run ${r.data.run_id} recording…` + (r.data.stop === "reflection"
     ? ` (${r.data.duration_s.toFixed(2)} s: stops when the wall reflection reaches the region)` : ""));
   else msg(`refused (${r.status}): ${r.data && r.data.detail ? JSON.stringify(r.data.detail) : ""}`);

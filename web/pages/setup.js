@@ -130,7 +130,11 @@ function stream(name) {
     if (c.frames % 2 === 0) drawLive(c, meta);
     if (meta.settings.exposure_us !== c.settings.exposure_us || meta.settings.gain_db !== c.settings.gain_db) showSettings(name, meta.settings);
   };
-  ws.onclose = () => setTimeout(() => stream(name), 1000);
+  ws.onclose = () => {  // the figures shown are no longer current: say so until frames come again
+    c.stats.textContent = "no preview from the station — reconnecting…";
+    c.times = [];
+    setTimeout(() => stream(name), 1000);
+  };
 }
 
 async function setupCameras() {

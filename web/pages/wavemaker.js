@@ -214,8 +214,7 @@ $("wm-csv").addEventListener("change", async () => {
   schedule();
 });
 // The job's state as the station publishes it (the same shape as GET /api/wavemaker/state).
-const RUN_FIELDS = ["state", "rev", "summary", "executed_steps", "plan_path", "message", "request"];
-on("wavemaker", RUN_FIELDS, renderRun);
+on("wavemaker", ["state", "rev", "summary", "executed_steps", "plan_path", "message", "request"], renderRun);
 on("hello", [], () => { wm.run = { state: "unknown" }; refresh(); });  // the station as it is now
 onLease(buttons);
 
