@@ -7,8 +7,9 @@ FLASH_BYTES   ?= 253952   # 256 KB minus the 8 KB boot section of the Arduino bo
 RAM_BYTES     ?= 8192
 # The stack's measured high-water mark is 310 B (tests/firmware/test_avr_build.py paints the stack and
 # reads it after a ramp run, protocol traffic, a trigger train and a probe calibration): frames are
-# decoded in place and streamed out with no frame-sized buffers.  1024 B keeps 3x that.
-STACK_RESERVE ?= 1024
+# decoded in place and streamed out with no frame-sized buffers.  768 B keeps 2.5x that (the 256 B step ring
+# of the fast step path came out of the old 1024 B reserve).
+STACK_RESERVE ?= 768
 # 440 segments of 13 B (5720 B): 2.1 s of the rig's fastest plan (6 Hz at 100 mm/s, ~208 segments/s).
 QUEUE_CAPACITY ?= 440
 CXX      := avr-g++
@@ -22,7 +23,7 @@ CXXFLAGS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DRIG_QUEUE_CAPACITY=$(QUEUE_CAPACITY)
             -fno-threadsafe-statics -ffunction-sections -fdata-sections -isystem compat
 LDFLAGS  := -mmcu=$(MCU) -Wl,--gc-sections
 SRCS     := ../src/protocol.cpp ../src/executor.cpp ../src/trigger.cpp ../src/probe_cal.cpp \
-            ../src/controller.cpp avr_hal.cpp clock.cpp uart.cpp cxx_runtime.cpp main.cpp
+            ../src/controller.cpp avr_hal.cpp clock.cpp stepper.cpp uart.cpp cxx_runtime.cpp main.cpp
 HEADERS  := $(wildcard ../src/*.h) $(wildcard *.h) $(wildcard compat/*)
 OBJS     := $(patsubst %.cpp,$(BUILD)/%.o,$(notdir $(SRCS)))
 

@@ -5,6 +5,7 @@
 
 #include "board.h"
 #include "clock.h"
+#include "stepper.h"
 #include "uart.h"
 
 namespace board {
@@ -27,12 +28,17 @@ void AvrHal::set_direction(bool positive) {
   else RIG_STEP_PORT &= uint8_t(~_BV(kDirBit));
 }
 
+// Homing steps (run and jog steps go through the step ring and its interrupt, stepper.cpp).
 void AvrHal::step_pulse(uint64_t) {
   if (estop_input()) return;  // belt and braces: the controller stops on its next look
   RIG_STEP_PORT |= _BV(kStepBit);
   _delay_us(kStepHighUs);
   RIG_STEP_PORT &= uint8_t(~_BV(kStepBit));
 }
+
+rig::StepRing* AvrHal::step_ring() { return &board::step_ring(); }
+void AvrHal::start_steps() { stepper_start(); }
+void AvrHal::stop_steps() { stepper_halt(); }
 
 bool AvrHal::limit_switch() { return !(RIG_IN_PIN & _BV(kLimitBit)); }
 bool AvrHal::estop_input() { return (RIG_IN_PIN & _BV(kEstopBit)) != 0; }
@@ -65,7 +71,7 @@ void AvrHal::motor_enable(bool on) {
 
 void AvrHal::hard_stop() {
   motor_enable(false);
-  RIG_STEP_PORT &= uint8_t(~_BV(kStepBit));
+  stepper_halt();
   set_trigger_pin(false);
 }
 

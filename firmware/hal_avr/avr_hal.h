@@ -1,4 +1,4 @@
-// rig::Hal on the Arduino Mega 2560: step/dir/enable outputs, limit and e-stop inputs, the probe
+// rig::Hal on the Arduino Mega 2560: timed step output (stepper.h), dir/enable outputs, limit and e-stop inputs, the probe
 // ADC, the LED binary clock ports, the camera trigger line (OC1B) and UART0.
 #pragma once
 #include <stdint.h>
@@ -18,6 +18,9 @@ class AvrHal : public rig::Hal {
   void leds(uint32_t mask) override;
   void trigger_output(bool level, uint64_t now_us) override;
   void write(const uint8_t* data, size_t n) override;
+  rig::StepRing* step_ring() override;
+  void start_steps() override;
+  void stop_steps() override;
 
   // Driver ENABLE (active low on the pin); off = motor current off, no step reaches the shaft.
   static void motor_enable(bool on);
@@ -27,6 +30,7 @@ class AvrHal : public rig::Hal {
 
  private:
   bool trigger_level_ = false;
+
 };
 
 }  // namespace board

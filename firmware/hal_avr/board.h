@@ -18,16 +18,17 @@ constexpr unsigned long kBaud = 115200;  // drivers/serial_link.py default
 constexpr uint16_t kUbrr = 16;
 constexpr uint8_t kTimer1TicksPerUs = 2;  // Timer1 at F_CPU / 8: the board clock, 0.5 µs per tick
 
-// Motor driver (step/dir drivers such as DM542, TB6600, DRV8825), Mega digital pins 22, 23, 24.
+// Motor driver (step/dir drivers such as DM542, TB6600, DRV8825), Mega digital pins 22, 23, 24.  STEP is
+// raised first thing in the Timer4 compare interrupt at each step's tick (stepper.h).
 #define RIG_STEP_PORT PORTA
 #define RIG_STEP_DDR DDRA
 constexpr uint8_t kStepBit = PA0;    // D22, rising edge = one micro-step
 constexpr uint8_t kDirBit = PA1;     // D23, high = positive direction
 constexpr uint8_t kEnableBit = PA2;  // D24, LOW = driver enabled (ENA active low)
 constexpr uint8_t kStepHighUs = 3;   // step pulse width (DM542 needs 2.5 µs, DRV8825 1.9 µs)
-// The fastest schedule this port keeps up with: back-to-back steps take ~43 µs of CPU (simavr), so a
-// 15 kHz schedule (66.7 µs) is met with no drift; faster ones fall behind.  BOARD_MAX_STEP_RATE_HZ.
-constexpr uint32_t kMaxStepRateHz = 15000;
+// The fastest schedule this port plays with every step within 10 µs of its planned time, measured under
+// simavr by `tankside firmware bench --board mega2560` (drivers/firmware_bench.py): BOARD_MAX_STEP_RATE_HZ.
+constexpr uint32_t kMaxStepRateHz = 100000;
 
 // Inputs on port E with pull-ups.  E-stop: normally-closed contact to GND on D2 (INT4); the input
 // reads HIGH when the button is pressed or the wire is cut (fail-safe).  Limit switch: normally-open

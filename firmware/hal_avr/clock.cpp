@@ -35,9 +35,15 @@ void clear_flags(uint8_t flags) {
 }  // namespace
 
 void clock_init() {
-  TCCR1A = 0;                 // normal mode, OC1A/OC1B disconnected
+  // Timer1 (board clock) and Timer4 (step timer, stepper.h) count the same 2 MHz ticks from the same instant:
+  // the prescaler is held in reset (TSM) while both are set up, then both start together.
+  GTCCR = _BV(TSM) | _BV(PSRSYNC);
+  TCCR1A = 0;                 // normal mode, OC1A/OC1B disconnected (TCCR4A: stepper_init, normal mode)
   TCCR1B = _BV(CS11);         // clk/8
+  TCCR4B = _BV(CS41);
   TCNT1 = 0;
+  TCNT4 = 0;
+  GTCCR = 0;
   TIFR1 = _BV(TOV1) | _BV(OCF1A) | _BV(OCF1B);
   TIMSK1 = _BV(TOIE1);
   DDRB |= _BV(kTriggerBit);

@@ -1,4 +1,4 @@
-// Board time base on Timer1 (16-bit, F_CPU/8 = 2 MHz): a 64-bit tick count extended by the overflow
+// Board time base on Timer1 (16-bit, F_CPU/8 = 2 MHz, with Timer4 in lock-step for the steps: stepper.h): a 64-bit tick count extended by the overflow
 // interrupt, the compare-A wake-up that runs the controller at Controller::next_due(), and the
 // compare-B output that switches the camera trigger pin at an exact tick.
 #pragma once

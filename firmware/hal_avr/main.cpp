@@ -1,12 +1,14 @@
 // Rig-controller firmware for the Arduino Mega 2560: the portable rig::Controller on the AVR HAL.
 //
+// Steps: the controller hands each step to the step ring up to 12 ms ahead (stepper.h); the Timer4 compare
+// interrupt plays them, the compare match itself raising STEP at the exact tick.
 // Concurrency: the controller is not re-entrant, so exactly one context runs it at a time through
 // pump(): the main loop (received bytes), the Timer1 compare-A interrupt (Controller::next_due():
-// steps, trigger edges, LED clock, watchdog, calibration samples) or the e-stop pin interrupt.  A
+// filling the step ring, trigger edges, LED clock, watchdog, calibration samples) or the e-stop pin interrupt.  A
 // context that finds it busy leaves a "pending" mark and the holder runs once more before letting
 // go.  pump() re-enables interrupts inside, so the UART keeps receiving while a frame is handled.
-// The e-stop interrupt cuts the motor current and the trigger line in hardware first, before the
-// controller records the fault.
+// The e-stop interrupt cuts the motor current, stops the step interrupt and drops the trigger line in
+// hardware first, before the controller records the fault (and drops the step ring).
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <avr/sleep.h>
@@ -51,7 +53,10 @@ void work() {
     const uint64_t due = g_ctl.next_due();
     const uint64_t now = board::now_us();
     if (due <= now) {
+      // Steps go to the step ring (stepper.h) up to its lead; while it is full this loop spins here, the
+      // step interrupt taking a step out every interval.
       g_ctl.service(now);
+      sync_outputs();
       continue;
     }
     sync_outputs();
@@ -64,6 +69,9 @@ void work() {
     }
   }
 }
+
+// While an APPEND's segments are checked (ms on this core), the step ring is kept fed.
+void feed_steps(void*) { g_ctl.produce_steps(board::now_us()); }
 
 // Runs the controller from any context (see the file comment).
 void pump() {
@@ -89,7 +97,8 @@ void pump() {
 
 }  // namespace
 
-ISR(TIMER1_COMPA_vect) { pump(); }
+// Interrupts back on at once: the step interrupt (Timer4) must not wait for this one's register saves.
+ISR(TIMER1_COMPA_vect, ISR_NOBLOCK) { pump(); }
 
 ISR(INT4_vect) {  // e-stop input, any edge
   if (g_hal.estop_input()) board::AvrHal::hard_stop();
@@ -109,6 +118,7 @@ void paint_stack() {
 int main() {
   g_hal.init();
   g_ctl.set_board_step_ceiling(board::kMaxStepRateHz);
+  g_ctl.set_check_hook(feed_steps, nullptr);
   board::clock_init();
   board::uart_init();
   EICRB = (EICRB & uint8_t(~(_BV(ISC41) | _BV(ISC40)))) | _BV(ISC40);  // INT4 on any edge

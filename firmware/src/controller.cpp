@@ -58,7 +58,7 @@ uint64_t Controller::next_due() const {
   if (tt < t) t = tt;
   if (tc < t) t = tc;
   if (watchdog_active() && watchdog_ms_ > 0) {
-    const uint64_t wd = last_rx_us_ + uint64_t(watchdog_ms_) * 1000u + 1u;
+    const uint64_t wd = last_rx_us_ + watchdog_us_ + 1u;
     if (wd < t) t = wd;
   }
   if (led_ms_bits_ + led_s_bits_ > 0 && next_led_us_ < t) t = next_led_us_;
@@ -68,7 +68,7 @@ uint64_t Controller::next_due() const {
 void Controller::service(uint64_t now_us) {
   if (hal_.estop_input() && (armed_ || ex_.moving() || trig_.running() || cal_.active()))
     raise_fault(kFaultEstop, now_us);
-  if (watchdog_active() && watchdog_ms_ > 0 && now_us > last_rx_us_ + uint64_t(watchdog_ms_) * 1000u)
+  if (watchdog_active() && watchdog_ms_ > 0 && now_us > last_rx_us_ + watchdog_us_)
     raise_fault(kFaultWatchdog, now_us);
   trig_.service(now_us, hal_);
   for (int guard = 0; guard < 4; ++guard) {  // a calibration dwell can start a jog and vice versa
@@ -90,7 +90,7 @@ void Controller::service(uint64_t now_us) {
       cal_.on_move_done(ex_.last_step_us(), ex_);
     }
     cal_.service(now_us, ex_, hal_, *this);
-    if (ex_.next_due() > now_us) break;
+    if (ex_.next_due() > now_us || ex_.ring_full()) break;  // nothing due, or a full step ring
   }
   if (led_ms_bits_ + led_s_bits_ > 0 && now_us >= next_led_us_) {
     // Every millisecond: count on from the last update (no 64-bit division on an 8-bit core, where four of
@@ -156,7 +156,11 @@ uint8_t Controller::set_config(uint8_t key, int32_t v) {
       break;
     case kCfgTravelMinSteps: if (v > ex_.travel_max) return kBadValue; ex_.travel_min = v; break;
     case kCfgTravelMaxSteps: if (v < ex_.travel_min) return kBadValue; ex_.travel_max = v; break;
-    case kCfgWatchdogMs: if (v < 0) return kBadValue; watchdog_ms_ = uint32_t(v); break;
+    case kCfgWatchdogMs:
+      if (v < 0) return kBadValue;
+      watchdog_ms_ = uint32_t(v);
+      watchdog_us_ = uint64_t(watchdog_ms_) * 1000u;
+      break;
     case kCfgHomingIntervalUs: if (!pos) return kBadValue; ex_.homing_interval_us = uint32_t(v); break;
     case kCfgHomingMaxSteps: if (!pos) return kBadValue; ex_.homing_max_steps = uint32_t(v); break;
     case kCfgHomingBackoffSteps: if (v < 0) return kBadValue; ex_.homing_backoff_steps = uint32_t(v); break;
@@ -284,9 +288,11 @@ void Controller::dispatch(const Frame& f, uint64_t now_us) {
       if (!need(0)) return;
       if (!armed_) { respond(f, kNotArmed); return; }
       if (busy) { respond(f, kBusy); return; }
-      const Result r = ex_.start(now_us);
-      if (r == kOk && trig_.enable() == Trigger::kWithStart && !trig_.running()) trig_.start(now_us);
-      put_u64(out, now_us);
+      const uint64_t t0 = now_us + ex_.start_lead_us();  // the run's time base: steps and trigger from t0
+      const Result r = ex_.start(t0);
+      if (r == kOk && trig_.enable() == Trigger::kWithStart && !trig_.running()) trig_.start(t0);
+      if (r == kOk) ex_.service(now_us);  // a board's step ring gets its first steps now
+      put_u64(out, t0);
       respond(f, r, out, 8);
       return;
     }

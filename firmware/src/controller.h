@@ -33,6 +33,10 @@ class Controller : public EventSink {
                   size_t n_more = 0) override;
 
   const Executor& executor() const { return ex_; }
+  // Boards with timed step output: fn(ctx) runs between the segments of an APPEND being checked and
+  // should call produce_steps() with the board time (Executor::set_check_hook).
+  void set_check_hook(void (*fn)(void*), void* ctx) { ex_.set_check_hook(fn, ctx); }
+  void produce_steps(uint64_t now_us) { ex_.service(now_us); }
   // The fastest step rate this board keeps up with (Hz): read-only BOARD_MAX_STEP_RATE_HZ, the cap on
   // MAX_STEP_RATE_HZ (lowered to it now).  Called once by the board port before any command.
   void set_board_step_ceiling(uint32_t hz);
@@ -60,6 +64,7 @@ class Controller : public EventSink {
   bool armed_ = false;
   uint8_t fault_ = kFaultNone;
   uint32_t watchdog_ms_ = 250;
+  uint64_t watchdog_us_ = 250000;  // watchdog_ms_ in µs (no 64-bit multiply on every visit of an 8-bit core)
   uint64_t last_rx_us_ = 0;
   uint32_t bad_frames_ = 0, good_frames_ = 0;
   uint8_t evt_seq_ = 0;

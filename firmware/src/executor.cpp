@@ -119,14 +119,17 @@ template <typename Get>
 Result Executor::append_with(Get get, size_t n, size_t* bad_index) {
   if (n > queue_.free()) { *bad_index = 0; return kQueueFull; }
   int64_t end = queue_.empty() && !moving() ? position_ : queued_end_;
+  const uint8_t aborts = aborts_;
   for (size_t i = 0; i < n; ++i) {
     *bad_index = i;
+    if (check_hook_) check_hook_(check_ctx_);
     const Segment s = get(i);
     const Result r = check_segment(s, max_step_rate_hz);
     if (r != kOk) return r;
     end += s.positive() ? int64_t(s.steps) : -int64_t(s.steps);
     if (!in_travel(end)) return kTravelLimit;
   }
+  if (aborts != aborts_) { *bad_index = 0; return kNotArmed; }  // the run stopped while these were checked
   for (size_t i = 0; i < n; ++i) queue_.push(get(i));
   queued_end_ = end;
   return kOk;
@@ -192,6 +195,16 @@ Result Executor::home(uint64_t now_us) {
 }
 
 void Executor::abort() {
+  if (ring_) {  // steps in the board's step ring but not played never happened
+    hal_.stop_steps();
+    uint32_t n = 0;
+    position_ -= ring_->pending(&n);
+    executed_ -= n;
+    ring_->tail = ring_->head;
+  }
+  ++aborts_;
+  finishing_ = ExecEvent::None;
+  starving_ = false;
   mode_ = Mode::Idle;
   queue_.clear();
   end_marked_ = false;
@@ -232,13 +245,87 @@ void Executor::load_next(uint64_t base_us) {
     return;
   }
   if (end_marked_) {
-    mode_ = Mode::Idle;
     end_marked_ = false;
-    queued_end_ = position_;
-    event_ = ExecEvent::RunDone;
+    finish(ExecEvent::RunDone, base_us);
+  } else if (ring_) {
+    // The ring still plays steps until base_us: the host has until then to send more (as without a ring).
+    starving_ = true;
+    next_due_ = base_us;
   } else {
     fault(kFaultUnderrun);
   }
+}
+
+void Executor::finish(ExecEvent e, uint64_t at_us) {
+  if (!ring_) {  // steps were played when due: over now
+    mode_ = Mode::Idle;
+    queued_end_ = position_;
+    event_ = e;
+    return;
+  }
+  finishing_ = e;  // steps still in the board's ring: over when the last one is due
+  next_due_ = at_us;
+}
+
+uint64_t Executor::next_due() const {
+  if (mode_ == Mode::Idle) return kNever;
+  if (starving_) return queue_.empty() && !end_marked_ ? next_due_ : 0;
+  if (finishing_ != ExecEvent::None || mode_ == Mode::Home || !ring_) return next_due_;
+  return next_due_ > StepRing::kLeadUs ? next_due_ - StepRing::kLeadUs : 0;
+}
+
+// The hot loop of the fast step path: per step one ring entry and the next time (plain: + the interval;
+// ramp: the three fixed-point additions), in 32 bits (times modulo 2^32 µs within one call).  The travel
+// limit and the ring's room bound the loop count once, before it.
+void Executor::fill_ring(uint64_t now_us) {
+  StepRing& r = *ring_;
+  const uint32_t horizon = uint32_t(now_us) + StepRing::kLeadUs;
+  const uint32_t t0 = uint32_t(next_due_);
+  const bool up = cur_positive_;
+  const uint16_t dir = up ? 1u : 0u;
+  const uint32_t rem = remaining_;
+  const int32_t to_limit = up ? travel_max - position_ : position_ - travel_min;
+  const uint32_t travel_cap = to_limit > 0 ? uint32_t(to_limit) : 0u;
+  const uint8_t room = r.room();
+  uint32_t cap = rem < travel_cap ? rem : travel_cap;
+  if (room < cap) cap = room;
+  uint32_t t = t0, last = t0, n = 0;
+  uint8_t h = r.head;
+  if (!ramp_) {
+    const uint32_t iv = cur_.interval;
+    while (n < cap && int32_t(t - horizon) <= 0) {
+      r.tick[h] = uint16_t(uint16_t(uint16_t(t) << 1) | dir);
+      h = uint8_t((h + 1) & StepRing::kMask);
+      r.head = h;
+      if (!r.running) hal_.start_steps();  // idle, or ran dry while this loop was slower than the steps
+      last = t;
+      t += iv;
+      ++n;
+    }
+  } else {
+    constexpr unsigned kHiBits = Segment::kFracBits - 32;
+    while (n < cap && int32_t(t - horizon) <= 0) {
+      r.tick[h] = uint16_t(uint16_t(uint16_t(t) << 1) | dir);
+      h = uint8_t((h + 1) & StepRing::kMask);
+      r.head = h;
+      if (!r.running) hal_.start_steps();  // idle, or ran dry while this loop was slower than the steps
+      last = t;
+      ++n;
+      if (n == rem) break;  // the segment's last step: no next interval
+      v_.add(d_);
+      d_.add(j_);
+      frac_.add(v_);
+      t += frac_.hi >> kHiBits;
+      frac_.hi &= (uint32_t(1) << kHiBits) - 1;
+    }
+  }
+  remaining_ = rem - n;
+  position_ += up ? int32_t(n) : -int32_t(n);
+  executed_ += n;
+  if (n) last_step_us_ += uint32_t(last - uint32_t(last_step_us_));
+  next_due_ += uint32_t(t - t0);
+  // Stopped at the travel limit with steps left that are due: the next one would leave the travel.
+  if (n == travel_cap && travel_cap < rem && travel_cap < room && int32_t(t - horizon) <= 0) fault(kFaultTravel);
 }
 
 void Executor::advance(uint64_t t) {
@@ -255,7 +342,30 @@ void Executor::take_whole_us(uint64_t base_us) {
 }
 
 void Executor::service(uint64_t now_us) {
-  while (mode_ != Mode::Idle && next_due_ <= now_us) {
+  if (mode_ == Mode::Idle) return;
+  // Run and jog steps go to the board's step ring up to its lead ahead; homing steps read the limit switch,
+  // so they are stepped when due.
+  const bool to_ring = ring_ && mode_ != Mode::Home;
+  const uint64_t horizon = to_ring ? now_us + StepRing::kLeadUs : now_us;
+  while (mode_ != Mode::Idle) {
+    if (finishing_ != ExecEvent::None) {
+      if (next_due_ > now_us) return;
+      mode_ = Mode::Idle;
+      queued_end_ = position_;
+      event_ = finishing_;
+      finishing_ = ExecEvent::None;
+      return;
+    }
+    if (starving_) {
+      if (queue_.empty() && !end_marked_) {
+        if (next_due_ <= now_us) fault(kFaultUnderrun);
+        return;
+      }
+      starving_ = false;
+      load_next(next_due_);
+      continue;
+    }
+    if (next_due_ > horizon) return;
     const uint64_t t = next_due_;
     if (mode_ == Mode::Home) {
       if (!backing_off_) {
@@ -291,8 +401,15 @@ void Executor::service(uint64_t now_us) {
       load_next(t);
       continue;
     }
-    const int64_t next_pos = int64_t(position_) + (cur_positive_ ? 1 : -1);
-    if (!in_travel(next_pos)) {
+    if (to_ring) {
+      fill_ring(now_us);
+      if (mode_ == Mode::Idle || remaining_ > 0) return;  // a fault, the horizon or a full ring
+      if (mode_ == Mode::Jog) finish(ExecEvent::JogDone, last_step_us_);
+      else load_next(last_step_us_);
+      continue;
+    }
+    const int32_t next_pos = position_ + (cur_positive_ ? 1 : -1);
+    if (next_pos < travel_min || next_pos > travel_max) {
       fault(kFaultTravel);
       return;
     }
@@ -301,9 +418,7 @@ void Executor::service(uint64_t now_us) {
       if (ramp_) advance(t);
       else next_due_ = t + cur_.interval;
     } else if (mode_ == Mode::Jog) {
-      mode_ = Mode::Idle;
-      queued_end_ = position_;
-      event_ = ExecEvent::JogDone;
+      finish(ExecEvent::JogDone, t);
     } else {
       load_next(t);
     }

@@ -2,7 +2,7 @@
 // one interval after the previous segment ended), enforces the maximum step rate and the soft travel
 // limits, homes against the limit switch and jogs.  A segment is plain (steps a whole number of µs
 // apart, or a dwell) or a ramp: intervals that change by a constant second difference, in 2^-44 µs
-// fixed point (firmware/PROTOCOL.md, "Segments and timing"; pipeline/step_segments.py mirrors it).
+// fixed point (firmware/PROTOCOL.md, "Segments and timing"; pipeline/wavemaker/step_segments.py mirrors it).
 #pragma once
 #include <cstdint>
 
@@ -64,7 +64,7 @@ class Executor {
   static constexpr size_t kQueueCapacity = RIG_QUEUE_CAPACITY;
   static constexpr uint64_t kNever = ~uint64_t(0);
 
-  explicit Executor(Hal& hal) : hal_(hal) {}
+  explicit Executor(Hal& hal) : hal_(hal), ring_(hal.step_ring()) {}
 
   // Configuration (host-settable through SET_CONFIG).
   uint32_t max_step_rate_hz = 50000;
@@ -83,15 +83,39 @@ class Executor {
   Result home(uint64_t now_us);
   void abort();  // stop at once, drop the queue
   void fault(uint8_t code);
-  void service(uint64_t now_us);  // performs every action due at or before now_us
-  uint64_t next_due() const { return mode_ == Mode::Idle ? kNever : next_due_; }
+  // Performs every action due at or before now_us; on a board with timed step output (Hal::step_ring) the
+  // steps of a run or jog due up to now_us + StepRing::kLeadUs go into the board's step ring, as far as it
+  // has room, and the run ends (RUN_DONE, JOG_DONE) when its last step is due.
+  void service(uint64_t now_us);
+  // When service() has work next (the ring's lead already taken off); in the past while a full ring waits.
+  uint64_t next_due() const;
   ExecEvent take_event() { ExecEvent e = event_; event_ = ExecEvent::None; return e; }
+  // Called between the segments of an APPEND while they are checked (a board keeps its step queue fed there:
+  // checking 18 ramp segments takes ~5 ms on the Mega).  An abort meanwhile fails the APPEND (NOT_ARMED).
+  void set_check_hook(void (*fn)(void*), void* ctx) {
+    check_hook_ = fn;
+    check_ctx_ = ctx;
+  }
 
   Mode mode() const { return mode_; }
   bool moving() const { return mode_ != Mode::Idle; }
-  int32_t position() const { return position_; }
+  // Position and steps executed as the motor has them: steps in a board's step ring count once played.
+  int32_t position() const {
+    uint32_t n = 0;
+    return ring_ ? position_ - ring_->pending(&n) : position_;
+  }
   bool homed() const { return homed_; }
-  uint32_t executed() const { return executed_; }
+  uint32_t executed() const {
+    uint32_t n = 0;
+    if (ring_) ring_->pending(&n);
+    return executed_ - n;
+  }
+  // START's time base is this far after the command on a board with a step ring, so the main loop has the
+  // first steps in the ring before they are due (START answers with the base; 0 elsewhere).
+  static constexpr uint32_t kRingStartLeadUs = 1000;
+  uint32_t start_lead_us() const { return ring_ ? kRingStartLeadUs : 0u; }
+  // A board's step ring is full: nothing to do until its interrupt takes a step out.
+  bool ring_full() const { return ring_ && ring_->room() == 0; }
   uint8_t last_fault() const { return fault_; }
   size_t queued() const { return queue_.size(); }
   size_t queue_free() const { return queue_.free(); }
@@ -104,8 +128,11 @@ class Executor {
   bool in_travel(int64_t pos) const { return pos >= travel_min && pos <= travel_max; }
   void load_next(uint64_t base_us);
   void do_step(uint64_t t);
+  void finish(ExecEvent e, uint64_t at_us);  // the run or jog is over at at_us (its last step's time)
+  void fill_ring(uint64_t now_us);  // the current segment's steps into ring_, 32-bit arithmetic only
 
   Hal& hal_;
+  StepRing* ring_;
   RingBuffer<Segment, kQueueCapacity> queue_;
   void advance(uint64_t t);  // schedules the next step of the current ramp segment after the one at t
   void take_whole_us(uint64_t base_us);  // next_due_ = base + whole µs of frac_, which keeps the rest
@@ -132,6 +159,11 @@ class Executor {
   bool end_marked_ = false, homed_ = false, backing_off_ = false;
   uint8_t fault_ = kFaultNone;
   ExecEvent event_ = ExecEvent::None;
+  ExecEvent finishing_ = ExecEvent::None;  // RunDone/JogDone to report at next_due_ (the last step's time)
+  bool starving_ = false;  // step ring: the queue ran empty; UNDERRUN if no segment comes by next_due_
+  uint8_t aborts_ = 0;                     // counts abort(): an APPEND checked across one is refused
+  void (*check_hook_)(void*) = nullptr;
+  void* check_ctx_ = nullptr;
 };
 
 }  // namespace rig

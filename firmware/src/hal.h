@@ -4,6 +4,8 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "step_ring.h"
+
 namespace rig {
 
 class Hal {
@@ -17,6 +19,15 @@ class Hal {
   virtual void leds(uint32_t mask) = 0;               // LED binary clock outputs, bit i = LED i
   virtual void trigger_output(bool level, uint64_t now_us) = 0;  // camera trigger line
   virtual void write(const uint8_t* data, size_t n) = 0;         // serial out
+
+  // Timed step output (the Mega's fast step path): a board whose timer interrupt plays steps from a StepRing
+  // returns it here; the executor then writes run and jog steps into it up to StepRing::kLeadUs ahead instead
+  // of calling step_pulse() when they are due (homing steps still go through step_pulse, when due).
+  // start_steps() arms the interrupt for the ring's next entry when it was idle; stop_steps() disarms it
+  // (STEP low) before the executor drops what is left.  The defaults: a board that steps when called.
+  virtual StepRing* step_ring() { return nullptr; }
+  virtual void start_steps() {}
+  virtual void stop_steps() {}
 };
 
 }  // namespace rig

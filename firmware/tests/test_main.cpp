@@ -629,6 +629,127 @@ static void test_crc_matches_the_bitwise_definition() {
   CHECK_EQ(crc16_ccitt(check, 9), uint16_t(0x29B1));  // CRC-16/CCITT-FALSE check value
 }
 
+
+// The fast step path on the PC: a HAL with a StepRing whose "interrupt" (played here) takes each entry at its
+// tick.  The same segments (plain, ramp, dwell) give the same step times and directions as the reference
+// executor stepping when due; RUN_DONE waits for the last step; an abort mid-run drops what the ring holds
+// and the position counts only the steps played.
+struct RingHal : StubHal {
+  rig::StepRing ring;
+  uint64_t now = 0;
+  int starts = 0;
+  rig::StepRing* step_ring() override { return &ring; }
+  void start_steps() override {
+    ++starts;
+    ring.running = true;
+  }
+  void stop_steps() override { ring.running = false; }
+  // Plays every entry due by t (the consumer).  An entry's time is recovered from its 16-bit tick near `now`.
+  void play_until(uint64_t t) {
+    while (ring.running && ring.tail != ring.head) {
+      const uint16_t e = ring.tick[ring.tail];
+      const int16_t ahead = int16_t(uint16_t((e & 0xFFFEu) - uint16_t(now << 1)));
+      const uint64_t at = uint64_t(int64_t(now) + ahead / 2);
+      if (at > t) return;
+      steps.push_back({at, (e & 1u) != 0});
+      physical += (e & 1u) ? 1 : -1;
+      now = at;
+      ring.tail = uint8_t((ring.tail + 1) & rig::StepRing::kMask);
+    }
+    if (ring.tail == ring.head) ring.running = false;
+  }
+};
+
+static void test_step_ring_matches_the_reference() {
+  const std::vector<Segment> segs = {P(30, 1, 50), P(0, 1, 3000), Segment::make_ramp(400, false, (201u << 15), -(1 << 20), 1 << 12, 10),
+                                     P(300, 1, 20), P(5, 0, 20000)};
+  StubHal ref_hal;
+  Executor ref(ref_hal);
+  ref.travel_min = -100000;
+  size_t bad = 0;
+  CHECK_EQ(ref.append(segs.data(), segs.size(), &bad), kOk);
+  ref.mark_end();
+  CHECK_EQ(ref.start(1000), kOk);
+  for (uint64_t t = 1000; ref.moving() && t < 2000000; ++t) ref.service(t);
+  RingHal hal;
+  Executor ex(hal);
+  ex.travel_min = -100000;
+  CHECK_EQ(ex.append(segs.data(), segs.size(), &bad), kOk);
+  ex.mark_end();
+  hal.now = 1000;
+  CHECK_EQ(ex.start(1000), kOk);
+  uint64_t done_at = 0;
+  size_t most_ahead = 0;
+  for (uint64_t t = 1000; t < 2000000 && !done_at; t += 7) {  // the main loop comes round every 7 µs
+    hal.play_until(t);
+    hal.now = t;
+    ex.service(t);
+    const size_t queued = uint8_t(hal.ring.head - hal.ring.tail) & rig::StepRing::kMask;
+    most_ahead = queued > most_ahead ? queued : most_ahead;
+    if (ex.take_event() == ExecEvent::RunDone) done_at = t;
+  }
+  CHECK_EQ(hal.steps.size(), ref_hal.steps.size());
+  bool same = hal.steps.size() == ref_hal.steps.size();
+  for (size_t i = 0; same && i < hal.steps.size(); ++i)
+    same = hal.steps[i].t_us == ref_hal.steps[i].t_us && hal.steps[i].positive == ref_hal.steps[i].positive;
+  CHECK(same);
+  CHECK(most_ahead > 100);  // the ring ran ahead of the steps
+  CHECK(done_at >= ref_hal.steps.back().t_us && done_at < ref_hal.steps.back().t_us + 8);
+  CHECK_EQ(ex.position(), ref.position());
+  CHECK_EQ(ex.executed(), ref.executed());
+
+  // Abort mid-run: the ring's unplayed steps are dropped, position and executed count the played ones.
+  RingHal hal2;
+  Executor ex2(hal2);
+  CHECK_EQ(ex2.append(segs.data(), 1, &bad), kOk);  // no END: the host is late with more
+  hal2.now = 0;
+  CHECK_EQ(ex2.start(0), kOk);
+  for (uint64_t t = 0; t <= 800; t += 7) {
+    hal2.play_until(t);
+    hal2.now = t;
+    ex2.service(t);
+  }
+  CHECK(uint8_t(hal2.ring.head - hal2.ring.tail) > 0);  // steps were waiting in the ring
+  CHECK_EQ(ex2.position(), int32_t(hal2.steps.size()));
+  ex2.abort();
+  CHECK_EQ(ex2.position(), int32_t(hal2.steps.size()));
+  CHECK_EQ(ex2.executed(), uint32_t(hal2.steps.size()));
+  CHECK(hal2.ring.head == hal2.ring.tail && !hal2.ring.running);
+
+  // The queue runs empty with no END: UNDERRUN when the ring's last step is due, not when it was written.
+  RingHal hal3;
+  Executor ex3(hal3);
+  CHECK_EQ(ex3.append(segs.data(), 1, &bad), kOk);
+  CHECK_EQ(ex3.start(0), kOk);
+  uint64_t fault_at = 0;
+  for (uint64_t t = 0; t <= 3000 && !fault_at; ++t) {
+    hal3.play_until(t);
+    hal3.now = t;
+    ex3.service(t);
+    if (ex3.take_event() == ExecEvent::Fault) fault_at = t;
+  }
+  CHECK_EQ(ex3.last_fault(), kFaultUnderrun);
+  CHECK_EQ(fault_at, uint64_t(1500));  // the 30th step, 50 µs apart
+  CHECK_EQ(hal3.steps.size(), size_t(30));
+  // ... and a segment appended in time is played on without a gap
+  RingHal hal4;
+  Executor ex4(hal4);
+  CHECK_EQ(ex4.append(segs.data(), 1, &bad), kOk);
+  CHECK_EQ(ex4.start(0), kOk);
+  for (uint64_t t = 0; t <= 5000; ++t) {
+    if (t == 1400) {
+      CHECK_EQ(ex4.append(segs.data(), 1, &bad), kOk);
+      ex4.mark_end();
+    }
+    hal4.play_until(t);
+    hal4.now = t;
+    ex4.service(t);
+    CHECK(ex4.take_event() != ExecEvent::Fault);
+  }
+  CHECK_EQ(hal4.steps.size(), size_t(60));
+  if (hal4.steps.size() == 60) CHECK_EQ(hal4.steps[59].t_us, uint64_t(3000));
+}
+
 int main(int argc, char** argv) {
   const std::string dir = argc > 1 ? argv[1] : "firmware/vectors";
   test_vectors(dir);
@@ -648,6 +769,7 @@ int main(int argc, char** argv) {
   test_queue_flow_control_and_wrap();
   test_append_length_and_segment_rules();
   test_ramp_step_times();
+  test_step_ring_matches_the_reference();
   test_streamed_frames_match_cobs_and_decode_in_place();
   test_bit_length();
   test_crc_matches_the_bitwise_definition();
