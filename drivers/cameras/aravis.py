@@ -1,18 +1,29 @@
 """GenICam cameras (GigE Vision, USB3 Vision) through Aravis' GObject bindings (``gi.repository.Aravis`` 0.8).
 
 Needs Debian's ``gir1.2-aravis-0.8`` and PyGObject (see docker/system-deps.sh).  Tested against
-``arv-fake-gv-camera-0.8 -i lo``.  ``Aravis.update_device_list()`` is called before every open: without
-it the camera opens but no buffer ever arrives.
+``arv-fake-gv-camera-0.8 -i lo`` and the virtual-flume GigE cameras of ``tankside sim gige``
+(:mod:`.gige_sim`).  ``Aravis.update_device_list()`` is called before every open: without it the camera
+opens but no buffer ever arrives.  A camera is named by its Aravis device id, or by its serial number (the
+rig file's ``device_id``), or ``None`` for the first one found.  GigE Vision and USB3 Vision devices open the
+same way; a USB3 Vision camera Aravis lists but cannot open is usually a permissions problem (udev rule, see
+docs/cameras.md).
 
 Buffers whose status is not SUCCESS (``MISSING_PACKETS``, ``TIMEOUT``, ``SIZE_MISMATCH``, …) are
 counted ``incomplete`` and given straight back to the stream — never passed on as frames.  Frames the
 camera sent but the host never saw (gaps in the frame id, stream underruns) are counted ``dropped``.
+Frame ids are the camera's 16-bit GVSP block ids (1..65535, 0 skipped), unwrapped here into a count since
+:meth:`start` (a first id up to 64 counts from ``AcquisitionStart``; a larger one — a camera that does not
+restart its ids, as Aravis' stock fake camera — is frame 1).  In trigger mode that count is the trigger
+count (cameras armed before the first pulse, as the recorder does), so :attr:`GrabbedFrame.trigger_count`
+carries it for pairing.  :attr:`AravisCamera.seen` is the newest count seen in any state (good or
+incomplete): a pairing waiting for a lower count from this camera waits in vain.
 Gain is the GenICam ``Gain`` feature (dB on SFNC cameras; the fake camera's 0..10 has no unit).
 """
 
 from __future__ import annotations
 
 import time
+from collections import deque
 from typing import Any
 
 import numpy as np
@@ -58,6 +69,22 @@ def aravis_devices() -> list[CameraEntry]:
             for i in range(A.get_n_devices())]
 
 
+def resolve_device(device_id: str | None) -> str | None:
+    """The Aravis id for ``device_id``: itself when Aravis lists it, else the id of the one device whose serial
+    number is ``device_id`` (rig files name cameras by serial); unchanged when neither matches."""
+    if device_id is None:
+        return None
+    devices = aravis_devices()
+    if any(e.id == device_id for e in devices):
+        return device_id
+    by_serial = [e.id for e in devices if e.serial == device_id]
+    return by_serial[0] if len(by_serial) == 1 else device_id
+
+
+FRAME_ID_SPAN = 65535  # GVSP block ids run 1..65535 and wrap to 1 (0 is invalid)
+RESTARTED_IDS = 64  # a first frame id up to this: the camera counts from AcquisitionStart (else it is frame 1)
+
+
 def _bounds(pair: Any, unit: str) -> Bounds:
     lo, hi = (pair.min, pair.max) if hasattr(pair, "min") else pair
     return Bounds(float(lo), float(hi), unit)
@@ -68,21 +95,30 @@ class AravisCamera(Camera):
 
     backend = "aravis"
 
-    def __init__(self, name: str, device_id: str | None = None) -> None:
+    def __init__(self, name: str, device_id: str | None = None, packet_size: int | None = None) -> None:
         super().__init__(name)
         A = _load()
         if A is None:
             raise CameraError(f"{name}: {_why}")
         self._A = A
         A.update_device_list()
+        aravis_id = resolve_device(device_id)
         try:
-            self.cam = A.Camera.new(device_id)
+            self.cam = A.Camera.new(aravis_id)
         except Exception as exc:  # GLib.Error
-            seen = ", ".join(e.id for e in aravis_devices()) or "none"
+            seen = ", ".join(f"{e.id} (serial {e.serial})" for e in aravis_devices()) or "none"
             raise CameraError(f"{name}: cannot open camera {device_id or '(first)'}: {exc} (seen: {seen})") from None
-        self.device_id = device_id or self.cam.get_device_id()
+        self.device_id = aravis_id or self.cam.get_device_id()
+        if packet_size is not None and self.cam.is_gv_device():
+            try:
+                self.cam.gv_set_packet_size(int(packet_size))
+            except Exception as exc:
+                raise CameraError(f"{name}: GigE Vision packet size {packet_size} B refused: {exc}") from None
         self._stream: Any = None
         self._last_id: int | None = None
+        self._count = 0  # frames since start() by frame id (unwrapped), good or not
+        self.seen = 0  # newest such count seen in any state (see module docstring)
+        self.incomplete_ids: deque[int] = deque(maxlen=4096)  # counts of the latest incomplete frames
         self._info: CameraInfo | None = None
         self._snapshot: CameraSettings | None = None
 
@@ -165,6 +201,7 @@ class AravisCamera(Camera):
     # --- acquisition -----------------------------------------------------------------------
     def _start(self) -> None:
         A = self._A
+        self._stream = None  # an old stream released first: its end resets the stream channel the new one uses
         stream = self.cam.create_stream(None, None)
         if stream is None:
             raise CameraError(f"{self.name}: could not create a stream")
@@ -173,6 +210,9 @@ class AravisCamera(Camera):
             stream.push_buffer(A.Buffer.new_allocate(payload))
         self._stream = stream
         self._last_id = None
+        self._count = self.seen = 0
+        self.incomplete_ids.clear()
+        self._snapshot = self.settings()
         self.cam.start_acquisition()
 
     def _stop(self) -> None:
@@ -199,11 +239,24 @@ class AravisCamera(Camera):
                 return None
             try:
                 fid = int(buf.get_frame_id())
-                if self._last_id is not None and fid > self._last_id + 1:
-                    self._stats.dropped += fid - self._last_id - 1
-                self._last_id = fid
+                if self._last_id is None:  # a camera counting from AcquisitionStart: frames before it never came
+                    step = fid if 1 <= fid <= RESTARTED_IDS else 1
+                else:  # signed distance on the 16-bit wheel: > 0 newer, <= 0 a late or repeated frame
+                    step = (fid - self._last_id + FRAME_ID_SPAN // 2) % FRAME_ID_SPAN - FRAME_ID_SPAN // 2
+                if step <= 0:
+                    count = self._count + step
+                    if step == 0 or count < 1:
+                        continue
+                    self._stats.dropped -= 1  # counted dropped when its successors came; here it is after all
+                else:
+                    self._stats.dropped += step - 1
+                    self._count += step
+                    self._last_id = fid
+                    count = self._count
+                self.seen = self._count
                 if buf.get_status() != A.BufferStatus.SUCCESS:
                     self._stats.incomplete += 1
+                    self.incomplete_ids.append(count)
                     if time.monotonic() >= end:
                         return None
                     continue
@@ -214,9 +267,25 @@ class AravisCamera(Camera):
                 dtype = np.uint16 if ("16" in pf or "12" in pf or "10" in pf) else np.uint8
                 img = np.frombuffer(data, dtype=dtype, count=w * h).reshape(h, w).copy()
                 self._stats.delivered += 1
-                return GrabbedFrame(self.name, img, fid, buf.get_timestamp() / 1e9, None, snap, time.time())
+                trig = count if snap.trigger_mode == "on" else None
+                return GrabbedFrame(self.name, img, count, buf.get_timestamp() / 1e9, trig, snap, time.time())
             finally:
                 stream.push_buffer(buf)
+
+    def stream_statistics(self) -> dict[str, int]:
+        """Aravis' own stream counters since :meth:`start` (n_completed_buffers, n_failures, n_underruns: no free
+        buffer, n_missing_frames, n_resent_packets, …, by Aravis' names)."""
+        st = self._stream
+        if st is None:
+            return {}
+        out: dict[str, int] = {}
+        for i in range(st.get_n_infos()):
+            name = st.get_info_name(i)
+            try:
+                out[name] = int(st.get_info_uint64(i))
+            except Exception:  # a double-valued entry
+                continue
+        return out
 
     def close(self) -> None:
         super().close()

@@ -28,6 +28,10 @@ Bank file layout (little-endian): a 128-byte header — ``b"TSGIGE1\\0"``, u32 h
 height, still, phases, then f64 freq_hz, wave_start_s, ref_exposure_us, ref_gain_db — followed by
 ``views × (still + phases)`` frames of ``height × width`` uint16 (irradiance × 65535/255 in 8-bit DN at the
 reference exposure and gain), view-major.
+
+The C program forms every (bank frame, noise variant) once for a camera's current settings in a frame cache
+(two noise draws alternating by wave period; at most 768 MB a camera), so serving a frame is one copy;
+``stats()`` shows ``cache_ready`` / ``cache_size`` and :meth:`GigeSimulator.wait_cache` waits for it.
 """
 
 from __future__ import annotations
@@ -285,6 +289,17 @@ class GigeSimulator:
         self.proc.send_signal(signal.SIGUSR1)
         d = self._wait_line(lambda x: "stats" in x, timeout_s, after=n)
         return list(d["stats"]) if d else []
+
+    def wait_cache(self, timeout_s: float = 60.0) -> bool:
+        """Wait until every camera's frame cache holds all frames of its current settings (the program forms
+        them once the settings settle; until then frames are formed on the spot, ~10 ms at 2048×1536)."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            st = self.stats()
+            if st and all(c.get("cache_ready", 0) >= c.get("cache_size", 1) for c in st):
+                return True
+            time.sleep(0.2)
+        return False
 
     def close(self) -> list[dict[str, Any]]:
         """Stop the program; returns its final statistics."""

@@ -194,15 +194,19 @@ class BoardTrigger(TriggerSource):
             self._thread.join(2)
 
 
-def start_board_train(link: Any, fps_hz: float, width_us: int = 1000, max_pulses: int = 0) -> float:
+def start_board_train(link: Any, fps_hz: float, width_us: int = 1000, max_pulses: int = 0,
+                      stop_first: bool = True) -> float:
     """Arm the board and start its camera trigger now (TRIGGER enable 2); returns the achieved rate (Hz).
 
     The board picks its timer values (thesis eq. 2.12) and refuses a pulse width not shorter than the
     period (``DriverError`` naming both).  Refused while the e-stop is latched (ARM is a motion command).
+    ``stop_first=False`` keeps what the board holds (a wavemaker readied for a recording: armed, its queue
+    preloaded, START to come) and only arms and starts the train; the train then runs on through the START.
     """
     if not 0 < fps_hz <= 10_000:
         raise DriverError(f"trigger rate {fps_hz:g} Hz is outside 0..10000 Hz")
-    link.request(p.Cmd.STOP)  # a running train refuses a new configuration (BUSY)
+    if stop_first:
+        link.request(p.Cmd.STOP)  # a running train refuses a new configuration (BUSY)
     link.request(p.Cmd.ARM)
     payload = struct.pack("<IIBI", round(fps_hz * 1000), int(width_us), 2, int(max_pulses))
     try:

@@ -57,6 +57,13 @@
 #define K0_E_PER_DN 39.0f      /* sensor model of drivers/cameras/sim.py */
 #define READ_NOISE_DN 0.5f
 #define BLACK_DN 2.0f
+#define NOISE_VARIANTS 2       /* noise drawn anew for alternate wave periods (frames of one period differ) */
+#define CACHE_LIMIT_BYTES (768u * 1024u * 1024u)  /* per camera: larger modes form every frame on the spot */
+
+/* What the sensor is set to: a frame formed for one mode is valid for that mode only. */
+typedef struct {
+  uint32_t exposure_us, gain, bx, by, x0, y0, w, h, pf;
+} Mode;
 
 /* GigE Vision bootstrap registers (GigE Vision 2.0, table 28-1) */
 #define GVBS_MANUFACTURER_NAME 0x0048
@@ -89,6 +96,12 @@ typedef struct {
   int64_t acq_start_us;        /* monotonic µs of AcquisitionStart (free run scene time) */
   uint32_t free_frames;        /* frames since AcquisitionStart without a pulse */
   uint64_t sent, missed, stray, total_pulses;
+  uint64_t fill_us;            /* time spent in the fill callback, µs */
+  uint64_t cache_hits;         /* frames copied from the frame cache */
+  pthread_mutex_t cache_lock;
+  Mode cache_mode;
+  uint8_t *cache, *cache_valid;
+  pthread_t warm;
   int warned_source;
   float *noise;                /* (H + pad) x (W + pad) standard normals */
   uint64_t rng;
@@ -245,18 +258,177 @@ static void on_pulse(Cam *c, const Pulse *edge) {
 }
 
 /* ---- images -------------------------------------------------------------------------------------------- */
-static const uint16_t *bank_frame(int view, double t_s, uint64_t frame_no) {
+
+static Mode current_mode(ArvFakeCamera *f) {
+  Mode m;
+  m.exposure_us = reg(f, ARV_FAKE_CAMERA_REGISTER_EXPOSURE_TIME_US);
+  m.gain = reg(f, ARV_FAKE_CAMERA_REGISTER_GAIN_RAW);
+  m.bx = reg(f, ARV_FAKE_CAMERA_REGISTER_BINNING_HORIZONTAL);
+  m.by = reg(f, ARV_FAKE_CAMERA_REGISTER_BINNING_VERTICAL);
+  m.x0 = reg(f, ARV_FAKE_CAMERA_REGISTER_X_OFFSET);
+  m.y0 = reg(f, ARV_FAKE_CAMERA_REGISTER_Y_OFFSET);
+  m.w = reg(f, ARV_FAKE_CAMERA_REGISTER_WIDTH);
+  m.h = reg(f, ARV_FAKE_CAMERA_REGISTER_HEIGHT);
+  m.pf = reg(f, ARV_FAKE_CAMERA_REGISTER_PIXEL_FORMAT);
+  if (m.bx < 1) m.bx = 1;
+  if (m.by < 1) m.by = 1;
+  return m;
+}
+
+static int same_mode(const Mode *a, const Mode *b) { return memcmp(a, b, sizeof(Mode)) == 0; }
+static int mode_bpp(const Mode *m) { return m->pf == ARV_PIXEL_FORMAT_MONO_16 ? 2 : 1; }
+static size_t mode_bytes(const Mode *m) { return (size_t)m->w * m->h * mode_bpp(m); }
+
+static uint32_t n_bank_frames(void) { return bank->n_still + bank->n_phase; }
+
+/* Bank frame (0..still+phases-1) of scene time t_s, and the noise variant: alternating wave periods (still
+ * frames: alternating frames) draw different noise. */
+static uint32_t bank_index(double t_s, uint64_t frame_no, uint32_t *variant) {
   const BankHeader *h = bank;
-  uint32_t f;
   if (t_s < h->wave_start_s || h->n_phase == 0) {
-    f = h->n_still ? (uint32_t)(frame_no % h->n_still) : 0;
-  } else {
-    double x = (t_s - h->wave_start_s) * h->freq_hz * h->n_phase;
-    uint64_t j = (uint64_t)floor(x + 0.5);
-    f = h->n_still + (uint32_t)(j % h->n_phase);
+    uint64_t k = h->n_still ? frame_no % h->n_still : 0;
+    *variant = (uint32_t)((frame_no / (h->n_still ? h->n_still : 1)) % NOISE_VARIANTS);
+    return (uint32_t)k;
   }
-  size_t per = (size_t)h->width * h->height;
-  return bank_px + ((size_t)view * (h->n_still + h->n_phase) + f) * per;
+  double x = (t_s - h->wave_start_s) * h->freq_hz * h->n_phase;
+  uint64_t j = (uint64_t)floor(x + 0.5);
+  *variant = (uint32_t)((j / h->n_phase) % NOISE_VARIANTS);
+  return h->n_still + (uint32_t)(j % h->n_phase);
+}
+
+static const uint16_t *bank_view(int view, uint32_t f) {
+  size_t per = (size_t)bank->width * bank->height;
+  return bank_px + ((size_t)view * n_bank_frames() + f) * per;
+}
+
+/* The sensor model of drivers/cameras/sim.py on bank frame `src`: ROI, binning, exposure and gain, shot and
+ * read noise (the camera's noise bank from offset dy, dx), clipping; Mono8 or Mono16 into `out`. */
+static void form(const Cam *c, const Mode *m, const uint16_t *src, uint8_t *out, int dy, int dx) {
+  const BankHeader *bh = bank;
+  const int bpp = mode_bpp(m), bx = (int)m->bx, by = (int)m->by, x0 = (int)m->x0, y0 = (int)m->y0;
+  const int w = (int)m->w, h = (int)m->h;
+  if (m->pf != ARV_PIXEL_FORMAT_MONO_8 && m->pf != ARV_PIXEL_FORMAT_MONO_16) {
+    memset(out, 0, mode_bytes(m));  /* colour formats: not a monochrome flume camera */
+    return;
+  }
+  const int W = (int)bh->width, H = (int)bh->height, NW = W + NOISE_PAD_X;
+  const float gain_db = (float)m->gain;
+  const float g = powf(10.0f, gain_db / 20.0f);
+  const float k = (float)(m->exposure_us / bh->ref_exposure_us) *
+                  powf(10.0f, (gain_db - (float)bh->ref_gain_db) / 20.0f);
+  const float a = k * (255.0f / 65535.0f) / (float)(bx * by);
+  const float gk = g / K0_E_PER_DN, r2 = (READ_NOISE_DN * g) * (READ_NOISE_DN * g);
+  const float full = bpp == 2 ? 65535.0f : 255.0f, scale = bpp == 2 ? 257.0f : 1.0f;
+  float *row = (float *)malloc(sizeof(float) * (size_t)w);
+  if (row == NULL) return;
+  for (int y = 0; y < h; y++) {
+    const int sy = (y0 + y) * by;
+    const float *nz = c->noise + (size_t)((y + dy) % (H + NOISE_PAD_Y)) * NW + dx;
+    if (bx == 1 && by == 1 && sy < H && x0 + w <= W) {
+      const uint16_t *s = src + (size_t)sy * W + x0;
+      for (int x = 0; x < w; x++) row[x] = (float)s[x];
+    } else {
+      for (int x = 0; x < w; x++) {
+        float acc = 0.0f;
+        const int sx = (x0 + x) * bx;
+        for (int j = 0; j < by; j++)
+          for (int i = 0; i < bx; i++)
+            if (sy + j < H && sx + i < W) acc += (float)src[(size_t)(sy + j) * W + sx + i];
+        row[x] = acc;
+      }
+    }
+    if (bpp == 1) {
+      uint8_t *d = out + (size_t)y * w;
+      for (int x = 0; x < w; x++) {
+        float s = row[x] * a + BLACK_DN;
+        float o = s + sqrtf(s * gk + r2) * nz[x];
+        o = o < 0.0f ? 0.0f : (o > full ? full : o);
+        d[x] = (uint8_t)(o + 0.5f);
+      }
+    } else {
+      uint16_t *d = (uint16_t *)(void *)out + (size_t)y * w;
+      for (int x = 0; x < w; x++) {
+        float s = row[x] * a + BLACK_DN;
+        float o = (s + sqrtf(s * gk + r2) * nz[x]) * scale;
+        o = o < 0.0f ? 0.0f : (o > full ? full : o);
+        d[x] = (uint16_t)(o + 0.5f);
+      }
+    }
+  }
+  free(row);
+}
+
+/* Noise offsets of (variant, frame): fixed, so a cached frame is the frame formed on the spot. */
+static void noise_offsets(uint32_t variant, uint32_t f, int *dy, int *dx) {
+  uint64_t s = ((uint64_t)variant << 32) ^ (f * 0x9E3779B97F4A7C15ull) ^ 0x5DEECE66Dull;
+  *dy = (int)(splitmix(&s) % NOISE_PAD_Y);
+  *dx = (int)(splitmix(&s) % NOISE_PAD_X);
+}
+
+/* The frame cache: every (variant, bank frame) formed once for the camera's current mode by a worker thread
+ * once the settings have not changed for 50 ms, so the fill callback only copies (forming a 2048x1536 frame
+ * costs ~10 ms; a frame not yet cached is formed on the spot). */
+static void *warm_thread(void *arg) {
+  Cam *c = (Cam *)arg;
+  const uint32_t nf = n_bank_frames();
+  uint8_t *tmp = NULL;
+  size_t tmp_bytes = 0;
+  Mode last = current_mode(c->fake);
+  while (!g_quit) {
+    usleep(50000);
+    Mode m = current_mode(c->fake);
+    if (!same_mode(&m, &last)) {  /* settings still changing (a host configuring): wait until they settle */
+      last = m;
+      continue;
+    }
+    size_t fb = mode_bytes(&m);
+    size_t need = fb * nf * NOISE_VARIANTS;
+    pthread_mutex_lock(&c->cache_lock);
+    int fresh = !(c->cache != NULL && same_mode(&m, &c->cache_mode));
+    if (fresh) {
+      free(c->cache);
+      free(c->cache_valid);
+      c->cache = NULL;
+      c->cache_valid = NULL;
+      c->cache_mode = m;
+      if (need <= CACHE_LIMIT_BYTES) {
+        c->cache = (uint8_t *)malloc(need);
+        c->cache_valid = (uint8_t *)calloc((size_t)nf * NOISE_VARIANTS, 1);
+        if (c->cache_valid == NULL) {
+          free(c->cache);
+          c->cache = NULL;
+        }
+      }
+    }
+    int have = c->cache != NULL;
+    pthread_mutex_unlock(&c->cache_lock);
+    if (!have) continue;
+    if (tmp_bytes < fb) {
+      free(tmp);
+      tmp = (uint8_t *)malloc(fb);
+      tmp_bytes = tmp ? fb : 0;
+      if (tmp == NULL) continue;
+    }
+    for (uint32_t v = 0; v < NOISE_VARIANTS && !g_quit; v++)
+      for (uint32_t f = 0; f < nf && !g_quit; f++) {
+        size_t slot = (size_t)v * nf + f;
+        pthread_mutex_lock(&c->cache_lock);
+        int done = c->cache == NULL || !same_mode(&m, &c->cache_mode) || c->cache_valid[slot];
+        pthread_mutex_unlock(&c->cache_lock);
+        if (done) continue;
+        int dy, dx;
+        noise_offsets(v, f, &dy, &dx);
+        form(c, &m, bank_view(c->view, f), tmp, dy, dx);
+        pthread_mutex_lock(&c->cache_lock);
+        if (c->cache != NULL && same_mode(&m, &c->cache_mode)) {
+          memcpy(c->cache + slot * fb, tmp, fb);
+          c->cache_valid[slot] = 1;
+        }
+        pthread_mutex_unlock(&c->cache_lock);
+      }
+  }
+  free(tmp);
+  return NULL;
 }
 
 static void fill(ArvBuffer *buffer, void *data, guint32 exposure_us, guint32 gain_raw, ArvPixelFormat pf) {
@@ -298,67 +470,42 @@ static void fill(ArvBuffer *buffer, void *data, guint32 exposure_us, guint32 gai
   }
   arv_buffer_set_frame_id(buffer, ((id - 1) % 65535u) + 1u);  /* GVSP block id: 16 bits, 0 is invalid */
 
-  gint x0, y0, w, h;
-  arv_buffer_get_image_region(buffer, &x0, &y0, &w, &h);
-  size_t size = arv_fake_camera_get_payload(c->fake);  /* the buffer holds one payload (checked before this call) */
+  Mode m = current_mode(c->fake);
+  m.exposure_us = exposure_us;
+  m.gain = gain_raw;
+  m.pf = (uint32_t)pf;
+  gint bx0, by0, bw, bh;
+  arv_buffer_get_image_region(buffer, &bx0, &by0, &bw, &bh);
+  m.x0 = (uint32_t)bx0;
+  m.y0 = (uint32_t)by0;
+  m.w = (uint32_t)bw;
+  m.h = (uint32_t)bh;
   uint8_t *out = (uint8_t *)(uintptr_t)arv_buffer_get_data(buffer, NULL);
-  int bpp = pf == ARV_PIXEL_FORMAT_MONO_16 ? 2 : 1;
-  if (out == NULL || w <= 0 || h <= 0 || (size_t)w * h * bpp > size) return;
-  if (pf != ARV_PIXEL_FORMAT_MONO_8 && pf != ARV_PIXEL_FORMAT_MONO_16) {
-    memset(out, 0, (size_t)w * h);  /* colour formats: not a monochrome flume camera */
-    return;
-  }
-  const BankHeader *bh = bank;
-  int bx = (int)reg(c->fake, ARV_FAKE_CAMERA_REGISTER_BINNING_HORIZONTAL);
-  int by = (int)reg(c->fake, ARV_FAKE_CAMERA_REGISTER_BINNING_VERTICAL);
-  if (bx < 1) bx = 1;
-  if (by < 1) by = 1;
-  const uint16_t *src = bank_frame(c->view, t_s, id);
-  const int W = (int)bh->width, H = (int)bh->height, NW = W + NOISE_PAD_X;
-  const float gain_db = (float)gain_raw;
-  const float g = powf(10.0f, gain_db / 20.0f);
-  const float k = (float)(exposure_us / bh->ref_exposure_us) * powf(10.0f, (gain_db - (float)bh->ref_gain_db) / 20.0f);
-  const float a = k * (255.0f / 65535.0f) / (float)(bx * by);
-  const float gk = g / K0_E_PER_DN, r2 = (READ_NOISE_DN * g) * (READ_NOISE_DN * g);
-  const float full = bpp == 2 ? 65535.0f : 255.0f, scale = bpp == 2 ? 257.0f : 1.0f;
-  const int dy = (int)(splitmix(&c->rng) % NOISE_PAD_Y), dx = (int)(splitmix(&c->rng) % NOISE_PAD_X);
-  float *row = (float *)malloc(sizeof(float) * (size_t)w);
-  if (row == NULL) return;
-  for (int y = 0; y < h; y++) {
-    const int sy = (y0 + y) * by;
-    const float *nz = c->noise + (size_t)(y + dy) * NW + dx;
-    if (bx == 1 && by == 1 && sy < H && x0 + w <= W) {
-      const uint16_t *s = src + (size_t)sy * W + x0;
-      for (int x = 0; x < w; x++) row[x] = (float)s[x];
-    } else {
-      for (int x = 0; x < w; x++) {
-        float acc = 0.0f;
-        const int sx = (x0 + x) * bx;
-        for (int j = 0; j < by; j++)
-          for (int i = 0; i < bx; i++)
-            if (sy + j < H && sx + i < W) acc += (float)src[(size_t)(sy + j) * W + sx + i];
-        row[x] = acc;
-      }
+  size_t fb = mode_bytes(&m);
+  if (out != NULL && m.w > 0 && m.h > 0 && fb <= arv_fake_camera_get_payload(c->fake)) {
+    uint32_t variant;
+    uint32_t f = bank_index(t_s, id, &variant);
+    int hit = 0;
+    pthread_mutex_lock(&c->cache_lock);
+    size_t slot = (size_t)variant * n_bank_frames() + f;
+    if (c->cache != NULL && same_mode(&m, &c->cache_mode) && c->cache_valid[slot]) {
+      memcpy(out, c->cache + slot * fb, fb);
+      hit = 1;
     }
-    if (bpp == 1) {
-      uint8_t *d = out + (size_t)y * w;
-      for (int x = 0; x < w; x++) {
-        float s = row[x] * a + BLACK_DN;
-        float o = s + sqrtf(s * gk + r2) * nz[x];
-        o = o < 0.0f ? 0.0f : (o > full ? full : o);
-        d[x] = (uint8_t)(o + 0.5f);
-      }
-    } else {
-      uint16_t *d = (uint16_t *)(void *)out + (size_t)y * w;
-      for (int x = 0; x < w; x++) {
-        float s = row[x] * a + BLACK_DN;
-        float o = (s + sqrtf(s * gk + r2) * nz[x]) * scale;
-        o = o < 0.0f ? 0.0f : (o > full ? full : o);
-        d[x] = (uint16_t)(o + 0.5f);
-      }
+    pthread_mutex_unlock(&c->cache_lock);
+    if (!hit) {
+      int dy, dx;
+      noise_offsets(variant, f, &dy, &dx);
+      form(c, &m, bank_view(c->view, f), out, dy, dx);
     }
+    pthread_mutex_lock(&c->lock);
+    c->cache_hits += (uint64_t)hit;
+    pthread_mutex_unlock(&c->lock);
   }
-  free(row);
+  int64_t took = mono_us() - now;
+  pthread_mutex_lock(&c->lock);
+  c->fill_us += (uint64_t)took;
+  pthread_mutex_unlock(&c->lock);
 }
 
 /* ---- the trigger cable --------------------------------------------------------------------------------- */
@@ -392,11 +539,16 @@ static void print_stats(const char *key) {
   printf("{\"%s\": [", key);
   for (int i = 0; i < n_cams; i++) {
     Cam *c = &cams[i];
+    unsigned ready = 0;
+    pthread_mutex_lock(&c->cache_lock);
+    for (size_t j = 0; c->cache_valid != NULL && j < (size_t)n_bank_frames() * NOISE_VARIANTS; j++) ready += c->cache_valid[j];
+    pthread_mutex_unlock(&c->cache_lock);
     pthread_mutex_lock(&c->lock);
     printf("%s{\"serial\": \"%s\", \"frames_sent\": %llu, \"pulses\": %llu, \"triggers_missed\": %llu, "
-           "\"frames_without_pulse\": %llu, \"acquiring\": %s}", i ? ", " : "", c->serial,
-           (unsigned long long)c->sent, (unsigned long long)c->total_pulses, (unsigned long long)c->missed,
-           (unsigned long long)c->stray, c->acquiring ? "true" : "false");
+           "\"frames_without_pulse\": %llu, \"fill_ms_mean\": %.3f, \"cache_hits\": %llu, \"cache_ready\": %u, \"cache_size\": %u, \"acquiring\": %s}",
+           i ? ", " : "", c->serial, (unsigned long long)c->sent, (unsigned long long)c->total_pulses, (unsigned long long)c->missed,
+           (unsigned long long)c->stray, c->sent ? (double)c->fill_us / 1000.0 / (double)c->sent : 0.0,
+           (unsigned long long)c->cache_hits, ready, n_bank_frames() * NOISE_VARIANTS, c->acquiring ? "true" : "false");
     pthread_mutex_unlock(&c->lock);
   }
   printf("]}\n");
@@ -475,6 +627,7 @@ int main(int argc, char **argv) {
     c->view = i % (int)bank->n_views;
     snprintf(c->serial, sizeof(c->serial), "%s", serials[i]);
     pthread_mutex_init(&c->lock, NULL);
+    pthread_mutex_init(&c->cache_lock, NULL);
     if (free_address(&next_host, c->address, sizeof(c->address)) != 0)
       return usage("no free loopback address for a camera (GVCP port 3956 taken everywhere)");
     add_fake_if(c->address, i);
@@ -518,6 +671,8 @@ int main(int argc, char **argv) {
 
   pthread_t cable;
   if (pthread_create(&cable, NULL, cable_thread, NULL) != 0) return usage("cannot start the trigger input thread");
+  for (int i = 0; i < n_cams; i++)
+    if (pthread_create(&cams[i].warm, NULL, warm_thread, &cams[i]) != 0) return usage("cannot start a cache thread");
   struct sigaction sa;
   memset(&sa, 0, sizeof(sa));
   sa.sa_handler = on_signal;
@@ -546,6 +701,7 @@ int main(int argc, char **argv) {
   }
   g_quit = 1;
   pthread_join(cable, NULL);
+  for (int i = 0; i < n_cams; i++) pthread_join(cams[i].warm, NULL);
   print_stats("final");
   for (int i = 0; i < n_cams; i++) g_object_unref(cams[i].gv);
   return 0;
