@@ -172,9 +172,9 @@ export async function start() {
   $("alarm-count").addEventListener("click", () => $("alarms-section").scrollIntoView());
   $("logout-button").addEventListener("click", async () => { await api("POST", "/api/logout"); location.assign("/login"); });
   leaseChanged();  // pages' buttons follow who is signed in
-  const cfg = await api("GET", "/api/config");
-  if (cfg.ok) $("config").textContent = JSON.stringify(cfg.data.config, null, 2);
   window.addEventListener("hashchange", showPage);
   showPage();
   connect();
+  const cfg = await api("GET", "/api/config");
+  if (cfg.ok) $("config").textContent = JSON.stringify(cfg.data.config, null, 2);
 }
