@@ -167,6 +167,14 @@ function cleanReq(r) {
   return Object.keys(out).sort().reduce((o, k) => { o[k] = out[k]; return o; }, {});
 }
 
+// About how long the plan still plays: its duration (board seconds, over the board's time scale) times the share
+// of steps still to come (no clock shared with the station needed).
+function timeLeft(s, done, total) {
+  const d = s.summary && s.summary.duration_s;
+  if (!total || typeof d !== "number") return "";
+  return `; about ${Math.max(0, (d / (s.time_scale || 1)) * (1 - done / total)).toFixed(0)} s left`;
+}
+
 function renderRun(s) {
   if (s.rev !== undefined && wm.run.rev !== undefined && s.rev < wm.run.rev) return;  // an older snapshot
   wm.run = s;
@@ -175,7 +183,7 @@ function renderRun(s) {
   $("wm-progress").max = total || 1;
   $("wm-progress").value = s.state === "done" ? total : done;
   let text = s.state;
-  if (s.state === "running") text = `running: ${done} / ${total} steps`;
+  if (s.state === "running") text = `running: ${done} / ${total} steps${timeLeft(s, done, total)}`;
   else if (s.state === "done") text = `done: ${done} / ${total} steps`;
   else if (s.state === "armed") text = "armed — press Start";
   else if (s.state === "homing") text = "homing…";
@@ -214,7 +222,7 @@ $("wm-csv").addEventListener("change", async () => {
   schedule();
 });
 // The job's state as the station publishes it (the same shape as GET /api/wavemaker/state).
-on("wavemaker", ["state", "rev", "summary", "executed_steps", "plan_path", "message", "request"], renderRun);
+on("wavemaker", ["state", "rev", "summary", "executed_steps", "plan_path", "message", "request", "time_scale"], renderRun);
 on("hello", [], () => { wm.run = { state: "unknown" }; refresh(); });  // the station as it is now
 onLease(buttons);
 
