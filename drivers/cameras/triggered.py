@@ -112,9 +112,10 @@ class TriggeredPair:
             passed_at: float | None = None
             while True:
                 pending = [f for f in self._feeds if count not in f.good and f.watermark < count]
-                if not pending:  # a camera past ``count`` without it: the incomplete frame may still come (Aravis
+                if not pending:  # a camera past ``count`` without it: its incomplete frame may still come (Aravis
                     unexplained = [f for f in self._feeds if count not in f.good  # hands over a frame missing
-                                   and count not in getattr(f.camera, "incomplete_ids", ())]  # packets late)
+                                   and count not in getattr(f.camera, "incomplete_ids", ())  # packets after
+                                   and f.watermark < count + 2]  # its successor), until two newer ones came
                     now = time.monotonic()
                     passed_at = now if passed_at is None else passed_at
                     if not unexplained or now - passed_at >= self.late_s:
