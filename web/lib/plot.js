@@ -5,7 +5,8 @@
 //                  xlabel, ylabel, ymin, legend, vlines: [{ x, color, label }], hlines: [{ y, color, label }] })
 //   → { x0, x1, y0, y1 } or null;  plotChart(el) → the uPlot instance living in el (or undefined).
 // "bars" fills one bar per x (histograms), "steps" a stepped line; ymin pins the bottom of the y axis (0 for
-// counts); legend: false hides the legend row (small live plots).
+// counts); legend: false hides the legend row (small live plots); sync: "key" moves the cursors of every chart
+// drawn with the same key together (uPlot's cursor sync: the Review page's series and comparison plots).
 // el is a container (a <div class="plot" data-height="320">): one uPlot chart lives in it, updated in place
 // (setData) while the series keep their labels and styles, rebuilt when they change; it follows el's width.
 // Series may have different x (each is merged onto one sorted x column, null elsewhere, lines span the gaps).
@@ -88,7 +89,7 @@ function plotShowMissing(el) {
 export function drawPlot(el, spec) {
   if (plotLibraryMissing()) { plotShowMissing(el); return null; }
   const series = (spec.series || []).filter((s) => s.x && s.x.length);
-  const key = JSON.stringify([spec.xlabel, spec.ylabel, spec.ymin, spec.legend, series.map((s) => [s.label, s.color, s.mode, !!s.hollow, s.dash, s.width])]);
+  const key = JSON.stringify([spec.xlabel, spec.ylabel, spec.ymin, spec.legend, spec.sync || "", series.map((s) => [s.label, s.color, s.mode, !!s.hollow, s.dash, s.width])]);
   const data = series.length ? plotAlign(series) : [[]];
   let c = plotCharts.get(el);
   if (c && c.key === key) {
@@ -111,6 +112,7 @@ export function drawPlot(el, spec) {
       axes: [axis(spec.xlabel), { ...axis(spec.ylabel), size: 64 }],
       series: [{ label: spec.xlabel || "x" }, ...series.map(plotSeriesOpts)],
       legend: { show: spec.legend !== false && series.some((s) => s.label), live: false },
+      ...(spec.sync ? { cursor: { sync: { key: spec.sync, setSeries: false } } } : {}),
       hooks: { draw: [(u) => plotMarkers(u, state.spec)] } };
     state.u = new uPlot(opts, data, el);
     series.forEach((s, i) => { if (!s.label) { const row = state.u.root.querySelectorAll(".u-legend .u-series")[i]; if (row) row.hidden = true; } });

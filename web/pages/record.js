@@ -9,12 +9,37 @@ const msg = (t) => { $("rec-message").textContent = t; };
 const PROBE_WINDOW_S = 10;  // the live probe plot shows the last 10 s
 const COLOURS = ["#c62828", "#2e7d32", "#6a1b9a", "#ef6c00"];
 // starting: the station accepted a run that has not reported yet (its pre-roll): Stop is offered meanwhile
-const live = { run: null, t: [], mm: [], names: [], starting: false };
+const live = { run: null, t: [], mm: [], names: [], starting: false, limit: 0 };
+
+// The newest surface as a colour map (blue trough … red crest on ±the largest |η| seen in this run, grey where
+// a node was not measured), x along the flume to the right; drawn from the event's decimated grid.
+function drawSurfaceMap(grid) {
+  const cv = $("rec-surface-map"), g = cv.getContext("2d");
+  g.clearRect(0, 0, cv.width, cv.height);
+  if (!grid || !grid.length || !grid[0].length) return;
+  const rows = grid.length, cols = grid[0].length;
+  for (const row of grid) for (const v of row) if (typeof v === "number") live.limit = Math.max(live.limit, Math.abs(v));
+  const lim = Math.max(live.limit, 0.1), w = cv.width / cols, h = cv.height / rows;
+  for (let r = 0; r < rows; r++) {
+    for (let c = 0; c < cols; c++) {
+      const v = grid[r][c];
+      if (typeof v !== "number") { g.fillStyle = "#9aa3ad"; } else {
+        const t = Math.max(-1, Math.min(1, v / lim));  // −1 … 1: blue … white … red
+        const k = Math.round(255 * (1 - Math.abs(t)));
+        g.fillStyle = t >= 0 ? `rgb(255,${k},${k})` : `rgb(${k},${k},255)`;
+      }
+      g.fillRect(c * w, r * h, Math.ceil(w), Math.ceil(h));
+    }
+  }
+  $("rec-surface-map-cap").textContent = `live surface ${rows}×${cols} nodes: blue −${lim.toFixed(2)} mm … red +${lim.toFixed(2)} mm, x → down the flume`;
+  cv.dataset.cells = String(rows * cols);
+}
 
 function resetLive(run) {
-  live.run = run; live.t = []; live.mm = []; live.names = [];
+  live.run = run; live.t = []; live.mm = []; live.names = []; live.limit = 0;
   $("rec-time-left").textContent = ""; $("rec-bar").value = 0;
-  $("rec-surface").replaceChildren();
+  $("rec-surface").replaceChildren(); drawSurfaceMap(null); delete $("rec-surface-map").dataset.cells;
+  $("rec-surface-map-cap").textContent = "live surface: waiting for the first reconstructed frame";
   drawPlot($("rec-probe-plot"), { series: [], xlabel: "time in the run (s)", ylabel: "η at the probes (mm)" });
 }
 
@@ -38,6 +63,7 @@ function onProgress(ev) {
       ["η RMS", `${fmt(sf.eta_rms_mm)} mm`], ["Measured nodes", `${sf.measured_points} of ${sf.points}`],
       ["Surfaces reconstructed", String(sf.surfaces)]];
     fillSummary($("rec-surface"), rows);
+    if (sf.eta_grid_mm) drawSurfaceMap(sf.eta_grid_mm);
   }
 }
 
@@ -99,10 +125,21 @@ function pick(byUser) {
     $("rec-duration").value = String(Math.ceil(pl.duration_s * 10) / 10);
   }
 }
+// Reference runs to choose from: the complete runs, newest first (the RAO of this run is taken against it).
+async function loadReferences() {
+  const r = await api("GET", "/api/runs?state=complete");
+  if (!r.ok) return;
+  const sel = $("rec-reference"), was = sel.value;
+  sel.replaceChildren(new Option("none", ""), ...r.data.runs.slice().reverse().slice(0, 100).map((run) =>
+    new Option(`run ${run.id} (${run.session}, ${run.waveform || "still water"}${run.tags && run.tags.length ? ", " + run.tags.join(", ") : ""})`, String(run.id))));
+  sel.value = [...sel.options].some((o) => o.value === was) ? was : "";
+}
+on("run", ["state"], (ev) => { if (ev.state === "complete") loadReferences(); });
 $("rec-plan-pick").addEventListener("change", () => pick(true));
 $("rec-plan-refresh").addEventListener("click", loadPlans);
 $("rec-plan").addEventListener("input", () => { plans.touched = true; $("rec-plan-pick").value = plans.list.some((pl) => pl.path === $("rec-plan").value) ? $("rec-plan").value : ""; });
-window.addEventListener("hashchange", () => { if (location.hash === "#record") loadPlans(); });
+window.addEventListener("hashchange", () => { if (location.hash === "#record") { loadPlans(); loadReferences(); } });
+if (location.hash === "#record") loadReferences();
 let nextRun = null;
 async function start(runId) {
   const body = { session: $("rec-session").value, fps: Number($("rec-fps").value), mode: $("rec-mode").value,
@@ -116,6 +153,10 @@ async function start(runId) {
   }
   if ($("rec-plan").value) body.plan_path = $("rec-plan").value;
   if ($("rec-body").value) body.body = $("rec-body").value;  // markers on the simulated float (raw frames)
+  const tags = $("rec-tags").value.split(",").map((t) => t.trim()).filter(Boolean);
+  if (tags.length) body.tags = tags;
+  if ($("rec-note").value.trim()) body.note = $("rec-note").value.trim();
+  if ($("rec-reference").value && !runId) body.reference_run_id = Number($("rec-reference").value);
   if (runId) body.run_id = runId;
   const r = await api("POST", "/api/record", body);
   if (r.ok && live.run !== r.data.run_id) resetLive(r.data.run_id);

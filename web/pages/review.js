@@ -1,10 +1,14 @@
-// Review page: run metadata, elevation and probe time series (uPlot), maps (server-drawn matplotlib PNGs),
-// comments, downloads, comparison.
+// Review page: run metadata (a table), elevation and probe time series (uPlot), maps (server-drawn matplotlib
+// PNGs), comments, downloads, a comparison overlaid on the same time axis (cursors synced with the series plot),
+// campaign pairs (a run and its reference: RAO in two clicks), the motion-capture panel only for runs of a
+// floating body, the run's surface animated in the 3D view.
 import { api } from "../lib/api.js";
-import { $ } from "../lib/dom.js";
+import { $, cell } from "../lib/dom.js";
+import { sig } from "../lib/format.js";
 import { drawPlot } from "../lib/plot.js";
 import { openMotion } from "./motion.js";
 
+const SYNC = "review-time";  // the series and comparison plots share one cursor (same time axis)
 let current = null;
 const MAPS = { amplitude: "rv-amp", phase: "rv-phase", xtz: "rv-xtz", rao: "rv-rao" };
 // Elevation at the centre node and the probes against time, one uPlot chart (drawPlot, lib/plot.js).
@@ -12,7 +16,45 @@ function plot(s) {
   const colours = ["#c62828", "#2e7d32", "#6a1b9a", "#ef6c00"];
   const series = [{ x: s.t, y: s.eta_centre, color: "#1565c0", label: "η centre node (mm)" },
     ...Object.entries(s.probes).map(([name, v], k) => ({ x: s.probe_t, y: v, color: colours[k % 4], label: `${name} (mm)` }))];
-  drawPlot($("rv-plot"), { series, xlabel: "time (s)", ylabel: "η (mm)" });
+  drawPlot($("rv-plot"), { series, xlabel: "time (s)", ylabel: "η (mm)", sync: SYNC });
+}
+// The run's metadata as label / value rows (what a reader asks first: what was run, how it went).
+const UNITS = { freq_hz: "Hz", amp_mm: "mm", wave_height_mm: "mm", hs_mm: "mm", tp_s: "s", duration_s: "s",
+  ramp_s: "s", depth_mm: "mm", stroke_mm: "mm" };
+function params(plan) {
+  let p = plan && plan.parameters;
+  if (typeof p === "string") { try { p = JSON.parse(p); } catch (e) { return p; } }
+  if (!p || typeof p !== "object") return "";
+  return Object.entries(p).map(([k, v]) => `${k.replace(/_(hz|mm|s)$/, "")} ${typeof v === "number" ? sig(v) : v}${UNITS[k] ? " " + UNITS[k] : ""}`).join(", ");
+}
+function metaRows(run) {
+  const rows = [["Run", `${run.id} in session ${run.session}`],
+    ["State", run.state + (run.reason ? ` — ${run.reason}` : "")],
+    ["Frames", `${run.frames_recorded} recorded, ${run.frames_dropped} dropped`],
+    ["Recording", `${run.duration_s != null ? sig(run.duration_s) + " s" : "?"} at ${sig(run.fps)} fps, ${run.mode} mode`],
+    ["Started", run.started ? run.started.replace("T", " ").replace(/\.\d+Z$/, " UTC") : "—"],
+    ["Ended", run.ended ? run.ended.replace("T", " ").replace(/\.\d+Z$/, " UTC") : "—"],
+    ["Wave", run.waveform ? `${run.waveform}${params(run.plan) ? ": " + params(run.plan) : ""}` : "none (still water)"]];
+  if (run.campaign_id) rows.push(["Campaign", `campaign ${run.campaign_id}, ${run.role || "run"}` +
+    (run.factors && Object.keys(run.factors).length ? ` (${Object.entries(run.factors).map(([k, v]) => `${k} ${v}`).join(", ")})` : "")]);
+  if (run.reference_run_id) rows.push(["Reference run", String(run.reference_run_id)]);
+  rows.push(["Operator", run.operator || "—"], ["Tags", (run.tags || []).join(", ") || "—"]);
+  for (const [name, c] of Object.entries(run.camera_settings || {})) {
+    rows.push([`Camera ${name}`, `${c.width_px}×${c.height_px} px, exposure ${sig(c.exposure_us)} µs, gain ${sig(c.gain_db)} dB, ` +
+      `${c.trigger || ""} trigger${c.simulated ? " (simulated)" : ""}`]);
+  }
+  rows.push(["Products", (run.products || []).join(", ") || "—"], ["Folder", run.directory || "—"]);
+  return rows;
+}
+function showMeta(run) {
+  const body = $("rv-meta-table").tBodies[0];
+  body.replaceChildren();
+  for (const [k, v] of metaRows(run)) {
+    const tr = document.createElement("tr");
+    const th = document.createElement("th"); th.scope = "row"; th.textContent = k; tr.appendChild(th);
+    cell(tr, v); body.appendChild(tr);
+  }
+  $("rv-meta-table").hidden = false;
 }
 // Maps: PNG figures drawn on the station by matplotlib (GET /api/runs/{id}/maps/{kind}.png), each asked for
 // once: the picture when there is one, else the refusal's reason (no products, no reference run) in the caption.
@@ -56,6 +98,9 @@ async function comments(id) {
 function clear() {
   current = null;
   $("rv-meta").textContent = "";
+  $("rv-meta-table").tBodies[0].replaceChildren(); $("rv-meta-table").hidden = true;
+  drawPlot($("rv-compare-plot"), { series: [], xlabel: "time (s)", ylabel: "η centre (mm)", sync: SYNC });
+  $("rv-compare-plot").hidden = true; $("rv-rao3d").hidden = true;
   drawPlot($("rv-plot"), { series: [], xlabel: "time (s)", ylabel: "η (mm)" });
   $("rv-plot").dataset.run = "";
   for (const imgId of Object.values(MAPS)) {
@@ -74,7 +119,12 @@ async function open(id) {
   const r = await api("GET", `/api/runs/${id}`);
   if (!r.ok) { $("rv-meta").textContent = `run ${id}: ${r.data && r.data.detail ? r.data.detail : "not found"} (${r.status})`; return; }
   current = id;
-  $("rv-meta").textContent = JSON.stringify(r.data, null, 1);
+  $("rv-meta").textContent = `run ${id}: ${r.data.state}`;
+  showMeta(r.data);
+  $("rv-rao3d").hidden = !r.data.reference_run_id;
+  // the motion-capture panel is for runs of a floating body (markers, no water surface reconstructed)
+  const surfaceRun = (r.data.products || []).includes("surface");
+  $("rv-motion").hidden = surfaceRun;
   const dl = $("rv-downloads");
   dl.replaceChildren(document.createTextNode("Downloads: "));
   for (const f of ["netcdf", "csv", "png", "rrd"]) {
@@ -86,23 +136,70 @@ async function open(id) {
   if (current !== id) return;  // another run was asked for meanwhile
   if (s.ok) { plot(s.data); $("rv-plot").dataset.run = String(id); }
   maps(id);
-  openMotion(id);  // the motion-capture panel (pages/motion.js)
+  if (!surfaceRun) openMotion(id);  // the motion-capture panel (pages/motion.js)
+  if (r.data.reference_run_id) {  // a campaign run: overlaid on its reference at once
+    $("rv-other").value = String(r.data.reference_run_id);
+    compare();
+  }
   await comments(id);
 }
 export const openRun = open;
 $("rv-show3d").addEventListener("click", async () => {
   if (current === null) return;
   const r = await api("POST", `/api/runs/${current}/view?frame=${Number($("rv-frame").value)}`);
-  $("rv-show3d-result").textContent = r.ok ? "shown — open the 3D view page" : `refused: ${r.data ? r.data.detail : r.status}`;
+  $("rv-show3d-result").textContent = r.ok
+    ? `shown: ${r.data.frames || 1} frames to play — open the 3D view page (time slider and Play there)`
+    : `refused: ${r.data ? r.data.detail : r.status}`;
+});
+$("rv-rao3d").addEventListener("click", async () => {
+  if (current === null) return;
+  const r = await api("POST", `/api/runs/${current}/view?what=rao`);
+  $("rv-show3d-result").textContent = r.ok ? "RAO map shown — open the 3D view page" : `refused: ${r.data ? r.data.detail : r.status}`;
 });
 $("rv-open").addEventListener("click", () => open(Number($("rv-run").value)));
-$("rv-compare").addEventListener("click", async () => {
-  const r = await api("GET", `/api/compare?a=${Number($("rv-other").value)}&b=${Number($("rv-run").value)}`);
+// Two runs on one time axis: η at the centre node of each, overlaid (cursor synced with the series plot above).
+async function compare() {
+  const b = Number($("rv-run").value), a = Number($("rv-other").value);
+  const r = await api("GET", `/api/compare?a=${a}&b=${b}`);
+  if (Number($("rv-run").value) !== b || Number($("rv-other").value) !== a) return;  // asked again meanwhile
+  const amp = (v) => (typeof v === "number" ? `${v.toFixed(3)} mm` : "—");
   $("rv-compare-result").textContent = r.ok
-    ? `amplitude run ${r.data.b.run.id}: ${r.data.b.series.amplitude_mm.toFixed(3)} mm, run ${r.data.a.run.id}: ` +
-      `${r.data.a.series.amplitude_mm.toFixed(3)} mm, ratio ${r.data.amplitude_ratio.toFixed(3)}`
+    ? `amplitude run ${r.data.b.run.id}: ${amp(r.data.b.series.amplitude_mm)}, run ${r.data.a.run.id}: ` +
+      `${amp(r.data.a.series.amplitude_mm)}, ratio ${typeof r.data.amplitude_ratio === "number" ? r.data.amplitude_ratio.toFixed(3) : "—"}`
     : `compare refused: ${r.data ? r.data.detail : r.status}`;
+  $("rv-compare-plot").hidden = !r.ok;
+  if (!r.ok) return;
+  drawPlot($("rv-compare-plot"), { xlabel: "time (s)", ylabel: "η centre (mm)", sync: SYNC, series: [
+    { x: r.data.b.series.t, y: r.data.b.series.eta_centre, color: "#1565c0", label: `run ${r.data.b.run.id} (mm)` },
+    { x: r.data.a.series.t, y: r.data.a.series.eta_centre, color: "#c62828", label: `run ${r.data.a.run.id} (mm)`, dash: [6, 4] }] });
+  $("rv-compare-plot").dataset.runs = `${b},${a}`;
+}
+$("rv-compare").addEventListener("click", compare);
+// Campaign pairs: every run that names a reference run (made by a campaign on the Record page). Picking one
+// opens it with its reference as the comparison: its RAO map shows with the other maps.
+async function loadPairs() {
+  const r = await api("GET", "/api/runs");
+  if (!r.ok) return;
+  const byId = new Map(r.data.runs.map((x) => [x.id, x]));
+  const sel = $("rv-pair"), was = sel.value;
+  const opts = [new Option("— pick a run and its reference —", "")];
+  for (const run of r.data.runs.filter((x) => x.reference_run_id && x.state === "complete")) {
+    const ref = byId.get(run.reference_run_id);
+    const f = run.factors && Object.keys(run.factors).length ? ` (${Object.entries(run.factors).map(([k, v]) => `${k} ${v}`).join(", ")})` : "";
+    opts.push(new Option(`run ${run.id}${f} vs reference run ${run.reference_run_id}` +
+      (ref ? ` [${ref.state}]` : "") + (run.campaign_id ? ` — campaign ${run.campaign_id}` : ""), `${run.id}:${run.reference_run_id}`));
+  }
+  sel.replaceChildren(...opts);
+  sel.value = [...sel.options].some((o) => o.value === was) ? was : "";
+}
+$("rv-pair").addEventListener("change", () => {
+  const [b, a] = $("rv-pair").value.split(":").map(Number);
+  if (!b) return;
+  $("rv-run").value = String(b); $("rv-other").value = String(a);
+  open(b);
 });
+window.addEventListener("hashchange", () => { if (location.hash === "#review") loadPairs(); });
+if (location.hash === "#review") loadPairs();
 $("rv-comment-form").addEventListener("submit", async (e) => {
   e.preventDefault();
   if (current === null) return;
