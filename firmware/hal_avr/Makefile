@@ -15,12 +15,13 @@ QUEUE_CAPACITY ?= 440
 CXX      := avr-g++
 OBJCOPY  := avr-objcopy
 SIZE     := avr-size
-BUILD    := ../build/avr
+BUILD    ?= ../build/avr
 ELF      := $(BUILD)/rig_mega2560.elf
 HEX      := $(BUILD)/rig_mega2560.hex
 CXXFLAGS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DRIG_QUEUE_CAPACITY=$(QUEUE_CAPACITY) -std=gnu++1z -Os \
             -Wall -Wextra -Werror -pedantic -Wshadow -fno-exceptions -fno-rtti \
-            -fno-threadsafe-statics -ffunction-sections -fdata-sections -isystem compat
+            -fno-threadsafe-statics -ffunction-sections -fdata-sections -isystem compat \
+            $(if $(BOARD_MAX_STEP_RATE_HZ),-DRIG_BOARD_MAX_STEP_RATE_HZ=$(BOARD_MAX_STEP_RATE_HZ))
 LDFLAGS  := -mmcu=$(MCU) -Wl,--gc-sections
 SRCS     := ../src/protocol.cpp ../src/executor.cpp ../src/trigger.cpp ../src/probe_cal.cpp \
             ../src/controller.cpp avr_hal.cpp clock.cpp stepper.cpp uart.cpp cxx_runtime.cpp main.cpp
@@ -52,6 +53,8 @@ size: $(ELF)
 	   if (f>fl) {print "error: flash use exceeds the chip"; exit 1} \
 	   if (r+res>ram) {print "error: static RAM leaves less than " res " bytes for the stack"; exit 1}}'
 
+# `make BUILD=../build/avr-bench BOARD_MAX_STEP_RATE_HZ=200000` builds an image with the ceiling lifted, for
+# drivers/firmware_bench.py to find the real one (the shipped image keeps board.h's measured figure).
 # Simulator runner (host gcc + Debian's libsimavr-dev, libelf-dev): $(BUILD)/rig_avr_sim.
 sim: $(BUILD)/rig_avr_sim
 $(BUILD)/rig_avr_sim: simavr/rig_avr_sim.c

@@ -27,8 +27,15 @@ constexpr uint8_t kDirBit = PA1;     // D23, high = positive direction
 constexpr uint8_t kEnableBit = PA2;  // D24, LOW = driver enabled (ENA active low)
 constexpr uint8_t kStepHighUs = 3;   // step pulse width (DM542 needs 2.5 µs, DRV8825 1.9 µs)
 // The fastest schedule this port plays with every step within 10 µs of its planned time, measured under
-// simavr by `tankside firmware bench --board mega2560` (drivers/firmware_bench.py): BOARD_MAX_STEP_RATE_HZ.
-constexpr uint32_t kMaxStepRateHz = 100000;
+// simavr with protocol traffic during the run (drivers/firmware_bench.py; /tmp notes firmware3):
+// plain segments 55.6 kHz; ramp segments (the fitted cubic plans of real waves) 33.9 kHz: 6 Hz at 1.8 mm
+// played within 1.1 µs, 1.9 mm (35.8 kHz) fell behind.  The ceiling applies to every segment, so it is
+// the ramp figure: 33 kHz (66 mm/s at 500 steps/mm; the first port managed 15 kHz).  BOARD_MAX_STEP_RATE_HZ.
+#ifdef RIG_BOARD_MAX_STEP_RATE_HZ
+constexpr uint32_t kMaxStepRateHz = RIG_BOARD_MAX_STEP_RATE_HZ;  // the bench image (hal_avr/Makefile)
+#else
+constexpr uint32_t kMaxStepRateHz = 33000;
+#endif
 
 // Inputs on port E with pull-ups.  E-stop: normally-closed contact to GND on D2 (INT4); the input
 // reads HIGH when the button is pressed or the wire is cut (fail-safe).  Limit switch: normally-open

@@ -63,22 +63,25 @@ uint64_t now_ticks() {
   return (uint64_t(o) << 16) | t;
 }
 
+// The 64-bit arithmetic is done with interrupts on (it takes ~20 µs on this core, which the step interrupt
+// must not wait for); inside the atomic part only 16-bit register work.
 bool arm_wakeup(uint64_t due_us) {
   const uint64_t due = due_us * kTimer1TicksPerUs;
+  const uint64_t now = now_ticks();
+  if (due <= now + kWakeMarginTicks) return false;
+  const uint16_t at = uint16_t(due - now > kMaxAheadTicks ? now + kMaxAheadTicks : due);
+  while (TCNT1 >= 0xFFF0u) {  // clear_flags() waits out the wrap; not with interrupts off
+  }
   bool armed = false;
   ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
     TIMSK1 &= uint8_t(~_BV(OCIE1A));
-    const uint64_t now = now_ticks();
-    if (due > now + kWakeMarginTicks) {
-      const uint64_t at = due - now > kMaxAheadTicks ? now + kMaxAheadTicks : due;
-      OCR1A = uint16_t(at);
-      clear_flags(_BV(OCF1A));  // a match from now on sets the flag again, and the interrupt follows
-      // The 64-bit arithmetic above takes longer than the margin on this core: if TCNT1 has reached
-      // the compare value meanwhile, the match would only come one timer period (32.8 ms) later.
-      if (now_ticks() + 4 < at) {
-        TIMSK1 |= _BV(OCIE1A);
-        armed = true;
-      }
+    OCR1A = at;
+    clear_flags(_BV(OCF1A));  // a match from now on sets the flag again, and the interrupt follows
+    // If TCNT1 has reached the compare value meanwhile, the match would only come one timer period
+    // (32.8 ms) later: the caller services now instead.  at - TCNT1 < 28000 ticks: 16 bits suffice.
+    if (int16_t(uint16_t(at - TCNT1)) > 4) {
+      TIMSK1 |= _BV(OCIE1A);
+      armed = true;
     }
   }
   return armed;
@@ -90,18 +93,18 @@ void disarm_wakeup() {
 
 bool schedule_edge(uint64_t t_us, bool level) {
   const uint64_t at = t_us * kTimer1TicksPerUs;
-  bool ok = false;
-  ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-    const uint64_t now = now_ticks();
-    if (at > now + kMarginTicks && at - now < 0xF000u) {
-      OCR1B = uint16_t(at);
-      clear_flags(_BV(OCF1B));
-      // COM1B1:0 = 10 clear / 11 set OC1B on compare match B.
-      TCCR1A = uint8_t((TCCR1A & ~(_BV(COM1B1) | _BV(COM1B0))) | _BV(COM1B1) | (level ? _BV(COM1B0) : 0));
-      g_edge_armed = ok = true;
-    }
+  const uint64_t now = now_ticks();
+  if (!(at > now + kMarginTicks + 32 && at - now < 0xF000u)) return false;  // 16 µs for the lines below
+  while (TCNT1 >= 0xFFF0u) {
   }
-  return ok;
+  ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+    OCR1B = uint16_t(at);
+    clear_flags(_BV(OCF1B));
+    // COM1B1:0 = 10 clear / 11 set OC1B on compare match B.
+    TCCR1A = uint8_t((TCCR1A & ~(_BV(COM1B1) | _BV(COM1B0))) | _BV(COM1B1) | (level ? _BV(COM1B0) : 0));
+    g_edge_armed = true;
+  }
+  return true;
 }
 
 bool edge_pending() {

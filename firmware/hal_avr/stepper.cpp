@@ -2,6 +2,7 @@
 
 #include <avr/interrupt.h>
 #include <avr/io.h>
+#include <stddef.h>
 
 #include "board.h"
 
@@ -13,7 +14,17 @@ constexpr uint16_t kHighTicks = uint16_t(kStepHighUs * kTimer1TicksPerUs);
 // played at the first safe tick instead (late).  Also leaves the pulse before it time to end.
 constexpr int16_t kMinAheadTicks = int16_t(kHighTicks + 6);
 
-StepRing g_ring;
+}  // namespace
+}  // namespace board
+
+// The ring has a plain C name: the interrupt below is written in assembly.
+extern "C" {
+rig::StepRing rig_step_ring;
+}
+
+namespace board {
+namespace {
+StepRing& g_ring = rig_step_ring;
 
 inline void dir_pin(uint16_t e) {
   if (e & 1u) RIG_STEP_PORT |= _BV(kDirBit);
@@ -57,30 +68,91 @@ void stepper_halt() {
 
 using namespace board;
 
-// A step is due: STEP up first — in the vector itself, before any register is saved, so the edge comes a
-// fixed ~0.6 µs after the match — then the next compare value, STEP down kStepHighUs after the edge (the
-// register saves count towards it), and DIR for the next step.
-extern "C" void __vector_step_body() __attribute__((signal, used));
+// The step interrupt, in assembly (the C++ version spent 144 cycles a step saving registers; this one ~70).
+//   STEP up (first instruction, ~10 cycles after the match: response, vector jump, sbi)
+//   tail = (tail + 1) & mask; if tail == head: interrupt off, running = 0
+//   else: e = tick[tail]; OCR4A = e & ~1, or TCNT4 + kMinAheadTicks when that is already (nearly) past
+//   STEP down at least kStepHighUs after it rose (both paths are padded to >= 48 cycles), DIR = bit 0 of e.
+// Registers: r24-r27, r30, r31 and SREG are saved; nothing is called.
+static_assert(offsetof(StepRing, tick) == 0, "tick[] first");
+static_assert(StepRing::kMask == 0x7F, "mask 0x7F below");
+static_assert(kStepHighUs == 3 && F_CPU == 16000000UL, "48-cycle pulse below");
 ISR(TIMER4_COMPA_vect, ISR_NAKED) {
-  asm volatile("sbi %0, %1" ::"I"(_SFR_IO_ADDR(RIG_STEP_PORT)), "I"(kStepBit));
-  asm volatile("jmp __vector_step_body");
-}
-
-extern "C" void __vector_step_body() {
-  const uint16_t edge = OCR4A;  // the match tick; STEP rose a few cycles after it
-  const uint8_t t = uint8_t((g_ring.tail + 1) & StepRing::kMask);
-  g_ring.tail = t;
-  const bool more = t != g_ring.head;
-  uint16_t e = 0;
-  if (more) {
-    e = g_ring.tick[t];
-    load_compare(uint16_t(e & 0xFFFEu));
-  } else {
-    TIMSK4 &= uint8_t(~_BV(OCIE4A));
-    g_ring.running = false;
-  }
-  while (uint16_t(TCNT4 - edge) < kHighTicks) {
-  }
-  RIG_STEP_PORT &= uint8_t(~_BV(kStepBit));
-  if (more) dir_pin(e);
+  asm volatile(
+      "sbi %[port], %[step]        \n\t"
+      "push r24                    \n\t"
+      "in r24, __SREG__            \n\t"
+      "push r24                    \n\t"
+      "push r25                    \n\t"
+      "push r26                    \n\t"
+      "push r27                    \n\t"
+      "push r30                    \n\t"
+      "push r31                    \n\t"
+      "lds r24, rig_step_ring+%[tail] \n\t"
+      "inc r24                     \n\t"
+      "andi r24, 0x7F              \n\t"
+      "sts rig_step_ring+%[tail], r24 \n\t"
+      "lds r25, rig_step_ring+%[head] \n\t"
+      "cp r24, r25                 \n\t"
+      "breq 3f                     \n\t"
+      // e = tick[tail] -> r24:r25
+      "mov r30, r24                \n\t"
+      "ldi r31, 0                  \n\t"
+      "lsl r30                     \n\t"
+      "rol r31                     \n\t"
+      "subi r30, lo8(-(rig_step_ring)) \n\t"
+      "sbci r31, hi8(-(rig_step_ring)) \n\t"
+      "ld r24, Z                   \n\t"
+      "ldd r25, Z+1                \n\t"
+      // want = e & ~1 -> r26:r27; x = TCNT4 - want + K -> r30:r31; x > 0: late, want = x + want
+      "movw r26, r24               \n\t"
+      "andi r26, 0xFE              \n\t"
+      "lds r30, %[tcntl]           \n\t"
+      "lds r31, %[tcnth]           \n\t"
+      "sub r30, r26                \n\t"
+      "sbc r31, r27                \n\t"
+      "subi r30, lo8(-(%[k]))      \n\t"
+      "sbci r31, hi8(-(%[k]))      \n\t"
+      "breq 1f                     \n\t"
+      "brlt 1f                     \n\t"
+      "add r26, r30                \n\t"
+      "adc r27, r31                \n\t"
+      "1:                          \n\t"
+      "sts %[ocrh], r27            \n\t"
+      "sts %[ocrl], r26            \n\t"
+      // >= 48 cycles since sbi on this path: pad a little for safety
+      "ldi r30, 3                  \n\t"
+      "2: dec r30                  \n\t"
+      "brne 2b                     \n\t"
+      "cbi %[port], %[step]        \n\t"
+      "sbrc r24, 0                 \n\t"
+      "sbi %[port], %[dir]         \n\t"
+      "sbrs r24, 0                 \n\t"
+      "cbi %[port], %[dir]         \n\t"
+      "rjmp 4f                     \n\t"
+      // ring empty: interrupt off, running = 0, STEP down after the pulse time
+      "3: lds r24, %[timsk]        \n\t"
+      "andi r24, %[notie]          \n\t"
+      "sts %[timsk], r24           \n\t"
+      "clr r24                     \n\t"
+      "sts rig_step_ring+%[running], r24 \n\t"
+      "ldi r30, 10                 \n\t"
+      "5: dec r30                  \n\t"
+      "brne 5b                     \n\t"
+      "cbi %[port], %[step]        \n\t"
+      "4:                          \n\t"
+      "pop r31                     \n\t"
+      "pop r30                     \n\t"
+      "pop r27                     \n\t"
+      "pop r26                     \n\t"
+      "pop r25                     \n\t"
+      "pop r24                     \n\t"
+      "out __SREG__, r24           \n\t"
+      "pop r24                     \n\t"
+      "reti                        \n\t" ::[port] "I"(_SFR_IO_ADDR(RIG_STEP_PORT)),
+      [step] "I"(kStepBit), [dir] "I"(kDirBit), [tail] "i"(offsetof(StepRing, tail)),
+      [head] "i"(offsetof(StepRing, head)), [running] "i"(offsetof(StepRing, running)),
+      [tcntl] "i"(_SFR_MEM_ADDR(TCNT4L)), [tcnth] "i"(_SFR_MEM_ADDR(TCNT4H)), [ocrl] "i"(_SFR_MEM_ADDR(OCR4AL)),
+      [ocrh] "i"(_SFR_MEM_ADDR(OCR4AH)), [timsk] "i"(_SFR_MEM_ADDR(TIMSK4)), [notie] "i"(uint8_t(~_BV(OCIE4A))),
+      [k] "i"(kMinAheadTicks));
 }

@@ -4,6 +4,33 @@ namespace rig {
 
 namespace {
 
+// dst += src on two 64-bit little-endian words in memory.  On the 8-bit AVR a byte-wise add-with-carry chain
+// (7 cycles a byte); avr-gcc -Os otherwise calls a function per Word64::add, three per ramp step (the ramp
+// steps of the fast step path could not keep up with 50 kHz).
+__attribute__((always_inline)) inline void add64(void* dst, const void* src) {
+#if defined(__AVR__)
+  uint8_t* z = static_cast<uint8_t*>(dst);
+  const uint8_t* x = static_cast<const uint8_t*>(src);
+  asm volatile(
+      "ld r24, X+ \n\t ld r25, Z \n\t add r25, r24 \n\t st Z+, r25 \n\t"
+      "ld r24, X+ \n\t ld r25, Z \n\t adc r25, r24 \n\t st Z+, r25 \n\t"
+      "ld r24, X+ \n\t ld r25, Z \n\t adc r25, r24 \n\t st Z+, r25 \n\t"
+      "ld r24, X+ \n\t ld r25, Z \n\t adc r25, r24 \n\t st Z+, r25 \n\t"
+      "ld r24, X+ \n\t ld r25, Z \n\t adc r25, r24 \n\t st Z+, r25 \n\t"
+      "ld r24, X+ \n\t ld r25, Z \n\t adc r25, r24 \n\t st Z+, r25 \n\t"
+      "ld r24, X+ \n\t ld r25, Z \n\t adc r25, r24 \n\t st Z+, r25 \n\t"
+      "ld r24, X+ \n\t ld r25, Z \n\t adc r25, r24 \n\t st Z+, r25 \n\t"
+      : "+z"(z), "+x"(x)
+      :
+      : "r24", "r25", "memory");
+#else
+  uint32_t* d = static_cast<uint32_t*>(dst);
+  const uint32_t* s = static_cast<const uint32_t*>(src);
+  d[0] += s[0];
+  d[1] += s[1] + (d[0] < s[0] ? 1u : 0u);
+#endif
+}
+
 constexpr uint64_t kHalf = uint64_t(1) << (Segment::kFracBits - 1);
 constexpr int64_t kVLimit = int64_t(1) << 60;  // every ramp interval is below 2^60 units (65 536 µs)
 
@@ -175,7 +202,7 @@ Result Executor::jog(int32_t steps, uint32_t interval_us, uint64_t now_us) {
   cur_positive_ = steps > 0;
   ramp_ = false;
   remaining_ = cur_.steps;
-  hal_.set_direction(cur_positive_);
+  if (!ring_) hal_.set_direction(cur_positive_);  // a step ring carries the direction with each step
   next_due_ = now_us + interval_us;
   mode_ = Mode::Jog;
   return kOk;
@@ -230,7 +257,7 @@ void Executor::load_next(uint64_t base_us) {
     remaining_ = cur_.steps;
     cur_positive_ = cur_.positive();
     ramp_ = cur_.ramp();
-    if (cur_.steps) hal_.set_direction(cur_positive_);
+    if (cur_.steps && !ring_) hal_.set_direction(cur_positive_);  // ring entries carry it
     if (!ramp_) {
       next_due_ = base_us + cur_.interval;
       return;
@@ -291,13 +318,18 @@ void Executor::fill_ring(uint64_t now_us) {
   if (room < cap) cap = room;
   uint32_t t = t0, last = t0, n = 0;
   uint8_t h = r.head;
+  const uint32_t now32 = uint32_t(now_us);
+  constexpr int32_t kStartAheadUs = 200;
   if (!ramp_) {
     const uint32_t iv = cur_.interval;
     while (n < cap && int32_t(t - horizon) <= 0) {
       r.tick[h] = uint16_t(uint16_t(uint16_t(t) << 1) | dir);
       h = uint8_t((h + 1) & StepRing::kMask);
       r.head = h;
-      if (!r.running) hal_.start_steps();  // idle, or ran dry while this loop was slower than the steps
+      // An idle ring is started at once for a step comfortably ahead; one that ran dry (this loop behind the
+      // steps) only when the batch is in, so the interrupt then plays the late steps back to back instead of
+      // stopping and being restarted for each.
+      if (!r.running && int32_t(t - now32) > kStartAheadUs) hal_.start_steps();
       last = t;
       t += iv;
       ++n;
@@ -308,17 +340,21 @@ void Executor::fill_ring(uint64_t now_us) {
       r.tick[h] = uint16_t(uint16_t(uint16_t(t) << 1) | dir);
       h = uint8_t((h + 1) & StepRing::kMask);
       r.head = h;
-      if (!r.running) hal_.start_steps();  // idle, or ran dry while this loop was slower than the steps
+      // An idle ring is started at once for a step comfortably ahead; one that ran dry (this loop behind the
+      // steps) only when the batch is in, so the interrupt then plays the late steps back to back instead of
+      // stopping and being restarted for each.
+      if (!r.running && int32_t(t - now32) > kStartAheadUs) hal_.start_steps();
       last = t;
       ++n;
       if (n == rem) break;  // the segment's last step: no next interval
-      v_.add(d_);
-      d_.add(j_);
-      frac_.add(v_);
-      t += frac_.hi >> kHiBits;
+      add64(&v_, &d_);
+      add64(&d_, &j_);
+      add64(&frac_, &v_);
+      t += (frac_.hi >> 8) >> (kHiBits - 8);
       frac_.hi &= (uint32_t(1) << kHiBits) - 1;
     }
   }
+  if (!r.running && r.tail != r.head) hal_.start_steps();
   remaining_ = rem - n;
   position_ += up ? int32_t(n) : -int32_t(n);
   executed_ += n;
@@ -402,6 +438,8 @@ void Executor::service(uint64_t now_us) {
       continue;
     }
     if (to_ring) {
+      // Filled in batches of at least kBatch: a main-loop visit costs as much as tens of ring entries.
+      if (ring_->running && ring_->room() < StepRing::kBatch) return;
       fill_ring(now_us);
       if (mode_ == Mode::Idle || remaining_ > 0) return;  // a fault, the horizon or a full ring
       if (mode_ == Mode::Jog) finish(ExecEvent::JogDone, last_step_us_);

@@ -115,7 +115,7 @@ class Executor {
   static constexpr uint32_t kRingStartLeadUs = 1000;
   uint32_t start_lead_us() const { return ring_ ? kRingStartLeadUs : 0u; }
   // A board's step ring is full: nothing to do until its interrupt takes a step out.
-  bool ring_full() const { return ring_ && ring_->room() == 0; }
+  bool ring_full() const { return ring_ && ring_->running && ring_->room() < StepRing::kBatch; }
   uint8_t last_fault() const { return fault_; }
   size_t queued() const { return queue_.size(); }
   size_t queue_free() const { return queue_.free(); }
@@ -143,7 +143,7 @@ class Executor {
   uint32_t remaining_ = 0;
   // Ramp state in 2^-44 µs, modular 64-bit values kept as 32-bit halves: an 8-bit core adds those
   // inline, where 64-bit additions and shifts are library loops.
-  struct Word64 {
+  struct Word64 {  // 8 bytes, little-endian in memory (the AVR add64 in executor.cpp relies on it)
     uint32_t lo = 0, hi = 0;
     void set(uint64_t v) { lo = uint32_t(v); hi = uint32_t(v >> 32); }
     void add(const Word64& o) {

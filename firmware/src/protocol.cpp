@@ -56,10 +56,14 @@ int cobs_decode(const uint8_t* in, size_t n, uint8_t* out, size_t cap) {
 }
 
 FrameError parse_decoded(const uint8_t* d, size_t n, Frame& f) {
+  return n < 5 ? FrameError::TooShort : parse_decoded(d, n, f, crc16_ccitt(d, n - 2));
+}
+
+FrameError parse_decoded(const uint8_t* d, size_t n, Frame& f, uint16_t crc) {
   if (n < 5) return FrameError::TooShort;
   if (n > kMaxDecoded) return FrameError::TooLong;
   uint16_t want = uint16_t((d[n - 2] << 8) | d[n - 1]);
-  if (crc16_ccitt(d, n - 2) != want) return FrameError::Crc;
+  if (crc != want) return FrameError::Crc;
   if (d[0] != kProtocolVersion) return FrameError::Version;
   f.version = d[0];
   f.type = d[1];
@@ -172,22 +176,41 @@ size_t encode_frame(uint8_t type, uint8_t seq, const uint8_t* payload, size_t le
   return write_frame(to_buffer, &b, type, seq, payload, len);
 }
 
+void FrameReader::emit(uint8_t x) {
+  if (o_ >= sizeof(buf_)) {
+    cobs_bad_ = true;
+    return;
+  }
+  buf_[o_] = x;
+  if (o_ >= 2) crc_ = crc16_ccitt(buf_ + o_ - 2, 1, crc_);
+  ++o_;
+}
+
 bool FrameReader::feed(uint8_t b) {
   if (b != 0) {
-    if (n_ < sizeof(buf_)) buf_[n_++] = b;
-    else overflow_ = true;
+    if (n_ >= sizeof(buf_)) {
+      overflow_ = true;
+      return false;
+    }
+    ++n_;
+    if (rem_ == 0) {  // a code byte: the block before it ended with a zero unless it was a full one (0xFF)
+      if (n_ > 1 && code_ != 0xFF) emit(0);
+      code_ = b;
+      rem_ = uint8_t(b - 1);
+    } else {
+      emit(b);
+      --rem_;
+    }
     return false;
   }
   if (n_ == 0 && !overflow_) return false;  // empty block between delimiters: ignored
-  if (overflow_) {
-    err_ = FrameError::TooLong;
-  } else {
-    const int m = cobs_decode(buf_, n_, buf_, sizeof(buf_));  // in place: no second buffer
-    if (m < 0) err_ = FrameError::Cobs;
-    else err_ = parse_decoded(buf_, size_t(m), frame_);
-  }
-  n_ = 0;
-  overflow_ = false;
+  if (overflow_) err_ = FrameError::TooLong;
+  else if (rem_ != 0 || cobs_bad_) err_ = FrameError::Cobs;  // a block cut short
+  else err_ = parse_decoded(buf_, o_, frame_, crc_);
+  n_ = o_ = 0;
+  rem_ = code_ = 0;
+  crc_ = 0xFFFF;
+  overflow_ = cobs_bad_ = false;
   return true;
 }
 

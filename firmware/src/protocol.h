@@ -34,6 +34,8 @@ struct Frame {
 
 // Checks a decoded frame (version, length, CRC) and fills f (f.payload points into decoded); nothing else.
 FrameError parse_decoded(const uint8_t* decoded, size_t n, Frame& f);
+// The same with the CRC of decoded[0 .. n-3] already computed (FrameReader adds each byte as it arrives).
+FrameError parse_decoded(const uint8_t* decoded, size_t n, Frame& f, uint16_t crc);
 
 // Where write_frame() puts the wire bytes, piece by piece (a serial port, a buffer).
 using WriteFn = void (*)(void* ctx, const uint8_t* data, size_t n);
@@ -50,7 +52,10 @@ size_t encode_frame(uint8_t type, uint8_t seq, const uint8_t* payload, size_t le
 
 // Accumulates wire bytes; feed() returns true when a delimiter closed a non-empty block, after which
 // error() is None and frame() holds a valid frame, or error() says why the block was rejected.
-// The block is decoded in place: frame().payload points into the reader's buffer until the next feed().
+// Each byte is COBS-decoded and added to the CRC as it arrives, into the reader's own buffer (the decoded
+// bytes never overtake the encoded ones): the delimiter costs nothing more, where decoding and checking a
+// full frame at once took ~1.8 ms on the Mega and starved its step ring.  frame().payload points into the
+// buffer until the next feed().
 class FrameReader {
  public:
   bool feed(uint8_t b);
@@ -58,9 +63,12 @@ class FrameReader {
   FrameError error() const { return err_; }
 
  private:
+  void emit(uint8_t x);
   uint8_t buf_[kMaxEncoded] = {};
-  size_t n_ = 0;
-  bool overflow_ = false;
+  size_t n_ = 0, o_ = 0;  // encoded bytes taken, decoded bytes written
+  uint8_t rem_ = 0, code_ = 0;  // data bytes left in the current COBS block, its code byte
+  uint16_t crc_ = 0xFFFF;       // over the decoded bytes but the last two (the CRC field)
+  bool overflow_ = false, cobs_bad_ = false;
   Frame frame_;  // a view of buf_
   FrameError err_ = FrameError::None;
 };

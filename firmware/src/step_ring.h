@@ -1,6 +1,6 @@
 // The step queue of a board with timed step output (the Mega's fast step path, FastAccelStepper-style): the
 // executor, in the main loop, writes each step's time here up to kLeadUs ahead; the board's compare interrupt
-// takes them out and pulses STEP at those times (hal_avr/stepper.cpp).  One producer, one consumer; the
+// takes them out and pulses STEP at those times (stepper.cpp of the Mega port, in hal_avr).  One producer, one consumer; the
 // indices are single bytes, so each side's update is atomic on an 8-bit core.
 #pragma once
 #include <cstdint>
@@ -9,6 +9,7 @@ namespace rig {
 
 struct StepRing {
   static constexpr uint8_t kSize = 128, kMask = kSize - 1;  // 256 B; 2.5 ms of steps at 50 kHz
+  static constexpr uint8_t kBatch = 32;       // the executor refills once this many entries are free
   static constexpr uint32_t kLeadUs = 12000;  // < 16.4 ms: a 16-bit tick (0.5 µs) is never ambiguous
   // Entry: (2 · t_us) mod 2^16 — the step's tick of a 2 MHz timer, always even — with the direction in bit 0.
   static uint16_t entry(uint32_t t_us, bool positive) { return uint16_t(uint16_t(t_us << 1) | (positive ? 1u : 0u)); }
