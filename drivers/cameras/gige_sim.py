@@ -310,6 +310,10 @@ class GigeSimulator:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait(2)
-        self._reader.join(1)
+        self._reader.join(2)
+        for stream in (self.proc.stdout, self.proc.stderr):
+            if stream is not None:
+                with contextlib.suppress(OSError, ValueError):
+                    stream.close()
         final: list[dict[str, Any]] = next((d["final"] for d in reversed(self._lines) if "final" in d), [])
         return list(final)
