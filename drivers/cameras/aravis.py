@@ -122,6 +122,14 @@ class AravisCamera(Camera):
         self._info: CameraInfo | None = None
         self._snapshot: CameraSettings | None = None
 
+    @property
+    def simulated(self) -> bool:
+        """True for the virtual-flume GigE cameras of ``tankside sim gige`` (a real protocol, a simulated scene)."""
+        from .gige_sim import MODEL, VENDOR
+
+        info = self.describe()
+        return info.vendor == VENDOR and info.model == MODEL
+
     def describe(self) -> CameraInfo:
         if self._info is None:
             c = self.cam
