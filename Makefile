@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip setuptools wheel
 	$(BIN)/python -m pip install -q -e '.[dev]'
-	$(BIN)/python -c "from tankside.pipeline.kernels import warm_up; warm_up()"  # compile the numba kernels once, now
+	$(BIN)/python -c "from tankside.pipeline.stereo.kernels import warm_up; warm_up()"  # compile the numba kernels once, now
 	touch $(STAMP)
 
 # The pages' third-party browser code (uPlot) from the npm registry, pinned by package-lock.json.

@@ -3,7 +3,7 @@
 Wire format: ``COBS(version, type, seq, payload…, crc_hi, crc_lo) + b"\\x00"``, CRC-16/CCITT-FALSE
 over ``version…payload``.  The same test vectors (``firmware/vectors/*.json``) check this module and
 the firmware's C++ code.  Multi-byte fields are little-endian.  Version 2 changed the APPEND segment
-(13 bytes: plain or ramp, :mod:`tankside.pipeline.step_segments`); everything else is as in version 1.
+(13 bytes: plain or ramp, :mod:`tankside.pipeline.wavemaker.step_segments`); everything else is as in version 1.
 """
 
 from __future__ import annotations
@@ -12,7 +12,8 @@ import enum
 import struct
 from dataclasses import dataclass
 
-from ..pipeline.step_segments import PLAIN, Segment, min_interval_us, validate
+from tankside.pipeline.wavemaker.step_segments import PLAIN, Segment, min_interval_us, validate
+
 from .errors import ProtocolError
 
 PROTOCOL_VERSION = 2

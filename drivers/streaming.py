@@ -18,7 +18,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from ..pipeline.step_segments import PLAIN, Segment, segment_times
+from tankside.pipeline.wavemaker.step_segments import PLAIN, Segment, segment_times
+
 from . import protocol as p
 from .errors import BoardFault, CommandRefused, DeviceStopped
 

@@ -16,9 +16,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
-from ..pipeline.plan_limits import check_plan
-from ..pipeline.step_schedule import StepPlan
-from ..pipeline.wavemaker_rig import WavemakerRig
+from tankside.pipeline.wavemaker.plan_limits import check_plan
+from tankside.pipeline.wavemaker.rig import WavemakerRig
+from tankside.pipeline.wavemaker.step_schedule import StepPlan
+
 from . import protocol as p
 from .base import Device, DeviceState
 from .errors import BoardFault, BoardTimeout, CommandRefused, DeviceStopped, DriverError

@@ -10,15 +10,22 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
+from tankside.server.live import viser_proxy
+from tankside.server.live import websocket as live
+from tankside.server.routes import auth as api_auth
+from tankside.server.routes import control as api_control
+from tankside.server.routes import pages
+from tankside.server.routes import probes as api_probes
+from tankside.server.routes import records as api_records
+from tankside.server.routes import wavemaker as api_wavemaker
+from tankside.server.security.auth import MAX_BODY_BYTES, DeviceCookies, LoginLimiter, SessionCsrfMiddleware
+from tankside.server.security.body_limit import BodyLimitMiddleware
+from tankside.server.security.client_address import TrustedProxyMiddleware
+from tankside.server.security.headers import HostCheckMiddleware, SecurityHeadersMiddleware
+from tankside.server.security.input_limits import InputLimitsMiddleware
 
 from ..drivers.registry import DeviceRegistry
-from . import api_auth, api_control, api_probes, api_records, api_wavemaker, live, pages, viser_proxy
-from .auth import MAX_BODY_BYTES, DeviceCookies, LoginLimiter, SessionCsrfMiddleware
-from .body_limit import BodyLimitMiddleware
-from .client_address import TrustedProxyMiddleware
 from .config import RigConfig
-from .input_limits import InputLimitsMiddleware
-from .security_headers import HostCheckMiddleware, SecurityHeadersMiddleware
 from .station import Station, version
 
 
@@ -58,11 +65,11 @@ def create_app(config: RigConfig | None = None, registry: DeviceRegistry | None 
     app.add_middleware(TrustedProxyMiddleware, trusted=sc.trusted_proxies)  # X-Forwarded-* from trusted proxies only
     app.add_middleware(HostCheckMiddleware, names=[sc.host, *sc.allowed_hosts])  # DNS rebinding
     app.add_middleware(SecurityHeadersMiddleware)  # outermost: CSP, nosniff, … on every answer
-    app.include_router(__import__("tankside.server.api_cameras", fromlist=["router"]).router)  # Setup: cameras
-    app.include_router(__import__("tankside.server.api_camera_presets", fromlist=["router"]).router)  # presets
+    app.include_router(__import__("tankside.server.routes.cameras", fromlist=["router"]).router)  # Setup: cameras
+    app.include_router(__import__("tankside.server.routes.camera_presets", fromlist=["router"]).router)  # presets
     app.include_router(api_wavemaker.router)
     app.include_router(api_probes.router)
-    app.include_router(__import__("tankside.server.api_runs", fromlist=["router"]).router)  # Record, Archive, Review
+    app.include_router(__import__("tankside.server.routes.runs", fromlist=["router"]).router)  # Record, Archive, Review
     for r in (api_auth, api_control, api_records, live, viser_proxy, pages):
         app.include_router(r.router)
     return app

@@ -1,4 +1,4 @@
-"""The station's run archive for request handlers: one :class:`~tankside.sessions.archive.Archive` per app.
+"""The station's run archive for request handlers: one :class:`~tankside.sessions.archive.index.Archive` per app.
 
 Opened when the station starts (:func:`archive_lifespan`, the lifespan of the run routes' router, which
 FastAPI merges into the app's): that runs the migrations and marks runs left ``recording`` by a dead process
@@ -15,8 +15,8 @@ from contextlib import asynccontextmanager
 from typing import Any
 
 from fastapi import Depends, FastAPI, HTTPException, Request
+from tankside.sessions.archive.index import Archive
 
-from ..sessions.archive import Archive
 from .station import Station, get_station
 
 _lock = threading.Lock()
@@ -41,7 +41,7 @@ def open_archive(app: Any, st: Station) -> Archive:
 
 def _finalize(a: Archive, run_ids: list[int]) -> None:
     """Make the interrupted runs' products in the background (start-up does not wait for it)."""
-    from ..sessions.reprocess import finalize_interrupted
+    from tankside.sessions.reconstruct.reprocess import finalize_interrupted
 
     try:
         for rid, what in finalize_interrupted(a, run_ids).items():

@@ -30,9 +30,9 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model, field_validator, model_validator
 from sqlalchemy.engine import make_url
+from tankside.pipeline.wavemaker.rig import WavemakerRig
 
 from ..pipeline.errors import WaveformError
-from ..pipeline.wavemaker_rig import WavemakerRig
 from .errors import ConfigError
 
 _LABEL = r"[A-Za-z0-9](?:[A-Za-z0-9-]{0,61}[A-Za-z0-9])?"
@@ -130,7 +130,7 @@ class SerialConfig(_Section):
 
 
 class _WavemakerBase(_Section):
-    """[wavemaker]: exactly the fields of :class:`tankside.pipeline.wavemaker_rig.WavemakerRig` (the one
+    """[wavemaker]: exactly the fields of :class:`tankside.pipeline.wavemaker.rig.WavemakerRig` (the one
     definition of the drive and its limits), checked by building it."""
 
     @model_validator(mode="after")

@@ -17,13 +17,13 @@ from __future__ import annotations
 from typing import Any
 
 from numpy.typing import NDArray
+from tankside.pipeline.stereo.camera import StereoRig
+from tankside.sessions.archive.presets import camera_preset
+from tankside.sessions.recording.sim_rig import CameraLost, SimRigSpec
 
 from ..drivers.cameras.pairing import FramePairer
 from ..drivers.errors import DriverError
-from ..pipeline.camera import StereoRig
 from ..sessions.errors import RecordingError
-from ..sessions.presets import camera_preset
-from ..sessions.sim_rig import CameraLost, SimRigSpec
 
 
 class DriverPairSource:

@@ -25,6 +25,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from fastapi import HTTPException, Request
+from tankside.pipeline.wavemaker.rig import WavemakerRig
 
 from ..drivers import protocol as p
 from ..drivers.base import Device, DeviceState
@@ -33,12 +34,11 @@ from ..drivers.link_process import ProcessLink
 from ..drivers.registry import DeviceRegistry
 from ..drivers.sim_board import SimOptions
 from ..drivers.wavemaker import Wavemaker
-from ..pipeline.wavemaker_rig import WavemakerRig
 from .config import RigConfig
 from .station import Station, get_station
 
 if TYPE_CHECKING:
-    from ..sessions.runner import RunDevices
+    from tankside.sessions.recording.runner import RunDevices
 
 log = logging.getLogger(__name__)
 _create_lock = threading.Lock()
@@ -207,7 +207,7 @@ class Board:
         """The devices a recording drives on this rig (:class:`BoardUnavailable` when the board cannot open):
         this board's wavemaker when ``wavemaker``, the given camera source (``None``: the virtual flume's) and
         the rig's e-stop as the interlock (``interlock``, or this board's own :meth:`stopped`)."""
-        from ..sessions.runner import RunDevices
+        from tankside.sessions.recording.runner import RunDevices
 
         wm = self.open()[0] if wavemaker else None
         link = self.link

@@ -28,8 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import httpx
-
-from ..sessions import run_files as rf
+from tankside.sessions.archive import run_files as rf
 
 PASSWORD = "soak test password 4d9e"
 BUSY = "while True: pass"
@@ -91,8 +90,8 @@ def _client(base: str, name: str) -> httpx.Client:
 def write_plan(data: Path, kind: str) -> tuple[str, float]:
     """The plan file (relative to the data dir) and its duration, s, planned as the Wavemaker page plans
     (regular: 2 Hz, 3 mm, 16 cycles with a 2-cycle ramp; jonswap: Hm0 4 mm, Tp 0.8 s, 60 s)."""
-    from ..pipeline.wavemaker_rig import WavemakerRig
-    from .wave_request import Refused, WaveRequest, plan_request
+    from tankside.pipeline.wavemaker.rig import WavemakerRig
+    from tankside.server.routes.wave_request import Refused, WaveRequest, plan_request
 
     reqs = {"regular": WaveRequest(type="regular", freq_hz=2.0, amp_mm=3.0, cycles=16, ramp_cycles=2),
             "jonswap": WaveRequest(type="jonswap", hs_mm=4.0, tp_s=0.8, duration_s=60.0, seed=1)}
@@ -221,7 +220,7 @@ def _wait_run(c: httpx.Client, timeout_s: float) -> dict[str, Any]:
 
 
 def _motor(data: Path, run: dict[str, Any]) -> dict[str, Any]:
-    from ..sessions.journal import Journal
+    from tankside.sessions.recording.journal import Journal
 
     for r in Journal.read(data / run["directory"] / rf.JOURNAL) if run.get("directory") else []:
         if r.get("k") == "event" and r.get("name") in ("motor_done", "motor_failed"):

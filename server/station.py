@@ -11,17 +11,17 @@ from pathlib import Path
 from typing import Any
 
 from fastapi import Request
+from tankside.pipeline.stereo.camera import StereoRig
+from tankside.server.live.events import EventHub
+from tankside.server.live.scene_geometry import sim_rig
+from tankside.server.live.view3d import SceneView
+from tankside.server.security.auth import LoginLimiter
+from tankside.server.security.lease import ControlLease
 
 from ..drivers.registry import DeviceRegistry, simulated_registry
 from ..pipeline.calibration.formats import read_calibration
-from ..pipeline.camera import StereoRig
-from .auth import LoginLimiter
 from .config import RigConfig
 from .db import Database
-from .events import EventHub
-from .lease import ControlLease
-from .scene_geometry import sim_rig
-from .view3d import SceneView
 
 log = logging.getLogger(__name__)
 
@@ -49,11 +49,11 @@ class Station:
     limiter: LoginLimiter = field(default_factory=LoginLimiter)
     rig: StereoRig | None = None
     board: Any = None  # the rig controller (server/rig_board.Board), created on first use
-    # the one recording in progress (server/api_record.py): recorder, thread, run id, error
+    # the one recording in progress (server/routes/record.py): recorder, thread, run id, error
     recording: dict[str, Any] = field(default_factory=lambda: {"recorder": None, "thread": None, "run_id": None,
                                                                "error": ""})
     estop_reason: str = ""  # set by the emergency stop until the devices are re-armed
-    _live_cameras: Any = field(default=None, repr=False)  # LiveCameras, created by server/api_cameras.py
+    _live_cameras: Any = field(default=None, repr=False)  # LiveCameras, created by server/routes/cameras.py
 
     @classmethod
     def open(cls, config: RigConfig, registry: DeviceRegistry | None = None) -> Station:
@@ -106,7 +106,7 @@ class Station:
         self.estop_reason = ""
 
     def close(self) -> None:
-        if self._live_cameras is not None:  # the Setup page's previews (server/camera_live.py)
+        if self._live_cameras is not None:  # the Setup page's previews (server/live/cameras.py)
             self._live_cameras.close()
             self._live_cameras = None
         if self.view is not None:

@@ -4,8 +4,16 @@ from __future__ import annotations
 
 import os
 import shutil
+import sys
+from pathlib import Path
 
 import pytest
+
+#: Folders whose helper modules (flume_scenes, synthetic_runs, rec_helpers, qtm_files, station_helpers, …) the
+#: tests of every sub-folder import by name (test folders are not packages).
+TESTS = Path(__file__).resolve().parent
+for _folder in ("pipeline", "sessions", "server"):
+    sys.path.insert(0, str(TESTS / _folder))
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ import time
 from typing import Any
 
 import uvicorn
-from tankside.server.client_address import uvicorn_config
+from tankside.server.security.client_address import uvicorn_config
 
 
 def free_port() -> int:

@@ -57,10 +57,10 @@ def _frames() -> list[dict[str, str]]:
 def _segments() -> list[dict[str, str]]:
     import numpy as np
     from tankside.drivers import protocol as p
-    from tankside.pipeline import step_schedule as ss
-    from tankside.pipeline import step_segments as sg
-    from tankside.pipeline import waveforms as wf
-    from tankside.pipeline.wavemaker_rig import WavemakerRig
+    from tankside.pipeline.wavemaker import step_schedule as ss
+    from tankside.pipeline.wavemaker import step_segments as sg
+    from tankside.pipeline.wavemaker import waveforms as wf
+    from tankside.pipeline.wavemaker.rig import WavemakerRig
 
     S = sg.Segment
 

@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from tankside.pipeline.stereo.camera import StereoRig, camera_from_krt
 
-from ..camera import StereoRig, camera_from_krt
 from ..errors import CalibrationError
 from ..types import Image
 

@@ -28,8 +28,8 @@ from typing import Literal
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from tankside.pipeline.stereo.camera import Camera, StereoRig, camera_from_krt
 
-from ..camera import Camera, StereoRig, camera_from_krt
 from ..errors import CalibrationError
 from .dlt import decompose_projection, dlt_coefficients, projection_from_coefficients
 

@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
+from tankside.pipeline.stereo.detection import DetectorConfig, detect_dots
+from tankside.pipeline.stereo.grid import assign_nodes, fit_grid
 
-from ..detection import DetectorConfig, detect_dots
 from ..errors import CalibrationError, GridError
-from ..grid import assign_nodes, fit_grid
 from ..types import Image
 
 Array = NDArray[np.float64]
@@ -35,8 +35,8 @@ def two_level_plate(rows: int, cols: int, pitch_mm: float, step_mm: float = 2.0)
 def detect_plate(image: Image, rows: int, cols: int, cfg: DetectorConfig = DetectorConfig()) -> Array:
     """Pixel positions (rows, cols, 2) of a plate's dots in one image (NaN where not found).
 
-    Dots are indexed in image space: the lattice fit of :mod:`..grid` on pixel coordinates (a plate is
-    planar enough that the 2 mm step shifts dots by a small fraction of the pitch).
+    Dots are indexed in image space: the lattice fit of :mod:`tankside.pipeline.stereo.grid` on pixel coordinates
+    (a plate is planar enough that the 2 mm step shifts dots by a small fraction of the pitch).
     """
     m = detect_dots(image, cfg)
     uv = m.uv[m.ok]

@@ -3,7 +3,7 @@
 The float is the 1:10 WEC of chapter 4 reduced to what the cameras see: markers fixed on a body that
 rotates about a hinge axis parallel to world Y (across the flume) through ``hinge_mm``.  Pitch θ (rad) is
 positive for a rotation by the right-hand rule about +Y (the Qualisys R = Rx·Ry·Rz convention of
-:func:`tankside.pipeline.rigid_body.rotation_from_angles`, roll = yaw = 0).
+:func:`tankside.pipeline.wec.rigid_body.rotation_from_angles`, roll = yaw = 0).
 
 Motions (``motion``):
 
@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from tankside.pipeline.wec.rigid_body import rotation_from_angles
 
 from ..errors import FlumeError
-from ..rigid_body import rotation_from_angles
 
 Array = NDArray[np.float64]
 

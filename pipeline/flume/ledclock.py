@@ -14,8 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-
-from ..camera import Camera
+from tankside.pipeline.stereo.camera import Camera
 
 Array = NDArray[np.float64]
 

@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 from scipy.special import erf
+from tankside.pipeline.stereo.camera import Camera
 
-from ..camera import Camera
 from ..types import Image
 from .scene import FlumeScene
 from .surfaces import RegularWave, Surface

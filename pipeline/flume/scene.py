@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+from tankside.pipeline.stereo.camera import Camera, StereoRig, camera_from_krt, look_at
 
-from ..camera import Camera, StereoRig, camera_from_krt, look_at
 from ..errors import FlumeError
 from .surfaces import Surface
 

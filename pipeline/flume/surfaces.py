@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from tankside.pipeline.waves.dispersion import G_MM_S2
+from tankside.pipeline.waves.dispersion import wavenumber as _wavenumber
 
-from ..dispersion import G_MM_S2
-from ..dispersion import wavenumber as _wavenumber
 from ..errors import FlumeError
 
 Array = NDArray[np.float64]

@@ -5,8 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-
-from ..camera import Camera
+from tankside.pipeline.stereo.camera import Camera
 
 Array = NDArray[np.float64]
 

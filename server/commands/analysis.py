@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import typer
 from tankside.pipeline.errors import PipelineError
-from tankside.sessions import wave_analysis as core
 from tankside.sessions.errors import SessionsError
+from tankside.sessions.products import wave_analysis as core
 
 from ..values import parse_window
 
@@ -87,7 +87,7 @@ def rao(
         ds = core.rao_files(with_run, without_run, freq, window=_parse_window(window),
                             still_frames=still_frames, outline=poly)
         if png is not None:
-            from tankside.sessions.figures import rao_figure
+            from tankside.sessions.products.figures import rao_figure
 
             core.check_figure_path(png)
         core.write(ds, out)
@@ -118,14 +118,14 @@ def spectrum(
 
     Also the wavelength at Tp and the energy flux J = ρ g Σ S c_g Δf (W/m), with the g used stated.
     """
-    from tankside.pipeline.spectra import check_gravity, gravity_products, series_spectrum
+    from tankside.pipeline.waves.spectra import check_gravity, gravity_products, series_spectrum
 
     try:
         check_gravity(g)
         if run.suffix.lower() == ".csv":
             if node is not None or mean:
                 raise PipelineErrorText("--node and --mean apply to a reconstructed run, not to a CSV time series")
-            from tankside.sessions.wave_series import read_series_csv
+            from tankside.sessions.products.wave_series import read_series_csv
 
             t, eta, name = read_series_csv(run, column)
             win = _parse_window(window)

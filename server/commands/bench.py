@@ -27,7 +27,7 @@ def bench_reconstruct(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """Reconstruction speed and accuracy against the ground truth, with the Hough baseline side by side."""
-    from ...sessions.benchmark import run_benchmark
+    from tankside.sessions.bench.reconstruct import run_benchmark
 
     r = run_benchmark(pairs=pairs, baseline_pairs=baseline_pairs, png_pairs=png_pairs, live_fps=live_fps,
                       live_s=live_s)
@@ -108,7 +108,7 @@ def bench_markers(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """Marker-tracking speed and accuracy on the full rig (a float with four markers in free decay)."""
-    from ...sessions.bench_markers import run_marker_benchmark
+    from tankside.sessions.bench.markers import run_marker_benchmark
 
     r = run_marker_benchmark(pairs=pairs)
     if as_json:

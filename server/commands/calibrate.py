@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import typer
+from tankside.pipeline.stereo.camera import StereoRig
 
 from ...pipeline.calibration.dlt import DLTResult
-from ...pipeline.camera import StereoRig
 from ...pipeline.errors import PipelineError
 from ...sessions.errors import SessionsError
 from .reconstruct import fail
@@ -64,8 +64,9 @@ def dlt(
     as_json: bool = typer.Option(False, "--json", help="Print residuals and decomposition as JSON."),
 ) -> None:
     """DLT calibration of every camera from ≥ 6 non-coplanar control points (thesis eq. 2.8–2.11)."""
+    from tankside.pipeline.stereo.camera import Camera, StereoRig
+
     from ...pipeline.calibration.dlt import dlt_calibrate
-    from ...pipeline.camera import Camera, StereoRig
 
     try:
         table = np.genfromtxt(points, delimiter=",", comments="#", dtype=np.float64)
@@ -100,11 +101,12 @@ def plate(
     as_json: bool = typer.Option(False, "--json", help="Print residuals and decomposition as JSON."),
 ) -> None:
     """DLT calibration from one image per camera of a two-level dot plate (thesis §2.5.1)."""
+    from tankside.pipeline.stereo.camera import Camera, StereoRig
+    from tankside.sessions.reconstruct.frames import read_image
+    from tankside.sessions.reconstruct.offline import parse_grid
+
     from ...pipeline.calibration.dlt import dlt_calibrate
     from ...pipeline.calibration.targets import detect_plate, two_level_plate
-    from ...pipeline.camera import Camera, StereoRig
-    from ...sessions.frames import read_image
-    from ...sessions.offline import parse_grid
 
     try:
         rows, cols = parse_grid(grid)
@@ -144,10 +146,11 @@ def stereo(
     Pairs above --max-pair-error-px are dropped with a warning naming them (and the rig recalibrated); when
     fewer than 3 would remain the calibration is refused. Nothing is written unless every --out can be.
     """
+    from tankside.sessions.reconstruct.calib_images import image_pairs
+    from tankside.sessions.reconstruct.frames import read_image
+    from tankside.sessions.reconstruct.offline import parse_grid
+
     from ...pipeline.calibration.checkerboard import calibrate_stereo
-    from ...sessions.calib_images import image_pairs
-    from ...sessions.frames import read_image
-    from ...sessions.offline import parse_grid
 
     try:
         c, r = parse_grid(board)

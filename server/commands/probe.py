@@ -9,8 +9,9 @@ from typing import TYPE_CHECKING
 import typer
 
 if TYPE_CHECKING:
+    from tankside.pipeline.probes.calibration import ProbeCalibration
+
     from ...drivers.probe import CalibrationSettings, CalPoint
-    from ...pipeline.probe_calibration import ProbeCalibration
 
 from .wavemaker import DATA_HELP, _fail, data_dir
 
@@ -25,7 +26,7 @@ def register(app: typer.Typer) -> None:
 def fit_points(probe: str, points: list[CalPoint], settings: CalibrationSettings, settle: float,
                source: str) -> ProbeCalibration:
     """Fit the routine's points (dwell means after ``settle``) — the CLI's and the station's one definition."""
-    from ...pipeline import probe_calibration as pc
+    from tankside.pipeline.probes import calibration as pc
 
     return pc.fit(probe, [pt.position_mm for pt in points],
                   pc.point_means([pt.samples for pt in points], settle), settings.passes(),
@@ -52,10 +53,11 @@ def calibrate_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print gain, offset, r2, points and the stored file."),
 ) -> None:
     """Run the 13 up / 26 down / 13 up routine, fit the line and store it in the probe's history."""
+    from tankside.pipeline.probes import calibration as pc
+
     from ...drivers.errors import DriverError
     from ...drivers.probe import CalibrationSettings, ProbeCalibrator
     from ...drivers.sim_board import SimOptions
-    from ...pipeline import probe_calibration as pc
     from ...pipeline.errors import PipelineError
     from ..config import load_config
     from ..errors import ConfigError
@@ -93,7 +95,8 @@ def show_cmd(
     as_json: bool = typer.Option(False, "--json"),
 ) -> None:
     """Current calibration and history of a probe."""
-    from ...pipeline import probe_calibration as pc
+    from tankside.pipeline.probes import calibration as pc
+
     from ...pipeline.errors import PipelineError
 
     try:

@@ -6,10 +6,10 @@ import sys
 from pathlib import Path
 
 import typer
+from tankside.sessions.products.nc_lock import NC_LOCK
 
 from ...pipeline.errors import PipelineError
 from ...sessions.errors import SessionsError
-from ...sessions.nc_lock import NC_LOCK
 
 
 def register(app: typer.Typer) -> None:
@@ -50,8 +50,8 @@ def reconstruct(
         raise fail(f"--max-residual-px {max_residual} px must be > 0")
     # Deferred: the command's own imports (numpy, OpenCV, netCDF4, the pipeline) load only once the options are
     # known good; the compiled kernels load on a thread while the first pairs decode (sessions.offline).
-    from ...pipeline.reconstruction import ReconstructionConfig
-    from ...sessions.offline import parse_grid, reconstruct_run
+    from tankside.pipeline.stereo.reconstruction import ReconstructionConfig
+    from tankside.sessions.reconstruct.offline import parse_grid, reconstruct_run
 
     try:
         rows, cols = parse_grid(grid)
@@ -105,11 +105,11 @@ def run_demo(out: str, pairs: int) -> None:
     """Render ``pairs`` frame pairs of the default regular wave, reconstruct them, report accuracy."""
     import cv2
     import numpy as np
+    from tankside.sessions.reconstruct.offline import reconstruct_run
 
     from ...pipeline.calibration.formats import write_json
     from ...pipeline.flume.render import FlumeRenderer
     from ...pipeline.flume.surfaces import RegularWave
-    from ...sessions.offline import reconstruct_run
 
     root = Path(out)
     for sub in ("left", "right"):

@@ -28,7 +28,7 @@ def _fail(msg: str, code: int = 2) -> typer.Exit:
 
 
 def _archive(data: str | None, url: str | None) -> Any:
-    from ...sessions.archive import Archive
+    from tankside.sessions.archive.index import Archive
 
     return Archive(Path(data or os.environ.get("TANKSIDE_DATA") or "data"),
                    url or os.environ.get("TANKSIDE_DATABASE_URL") or None)
@@ -71,12 +71,13 @@ def record(
     as_json: bool = typer.Option(False, "--json", help="Print the run record as one JSON object."),
 ) -> None:
     """Record one run: presets → arm → trigger + wavemaker on one tick → store, reconstruct, stop."""
+    from tankside.sessions.archive.index import run_record
+    from tankside.sessions.recording.runner import SimRunRequest, record_run
+    from tankside.sessions.recording.sequence import RecordSettings
+    from tankside.sessions.recording.sim_rig import SimRigSpec
+
     from ...drivers.sim_board import SimOptions
-    from ...sessions.archive import run_record
     from ...sessions.errors import SessionsError
-    from ...sessions.recording import RecordSettings
-    from ...sessions.runner import SimRunRequest, record_run
-    from ...sessions.sim_rig import SimRigSpec
     from ..config import load_config
     from ..errors import ConfigError
     from ..record_cameras import sim_driver_source
@@ -185,7 +186,7 @@ def list_runs(
     as_json: bool = typer.Option(False, "--json", help="Print a JSON list."),
 ) -> None:
     """List runs: id, session, state, frames recorded/dropped, times, products."""
-    from ...sessions.archive import run_record
+    from tankside.sessions.archive.index import run_record
 
     archive = _archive(data, url)
     try:
@@ -216,7 +217,7 @@ def bench_record(
     write_limit: bool = typer.Option(False, "--write-limit", help="Store the measured rate; the recorder enforces it."),
 ) -> None:
     """Measure the sustainable recording rate and memory on this station (prints JSON)."""
-    from ...sessions.bench_record import run_record_bench
+    from tankside.sessions.bench.record import run_record_bench
 
     d = Path(data or os.environ.get("TANKSIDE_DATA") or "data")
     d.mkdir(parents=True, exist_ok=True)
@@ -234,8 +235,9 @@ def export_run(
     url: str = typer.Option(None, "--database-url", help=DB_HELP),
 ) -> None:
     """Export a run as NetCDF, CSV, PNG or a Rerun .rrd recording."""
+    from tankside.sessions.archive.export import export
+
     from ...sessions.errors import SessionsError
-    from ...sessions.export import export
 
     archive = _archive(data, url)
     try:
@@ -261,8 +263,9 @@ def reprocess(
     """Re-run reconstruction over a session's runs with Dask (idempotent, resumable)."""
     import time
 
+    from tankside.sessions.reconstruct.reprocess import reprocess_session
+
     from ...sessions.errors import SessionsError
-    from ...sessions.reprocess import reprocess_session
 
     archive = _archive(data, url)
     bar = None

@@ -41,11 +41,11 @@ def serve(
 ) -> None:
     """Start the station: web UI at /, API at /api/, 3D view proxied at /viser/."""
     import uvicorn
+    from tankside.server.security.accounts import ensure_first_accounts
+    from tankside.server.security.client_address import uvicorn_config
 
     from ...pipeline.errors import PipelineError
-    from ..accounts import ensure_first_accounts
     from ..app import create_app
-    from ..client_address import uvicorn_config
 
     cfg = _config(config, data, host=host, port=port)
     try:
@@ -80,7 +80,8 @@ def user_add(
     data: Path | None = typer.Option(None, "--data", help="Data directory holding the database."),
 ) -> None:
     """Create an account (prompts for the password twice unless --password-stdin)."""
-    from ..accounts import add_user, check_new
+    from tankside.server.security.accounts import add_user, check_new
+
     from ..db import Database
     from ..errors import AccountError
 

@@ -12,9 +12,9 @@ from typing import TYPE_CHECKING, Any, NoReturn
 import typer
 
 if TYPE_CHECKING:
-    from ...pipeline.plunger_transfer import TransferTable
-    from ...pipeline.waveforms import Trajectory
-    from ...pipeline.wavemaker_rig import WavemakerRig
+    from tankside.pipeline.wavemaker.plunger_transfer import TransferTable
+    from tankside.pipeline.wavemaker.rig import WavemakerRig
+    from tankside.pipeline.wavemaker.waveforms import Trajectory
 
 wm_app = typer.Typer(help="Stepper-plunger wavemaker: plan step schedules and run them.", no_args_is_help=True)
 
@@ -36,7 +36,7 @@ def data_dir(value: str | None) -> Path:
 
 def load_transfer(data: Path) -> TransferTable:
     """The measured H/S transfer table of ``data`` (``wavemaker/transfer.json``), or the default one."""
-    from ...pipeline.plunger_transfer import TransferTable
+    from tankside.pipeline.wavemaker.plunger_transfer import TransferTable
 
     path = data / "wavemaker" / "transfer.json"
     return TransferTable.load(path) if path.exists() else TransferTable()
@@ -53,8 +53,9 @@ def make_trajectory(
     Returns the trajectory and the parameters to record in the PLAN.csv header (None: the trajectory's
     own).  Missing or contradictory parameters raise :class:`WaveformError` naming the option.
     """
-    from ...pipeline import plunger_transfer as pt
-    from ...pipeline import waveforms as wf
+    from tankside.pipeline.wavemaker import plunger_transfer as pt
+    from tankside.pipeline.wavemaker import waveforms as wf
+
     from ...pipeline.errors import WaveformError
 
     def need(msg: str) -> NoReturn:
@@ -135,9 +136,10 @@ def plan_cmd(
     bench: bool = typer.Option(False, "--bench", help="Print how long waveform synthesis and planning took."),
 ) -> None:
     """Plan a waveform into PLAN.csv; a plan over any rig limit exits 2 naming the limit."""
-    from ...pipeline import step_schedule as ss
+    from tankside.pipeline.wavemaker import step_schedule as ss
+    from tankside.pipeline.wavemaker.rig import WavemakerRig
+
     from ...pipeline.errors import PipelineError
-    from ...pipeline.wavemaker_rig import WavemakerRig
 
     t0 = time.perf_counter()
     try:
@@ -177,12 +179,13 @@ def run_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """Check PLAN.csv against the rig, then play it on the rig's board (or the simulator), as the station does."""
+    from tankside.pipeline.wavemaker.plan_limits import check_plan
+    from tankside.pipeline.wavemaker.step_schedule import StepPlan
+
     from ...drivers.errors import DriverError
     from ...drivers.sim_board import SimOptions
     from ...drivers.wavemaker import TriggerSettings
     from ...pipeline.errors import PipelineError
-    from ...pipeline.plan_limits import check_plan
-    from ...pipeline.step_schedule import StepPlan
     from ..config import load_config
     from ..errors import ConfigError
     from ..rig_board import Board, config_rig
@@ -234,9 +237,10 @@ def transfer_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print the table as JSON."),
 ) -> None:
     """Show the measured transfer table (H/S), or record a run's measured wave height into it."""
-    from ...pipeline import plunger_transfer as pt
+    from tankside.pipeline.wavemaker import plunger_transfer as pt
+    from tankside.pipeline.wavemaker.rig import WavemakerRig
+
     from ...pipeline.errors import PipelineError
-    from ...pipeline.wavemaker_rig import WavemakerRig
 
     path = data_dir(data) / "wavemaker" / "transfer.json"
     given = [v is not None for v in (freq, stroke, measured_height)]

@@ -18,7 +18,7 @@ from ...sessions.errors import SessionsError
 from ..values import parse_window
 
 if TYPE_CHECKING:
-    from ...pipeline.markers import MarkerTracks
+    from tankside.pipeline.wec.markers import MarkerTracks
 
 wec_app = typer.Typer(help="Floating-body motion capture and WEC analysis (markers, decay, RAO, power).",
                       no_args_is_help=True)
@@ -76,10 +76,11 @@ def track(
     data: Path = typer.Option(Path("data"), "--data", help="Station data folder holding the run archive (RUN_ID)."),
 ) -> None:
     """Detect, pair and follow sticker markers in both cameras; write their 3D trajectories."""
+    from tankside.pipeline.wec.markers import MarkerConfig, track_markers
+    from tankside.sessions.reconstruct.frames import PairReader
+    from tankside.sessions.wec.tracks_nc import write_tracks
+
     from ...pipeline.calibration.formats import calibration_hash, read_calibration
-    from ...pipeline.markers import MarkerConfig, track_markers
-    from ...sessions.frames import PairReader
-    from ...sessions.tracks_nc import write_tracks
 
     if run_id is not None:
         if left is not None or right is not None or calibration is not None:
@@ -121,8 +122,8 @@ def _track_run(run_id: str, data: Path, markers: int | None, fps_opt: float | No
                init: np.ndarray | None) -> tuple[MarkerTracks, str]:
     """Track the raw frames of an archived run (raw-mode recordings; frames in journal order)."""
     try:
-        from ...sessions.archive import Archive
-        from ...sessions.run_tracks import track_run_dir
+        from tankside.sessions.archive.index import Archive
+        from tankside.sessions.wec.run_tracks import track_run_dir
     except ImportError:
         raise SessionsError("the run archive is not available yet; use --left DIR --right DIR "
                             "--calibration FILE") from None
@@ -141,8 +142,8 @@ def _track_run(run_id: str, data: Path, markers: int | None, fps_opt: float | No
 
 
 def _store_in_run(data: Path, run_id: str, tracks: MarkerTracks, attrs: dict[str, object]) -> Path:
-    from ...sessions.archive import Archive
-    from ...sessions.run_tracks import store_run_tracks
+    from tankside.sessions.archive.index import Archive
+    from tankside.sessions.wec.run_tracks import store_run_tracks
 
     arch = Archive(data)
     try:
@@ -161,7 +162,7 @@ def import_qtm(
     The layout follows the header (NO_OF_BODIES, BODY_NAMES, DATA_INCLUDED) and the column-name row; frames
     QTM could not solve (zeros, Residual -1) and unseen markers (0 0 0) are counted as missing, never used.
     """
-    from ...sessions.qtm import read_qtm_tsv
+    from tankside.sessions.wec.qtm import read_qtm_tsv
 
     try:
         d = read_qtm_tsv(file)
@@ -208,7 +209,7 @@ def compare(
     roll/pitch/yaw compare the rigid body of all markers (≥ 3) with a QTM 6D export's first body; the
     stereo body's zero is its first frame (--zero), so give --remove-offset unless that is the reference's zero.
     """
-    from ...sessions.wec_compare import compare_files
+    from tankside.sessions.wec.compare import compare_files
 
     ab = _pair(pair)
     try:
@@ -216,7 +217,7 @@ def compare(
                                          min_reference=min_reference, remove_offset=remove_offset, align_space=align,
                                          zero=zero)
         if plot is not None:
-            from ...sessions.wec_figures import comparison_figure
+            from tankside.sessions.wec.figures import comparison_figure
 
             comparison_figure(res, plot, s.unit, q.name, s.name)
     except (PipelineError, SessionsError, OSError) as exc:
@@ -270,8 +271,8 @@ def decay(
     A trace that is not a clean free decay is refused with the figures measured (cycles, shrinking swings,
     envelope and damped-sinusoid fit R², one frequency, ζ uncertainty from the noise) instead of numbers.
     """
-    from ...pipeline.wec import free_decay, pto_damping
-    from ...sessions.wec_traces import load_trace
+    from tankside.pipeline.wec.analysis import free_decay, pto_damping
+    from tankside.sessions.wec.traces import load_trace
 
     if no_pto is not None and no_pto not in traces:
         raise _fail(f"--no-pto {no_pto} must be one of the traces given")
@@ -284,7 +285,7 @@ def decay(
             results[str(p)] = free_decay(tr.t_s, tr.values, min_prominence=prominence, start_s=start,
                                          max_peaks=max_peaks, inertia=inertia, stiffness=stiffness)
             if plot is not None:
-                from ...sessions.wec_figures import decay_figure
+                from tankside.sessions.wec.figures import decay_figure
 
                 decay_figure(tr.t_s, tr.values, results[str(p)], plot, f"{tr.name} ({tr.unit})")
         pto = pto_damping(results, str(no_pto)) if no_pto is not None else {}
@@ -333,8 +334,8 @@ def power(
     as_json: bool = typer.Option(False, "--json", help="Print the results as JSON."),
 ) -> None:
     """Instantaneous and mean absorbed power P = c θ̇² + k θ θ̇ (eq. 4.11–4.13), model and full scale."""
-    from ...sessions.wec_power import parse_sea_state, power_grid, power_summary
-    from ...sessions.wec_traces import load_trace
+    from tankside.sessions.wec.power import parse_sea_state, power_grid, power_summary
+    from tankside.sessions.wec.traces import load_trace
 
     win = _window(window)
     states = sea_state or []
@@ -348,7 +349,7 @@ def power(
             trace = load_trace(path, quantity, column=column, zero=zero)
             d, t_p, p_w = power_summary(trace, damping, stiffness, scale, win)
             if plot is not None:
-                from ...sessions.wec_figures import power_figure
+                from tankside.sessions.wec.figures import power_figure
 
                 power_figure(t_p, p_w, d, plot)
             if states:

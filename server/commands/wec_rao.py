@@ -17,7 +17,7 @@ from ...sessions.errors import SessionsError
 from .wec import _fail, _window, wec_app
 
 if TYPE_CHECKING:
-    from ...sessions.wec_rao import RaoTest
+    from tankside.sessions.wec.rao import RaoTest
 
 
 def register(app: typer.Typer) -> None:
@@ -44,8 +44,8 @@ def rao(
     as_json: bool = typer.Option(False, "--json", help="Print the table as JSON."),
 ) -> None:
     """Motion amplitude (harmonic fit) over incoming wave amplitude, per test; one curve per configuration."""
-    from ...sessions.wec_rao import RaoTest, rao_table
-    from ...sessions.wec_traces import load_trace
+    from tankside.sessions.wec.rao import RaoTest, rao_table
+    from tankside.sessions.wec.traces import load_trace
 
     motions, probe, run, freq, config = motions or [], probe or [], run or [], freq or [], config or []
     n = len(motions) + len(run)
@@ -72,7 +72,7 @@ def rao(
                     t.freq_hz, t.freq_from = f, "given"
         rows = rao_table(tests, win, scale)
         if plot is not None:
-            from ...sessions.wec_figures import rao_curves
+            from tankside.sessions.wec.figures import rao_curves
 
             rao_curves(rows, plot)
     except (PipelineError, SessionsError, OSError) as exc:
@@ -90,8 +90,8 @@ def rao(
 
 def _run_tests(ids: list[int], data: Path, quantity: str | None, probe: str | None,
                configs: list[str] | None, zero: str = "first") -> list[RaoTest]:
-    from ...sessions.archive import Archive
-    from ...sessions.wec_rao import run_test
+    from tankside.sessions.archive.index import Archive
+    from tankside.sessions.wec.rao import run_test
 
     if not (data / "tankside.sqlite").is_file():
         raise SessionsError(f"no run archive in {data} (tankside.sqlite missing); give --data")

@@ -33,9 +33,10 @@ def sea_states(
     as_json: bool = typer.Option(False, "--json", help="Print the table as JSON."),
 ) -> None:
     """Model-scale Hs = H/λ and Tp = T/√λ of each full-scale sea state; optionally their wavemaker plans."""
-    from ...pipeline import step_schedule as ss
-    from ...pipeline.wavemaker_rig import WavemakerRig
-    from ...sessions.wec_power import parse_sea_state, sea_state_rows
+    from tankside.pipeline.wavemaker import step_schedule as ss
+    from tankside.pipeline.wavemaker.rig import WavemakerRig
+    from tankside.sessions.wec.power import parse_sea_state, sea_state_rows
+
     from .wavemaker import data_dir, load_transfer, make_trajectory
 
     try:

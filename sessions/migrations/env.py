@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from alembic import context
-from tankside.sessions.archive import VERSION_TABLE, ArchiveBase
+from tankside.sessions.archive.index import VERSION_TABLE, ArchiveBase
 
 connection = context.config.attributes.get("connection")
 if connection is None:  # plain `alembic` command line: sqlalchemy.url from the ini

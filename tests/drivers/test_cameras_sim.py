@@ -17,9 +17,9 @@ from tankside.drivers.cameras.pairing import FramePairer
 from tankside.drivers.cameras.sim import SimCamera, sim_pair
 from tankside.drivers.cameras.trigger import SoftwareTrigger
 from tankside.drivers.errors import DeviceStopped, SettingOutOfBounds
+from tankside.pipeline.camsetup.focus import focus_metric
+from tankside.pipeline.camsetup.ledclock import decode, inter_camera_offset
 from tankside.pipeline.flume.surfaces import RegularWave
-from tankside.pipeline.focus import focus_metric
-from tankside.pipeline.ledclock import decode, inter_camera_offset
 
 B = 4
 GRID_ROI = (100, 60, 300, 200)  # the dot grid at binning 4

@@ -17,9 +17,9 @@ from tankside.drivers.errors import BoardFault, CommandRefused
 from tankside.drivers.link_process import ProcessLink
 from tankside.drivers.sim_board import SimOptions
 from tankside.drivers.wavemaker import Wavemaker
-from tankside.pipeline import step_schedule as ss
-from tankside.pipeline import waveforms as wf
-from tankside.pipeline.wavemaker_rig import WavemakerRig
+from tankside.pipeline.wavemaker import step_schedule as ss
+from tankside.pipeline.wavemaker import waveforms as wf
+from tankside.pipeline.wavemaker.rig import WavemakerRig
 
 pytestmark = pytest.mark.usefixtures("simulator_available")
 

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 from tankside.drivers import protocol as p
-from tankside.pipeline import step_segments as sg
-from tankside.pipeline.step_segments import Segment
+from tankside.pipeline.wavemaker import step_segments as sg
+from tankside.pipeline.wavemaker.step_segments import Segment
 
 VECTORS = Path(__file__).resolve().parents[2] / "firmware" / "vectors"
 

@@ -13,11 +13,11 @@ from tankside.drivers.probe import CalibrationSettings, ProbeCalibrator
 from tankside.drivers.serial_link import SerialLink
 from tankside.drivers.sim_board import SimOptions
 from tankside.drivers.wavemaker import TriggerSettings, Wavemaker
-from tankside.pipeline import probe_calibration as pc
-from tankside.pipeline import step_schedule as ss
-from tankside.pipeline import waveforms as wf
 from tankside.pipeline.errors import PlanLimitError
-from tankside.pipeline.wavemaker_rig import WavemakerRig
+from tankside.pipeline.probes import calibration as pc
+from tankside.pipeline.wavemaker import step_schedule as ss
+from tankside.pipeline.wavemaker import waveforms as wf
+from tankside.pipeline.wavemaker.rig import WavemakerRig
 
 pytestmark = pytest.mark.usefixtures("simulator_available")
 

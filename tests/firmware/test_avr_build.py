@@ -267,10 +267,10 @@ def test_ramp_segments_play_on_the_board_as_expanded(runner: Path) -> None:
     interrupt latency of its expanded time (64-bit fixed-point arithmetic on the 8-bit core)."""
     import numpy as np
     from tankside.drivers.protocol import SEGMENTS_PER_APPEND
-    from tankside.pipeline import step_schedule as ss
-    from tankside.pipeline import step_segments as sg
-    from tankside.pipeline import waveforms as wf
-    from tankside.pipeline.wavemaker_rig import WavemakerRig
+    from tankside.pipeline.wavemaker import step_schedule as ss
+    from tankside.pipeline.wavemaker import step_segments as sg
+    from tankside.pipeline.wavemaker import waveforms as wf
+    from tankside.pipeline.wavemaker.rig import WavemakerRig
 
     plan = ss.plan(wf.regular(2.0, 1.5, 1), WavemakerRig())
     segs = plan.segments()
@@ -315,9 +315,9 @@ def test_stack_high_water_is_inside_the_reserve(runner: Path) -> None:
     frames the board sends.  The peak must stay inside STACK_RESERVE (the build's guarantee) with 256 B
     to spare for the interrupt nesting a simulation does not hit (each nested ISR frame is < 40 B)."""
     from tankside.drivers.protocol import SEGMENTS_PER_APPEND
-    from tankside.pipeline import step_schedule as ss
-    from tankside.pipeline import waveforms as wf
-    from tankside.pipeline.wavemaker_rig import WavemakerRig
+    from tankside.pipeline.wavemaker import step_schedule as ss
+    from tankside.pipeline.wavemaker import waveforms as wf
+    from tankside.pipeline.wavemaker.rig import WavemakerRig
 
     segs = ss.plan(wf.regular(2.0, 1.5, 1), WavemakerRig()).segments()
     s = AvrScript()

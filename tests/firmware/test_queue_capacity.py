@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tankside.pipeline import step_schedule as ss
-from tankside.pipeline import step_segments as sg
-from tankside.pipeline import waveforms as wf
-from tankside.pipeline.plunger_transfer import TransferTable
-from tankside.pipeline.wavemaker_rig import WavemakerRig
+from tankside.pipeline.wavemaker import step_schedule as ss
+from tankside.pipeline.wavemaker import step_segments as sg
+from tankside.pipeline.wavemaker import waveforms as wf
+from tankside.pipeline.wavemaker.plunger_transfer import TransferTable
+from tankside.pipeline.wavemaker.rig import WavemakerRig
 
 FIRMWARE = Path(__file__).resolve().parents[2] / "firmware"
 RIG = WavemakerRig()

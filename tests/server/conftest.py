@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 from station_helpers import PASSWORD, ROLES, login, make_config
-from tankside.server.accounts import add_user
 from tankside.server.app import create_app
+from tankside.server.security.accounts import add_user
 
 
 @pytest.fixture

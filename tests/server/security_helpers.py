@@ -11,8 +11,8 @@ from typing import Any
 import requests
 from live_server import LiveServer
 from station_helpers import PASSWORD, ROLES, make_config
-from tankside.server.accounts import add_user
 from tankside.server.app import create_app
+from tankside.server.security.accounts import add_user
 
 
 @dataclass

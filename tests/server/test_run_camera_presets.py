@@ -6,12 +6,12 @@ from pathlib import Path
 
 import pytest
 from tankside.server.record_cameras import sim_driver_source
-from tankside.sessions.archive import Archive
+from tankside.sessions.archive.index import Archive
+from tankside.sessions.archive.presets import PRESET_KEYS, camera_preset, preset_from_settings, save_camera_presets
 from tankside.sessions.errors import RecordingError
-from tankside.sessions.presets import PRESET_KEYS, camera_preset, preset_from_settings, save_camera_presets
-from tankside.sessions.recording import RecordSettings
-from tankside.sessions.runner import RunDevices, SimRunRequest, record_run
-from tankside.sessions.sim_rig import SimRigSpec
+from tankside.sessions.recording.runner import RunDevices, SimRunRequest, record_run
+from tankside.sessions.recording.sequence import RecordSettings
+from tankside.sessions.recording.sim_rig import SimRigSpec
 
 COMPARED = ("exposure_us", "gain_db", "pixel_format", "focus_mm")  # frame rate: the run's own fps
 

@@ -13,9 +13,9 @@ import pytest
 from fastapi.testclient import TestClient
 from station_helpers import PASSWORD, login
 from tankside.drivers.cameras.aravis import aravis_available, aravis_devices
-from tankside.server.accounts import add_user
 from tankside.server.app import create_app
 from tankside.server.config import parse_config
+from tankside.server.security.accounts import add_user
 
 FAKE = "arv-fake-gv-camera-0.8"
 

@@ -16,11 +16,11 @@ import numpy as np
 from tankside.pipeline.calibration.formats import write_json
 from tankside.pipeline.flume.render import FlumeRenderer, Optics
 from tankside.pipeline.flume.scene import CameraSpec, FlumeScene
-from tankside.pipeline.rigid_body import rotation_from_angles
-from tankside.sessions.archive import Archive, utcnow
-from tankside.sessions.journal import Journal, atomic_write_json
-from tankside.sessions.rawstore import RawLayout, RawWriter
-from tankside.sessions.recording import RecordSettings
+from tankside.pipeline.wec.rigid_body import rotation_from_angles
+from tankside.sessions.archive.index import Archive, utcnow
+from tankside.sessions.recording.journal import Journal, atomic_write_json
+from tankside.sessions.recording.rawstore import RawLayout, RawWriter
+from tankside.sessions.recording.sequence import RecordSettings
 
 DECK = np.array([[-45.0, -30.0, 18.0], [50.0, -25.0, 22.0], [40.0, 35.0, 15.0], [-35.0, 30.0, 25.0]])
 HINGE = np.array([0.0, 0.0, 50.0])
@@ -81,8 +81,8 @@ def recorded_body_run(archive: Archive, body: str = "decay", seconds: float = 6.
                       preroll_s: float = 0.5, session: str = "float") -> int:
     """Record a run of the simulated float (``SimRigSpec(body=…)``) through the real recorder; returns its id.
     The recording runs in real time (``seconds`` of wall clock); run.json's ``rig.body`` holds the truth."""
-    from tankside.sessions.runner import SimRunRequest, record_run
-    from tankside.sessions.sim_rig import SimRigSpec
+    from tankside.sessions.recording.runner import SimRunRequest, record_run
+    from tankside.sessions.recording.sim_rig import SimRigSpec
 
     settings = RecordSettings(duration_s=seconds, fps=fps, preroll_s=preroll_s, mode="raw")
     row = record_run(archive, SimRunRequest(session, None, settings, SimRigSpec(body=body), wavemaker=False))
@@ -106,8 +106,8 @@ def wait_tracked(client: Any, run_id: int, timeout: float = 60.0) -> dict[str, A
 def station_app(data: Path) -> Any:
     """A station app on ``data`` with one user per role (password ``station_helpers.PASSWORD``)."""
     from station_helpers import PASSWORD, ROLES, make_config
-    from tankside.server.accounts import add_user
     from tankside.server.app import create_app
+    from tankside.server.security.accounts import add_user
 
     app = create_app(make_config(data))
     for role in ROLES:

@@ -14,9 +14,9 @@ import threading
 from pathlib import Path
 
 import numpy as np
-import tankside.sessions.surface_nc as surface_nc
-import tankside.sessions.tracks_nc as tracks_nc
-from tankside.pipeline.markers import MarkerTracks
+import tankside.sessions.products.surface_nc as surface_nc
+import tankside.sessions.wec.tracks_nc as tracks_nc
+from tankside.pipeline.wec.markers import MarkerTracks
 
 
 def main(no_lock: bool) -> int:

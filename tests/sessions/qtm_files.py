@@ -16,7 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from tankside.pipeline.rigid_body import angles_from_rotation, rotation_from_angles
+from tankside.pipeline.wec.rigid_body import angles_from_rotation, rotation_from_angles
 
 
 def _header(kind: str, n_frames: int, names: list[str], freq: float, version: str) -> list[str]:
@@ -103,3 +103,40 @@ def body_motion(t: np.ndarray, seed: int = 0, yaw0_deg: float = 20.0, yaw_amp_de
     pos = np.stack([-195 + 20 * np.sin(2 * np.pi * 0.3 * t), 2 + 5 * np.cos(2 * np.pi * 0.3 * t), 1 + 0 * t], 1)
     R = np.stack([rotation_from_angles(*np.deg2rad(a)) for a in rpy])
     return pos, R
+
+
+def write_qtm_3d(path: Path, t: np.ndarray, xyz: np.ndarray, names: list[str], freq: float = 100.0,
+                 with_columns: bool = True, frames: int | None = None) -> Path:
+    """A QTM 3D export: keyword header, column-name row, frame/time and X Y Z per marker; missing = 0."""
+    head = [
+        "FILE_VERSION\t2.0.0", f"NO_OF_FRAMES\t{len(t) if frames is None else frames}", "NO_OF_CAMERAS\t7",
+        f"NO_OF_MARKERS\t{len(names)}", f"FREQUENCY\t{freq:g}", "NO_OF_ANALOG\t0", "ANALOG_FREQUENCY\t0",
+        "DESCRIPTION\t--", "TIME_STAMP\t2024-04-15, 10:39:38.777\t406646.66137317", "DATA_INCLUDED\t3D",
+        "EVENT\tstart\t3\t0.02000", "MARKER_NAMES\t" + "\t".join(names),
+        "TRAJECTORY_TYPES\t" + "\t".join(["Measured"] * len(names)),
+    ]
+    if with_columns:
+        head.append("Frame\tTime\t" + "\t".join(f"{n} {a}" for n in names for a in "XYZ"))
+    rows = []
+    for i, ti in enumerate(t):
+        vals = np.where(np.isnan(xyz[i]), 0.0, xyz[i]).ravel()
+        cells = [f"{v:.3f}" for v in vals]
+        rows.append("\t".join(([str(i + 1), f"{ti:.5f}"] if with_columns else []) + cells) + "\t")
+    path.write_text("\n".join(head + rows) + "\n")
+    return path
+
+
+def write_qtm_6d(path: Path, t: np.ndarray, pos: np.ndarray, rpy_deg: np.ndarray, name: str = "FENDER") -> Path:
+    """A QTM 6DOF export (``_6D.tsv``): X Y Z Roll Pitch Yaw Residual Rot[0..8] (column by column)."""
+    head = [f"NO_OF_FRAMES\t{len(t)}", "NO_OF_CAMERAS\t4", "NO_OF_BODIES\t1", "FREQUENCY\t100", "NO_OF_ANALOG\t0",
+            "ANALOG_FREQUENCY\t0", "DESCRIPTION\t--", "TIME_STAMP\t2020-01-22, 17:47:17\t22107.99179716",
+            "DATA_INCLUDED\t6D", f"BODY_NAMES\t{name}",
+            "Frame\tTime\t" + f"{name} X\tY\tZ\tRoll\tPitch\tYaw\tResidual\t"
+            + "\t".join(f"Rot[{k}]" for k in range(9))]
+    rows = []
+    for i, ti in enumerate(t):
+        R = rotation_from_angles(*np.deg2rad(rpy_deg[i]))
+        cells = [*pos[i], *rpy_deg[i], 0.8, *R.T.ravel()]
+        rows.append("\t".join([str(i + 1), f"{ti:.5f}"] + [f"{v:.6f}" for v in cells]) + "\t")
+    path.write_text("\n".join(head + rows) + "\n")
+    return path

@@ -12,11 +12,11 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from tankside.pipeline import step_schedule as ss
-from tankside.pipeline import waveforms as wf
-from tankside.pipeline.wavemaker_rig import WavemakerRig
-from tankside.sessions.journal import Journal
-from tankside.sessions.runner import RunDevices
+from tankside.pipeline.wavemaker import step_schedule as ss
+from tankside.pipeline.wavemaker import waveforms as wf
+from tankside.pipeline.wavemaker.rig import WavemakerRig
+from tankside.sessions.recording.journal import Journal
+from tankside.sessions.recording.runner import RunDevices
 
 TANKSIDE = [str(Path(sys.executable).parent / "tankside")]
 

@@ -14,9 +14,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from cdp import Browser, require_chromium
 from live_server import LiveServer, free_port
-from tankside.server.accounts import add_user
 from tankside.server.app import create_app
 from tankside.server.config import parse_config
+from tankside.server.security.accounts import add_user
 from test_browser import sign_in
 
 

@@ -16,9 +16,9 @@ import pytest
 from cdp import Browser, Page
 from live_server import LiveServer, free_port
 from tankside.drivers.base import DeviceState
-from tankside.server.accounts import add_user
 from tankside.server.app import create_app
 from tankside.server.config import parse_config
+from tankside.server.security.accounts import add_user
 
 SHOTS = Path(__file__).resolve().parents[2] / "build" / "screenshots"
 PASSWORD = "correct horse battery"

@@ -11,10 +11,10 @@ from typing import Any
 import pytest
 from cdp import Browser, require_chromium
 from live_server import LiveServer, free_port
-from tankside.server import pages
-from tankside.server.accounts import add_user
 from tankside.server.app import create_app
 from tankside.server.config import parse_config
+from tankside.server.routes import pages
+from tankside.server.security.accounts import add_user
 from test_browser import PASSWORD, SHOTS, sign_in
 
 

@@ -158,9 +158,9 @@ def test_compare_with_a_qtm_6d_export(browser: Browser, station: tuple[Any, str]
     """Upload a QTM 6D export of the float's true pitch (QTM's clock 0.137 s ahead, its zero level) through the file
     input (CDP DOM.setFileInputFiles): both traces and S − Q plotted, the lag and the release-angle offset recovered."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sessions"))
+    from qtm_files import write_qtm_6d
     from tankside.pipeline.flume.body import PitchingBody
     from tankside.server.archive_access import open_archive
-    from test_qtm import write_qtm_6d
 
     app, base = station
     page = browser.new_page()

@@ -12,9 +12,9 @@ from typing import Any
 import pytest
 from cdp import Browser, require_chromium
 from live_server import LiveServer, free_port
-from tankside.server.accounts import add_user
 from tankside.server.app import create_app
 from tankside.server.config import parse_config
+from tankside.server.security.accounts import add_user
 from test_browser import SHOTS, sign_in
 
 PASSWORD = "correct horse battery"

@@ -21,9 +21,9 @@ from cdp import Browser, Page, require_chromium
 from live_server import LiveServer, free_port
 from tankside.drivers.base import DeviceState
 from tankside.drivers.sim_board import SimOptions
-from tankside.server.accounts import add_user
 from tankside.server.app import create_app
 from tankside.server.config import parse_config
+from tankside.server.security.accounts import add_user
 from test_browser import PASSWORD, SHOTS, sign_in
 
 CHIPS = "[...document.querySelectorAll('#devices .chip')]"
@@ -172,9 +172,9 @@ def _fit_waiting(app: Any, probe: str = "P3", gain: float = 200.0) -> None:
     points; the points are made here, not by the firmware, whose routine is not what is tested)."""
     import numpy as np
     from tankside.drivers.probe import CalPoint
-    from tankside.server.api_probes import CalibrateRequest, _fit_json, _state
     from tankside.server.commands.probe import fit_points
     from tankside.server.rig_board import get_board, publish_job
+    from tankside.server.routes.probes import CalibrateRequest, _fit_json, _state
 
     req = CalibrateRequest(probe=probe, n_up=3, n_down=6, n_up2=3, move_s=0.3, dwell_s=0.6)
     settings = req.settings()
@@ -244,8 +244,8 @@ def test_no_chip_green_while_the_link_is_lost(page: Page, station: tuple[Any, st
 
 def test_probe_routine_shows_rail_position_and_time_left(page: Page, station: tuple[Any, str]) -> None:
     """The 53-point routine while it runs: points of planned, where the rail is and about how long is left."""
-    from tankside.server.api_probes import CalibrateRequest, _state
     from tankside.server.rig_board import get_board, publish_job
+    from tankside.server.routes.probes import CalibrateRequest, _state
 
     app, _ = station
 

@@ -16,9 +16,9 @@ from cdp import Browser, Page, require_chromium
 from live_server import LiveServer, free_port
 from tankside.drivers.base import DeviceState
 from tankside.drivers.sim_board import SimOptions
-from tankside.server.accounts import add_user
 from tankside.server.app import create_app
 from tankside.server.config import parse_config
+from tankside.server.security.accounts import add_user
 from test_browser import PASSWORD, SHOTS, sign_in
 
 GAIN = 200.0  # simulated probe, ADC counts per mm

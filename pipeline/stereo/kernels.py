@@ -1,0 +1,552 @@
+"""Compiled kernels of the reconstruction's per-frame hot path (numba; compiled on first use, cached on disk).
+
+Why numba: the detector touches only the pixels of ~1 350 small windows per image (0.1 MP of 3.1 MP),
+a few hundred operations per pixel in all — about a millisecond of one core when every window is
+measured in one pass of compiled code, while numpy spends most of its time creating and reducing the
+dozens of temporary (N, 9, 9) arrays the vectorised form needs.  OpenCV has no primitive for a per-window
+iterated weighted centroid; a C++ extension would need a compiler on every install and a build step in the
+editable install.  numba (a wheel from PyPI) compiles the same arithmetic from this Python source on the
+user's machine, once: the machine code is cached next to this file (``__pycache__``, or numba's user cache
+when that is read-only), so only the first run after an install or an edit pays the compile (measured
+≈ 10 s of CPU on the 2-core machine); every later process pays numba's own start (≈ 1 s of CPU, taken on a
+thread while the first frames decode, see :func:`warm_up`).  The kernels release the GIL, so the two
+cameras are measured on two threads and decoding threads run beside them.
+
+Every kernel mirrors a numpy form kept as its reference (:func:`tankside.pipeline.stereo.detection._refine_numpy`,
+:func:`.triangulation._triangulate_numpy`, ``scipy.spatial.cKDTree.query_pairs``); the results agree to float
+rounding (float64 here, float32 in the reference's window arithmetic): reason codes identical, centres
+within 1e-6 px on virtual-flume frames (tests/pipeline/stereo/test_detection.py).  Pixel centres are integer
+coordinates, origin top-left; (u, v) = (column, row).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from numpy.typing import NDArray
+
+# The detector's reason codes (kept equal to .detection's; imported there from here would create a cycle).
+_OK, _BORDER, _SATURATED, _FAINT, _SIZE, _FLUX, _SHAPE, _MISFIT = 0, 1, 2, 3, 4, 5, 6, 9
+
+# nogil: the two cameras run on two threads; cache: compiled once per machine (next to this file);
+# reassoc/contract let LLVM reorder the window sums (no NaN/inf assumptions, so isfinite tests stay valid).
+_jit = nb.njit(nogil=True, cache=True, fastmath={"reassoc", "contract", "nsz"}, error_model="numpy")
+
+
+@_jit
+def _moments(f, wx, wy, g, wg, wgg, out):
+    """Weighted moments of one window f (W, W) with separable weights wy ⊗ wx on offsets g (W,)
+    (wg, wgg: scratch (W,)).
+
+    out ← (mean x, mean y, var x, var y, cov xy), the same formulas as the numpy reference."""
+    win = f.shape[0]
+    for x in range(win):
+        wg[x] = wx[x] * g[x]
+        wgg[x] = wg[x] * g[x]
+    m00 = 0.0
+    m01 = 0.0
+    m02 = 0.0
+    m10 = 0.0
+    m11 = 0.0
+    m20 = 0.0
+    for y in range(win):
+        r0 = 0.0
+        r1 = 0.0
+        r2 = 0.0
+        for x in range(win):
+            p = f[y, x]
+            r0 += p * wx[x]
+            r1 += p * wg[x]
+            r2 += p * wgg[x]
+        wyy = wy[y]
+        gy = g[y]
+        m00 += wyy * r0
+        m01 += wyy * r1
+        m02 += wyy * r2
+        m10 += wyy * gy * r0
+        m11 += wyy * gy * r1
+        m20 += wyy * gy * gy * r0
+    m0s = m00 if abs(m00) > 1e-9 else 1e-9
+    mx = m01 / m0s
+    my = m10 / m0s
+    out[0] = mx
+    out[1] = my
+    out[2] = m02 / m0s - mx * mx
+    out[3] = m20 / m0s - my * my
+    out[4] = m11 / m0s - mx * my
+
+
+@_jit
+def _gauss(g, c, k, out):
+    """out[j] = exp(−(g[j] − c)² k) on unit-spaced offsets g, by a two-term recurrence (3 exp calls, not W)."""
+    win = g.shape[0]
+    if k > 2.0:  # narrow weights: the recurrence's first terms would underflow
+        for j in range(win):
+            out[j] = math.exp(-((g[j] - c) ** 2) * k)
+        return
+    d = g[0] - c
+    wv = math.exp(-d * d * k)
+    r = math.exp(-(2 * d + 1) * k)
+    e2k = math.exp(-2 * k)
+    for j in range(win):
+        out[j] = wv
+        wv *= r
+        r *= e2k
+
+
+@_jit
+def _measure_into(image, c, slots, win, iterations, prm, uv, sig, flux, snr, elong, reason, noise, resid):
+    """Measure the windows centred on c (M, 2) px into row slots[j] of the output arrays (see refine_windows).
+
+    prm = (weight_sigma (≤ 0: the spot's own width), min_snr, saturation, max_sigma, max_elongation)."""
+    weight_sigma, min_snr, saturation, max_sigma, max_elongation = prm[0], prm[1], prm[2], prm[3], prm[4]
+    h = image.shape[0]
+    w = image.shape[1]
+    half = win // 2
+    g = np.empty(win)
+    for j in range(win):
+        g[j] = j - half
+    f = np.empty((win, win))
+    wx = np.empty(win)
+    wy = np.empty(win)
+    mom = np.empty(5)
+    wg = np.empty(win)
+    wgg = np.empty(win)
+    s2_max = max_sigma * max_sigma
+    n_ring = 4 * win - 4
+    for jj in range(c.shape[0]):
+        i = slots[jj]
+        reason[i] = _OK
+        u0 = c[jj, 0]
+        v0 = c[jj, 1]
+        finite = math.isfinite(u0) and math.isfinite(v0)
+        xr = int(np.rint(u0)) if finite else 0
+        yr = int(np.rint(v0)) if finite else 0
+        if not (finite and half <= xr < w - half and half <= yr < h - half):
+            reason[i] = _BORDER
+        xi = min(max(xr, half), w - 1 - half)
+        yi = min(max(yr, half), h - 1 - half)
+        # Window, its maximum (saturation) and the four sides' means (background: median of the four).
+        vmax = -1.0
+        for y in range(win):
+            for x in range(win):
+                p = float(image[yi - half + y, xi - half + x])
+                f[y, x] = p
+                if p > vmax:
+                    vmax = p
+        if reason[i] == _OK and vmax >= saturation:
+            reason[i] = _SATURATED
+        top = 0.0
+        bot = 0.0
+        lef = 0.0
+        rig = 0.0
+        for j in range(win):
+            top += f[0, j]
+            bot += f[win - 1, j]
+            lef += f[j, 0]
+            rig += f[j, win - 1]
+        top /= win
+        bot /= win
+        lef /= win
+        rig /= win
+        smax = max(max(top, bot), max(lef, rig))
+        smin = min(min(top, bot), min(lef, rig))
+        bg = 0.5 * (top + bot + lef + rig - smax - smin)
+        dev = 0.0
+        for j in range(win):
+            dev += abs(f[0, j] - bg) + abs(f[win - 1, j] - bg)
+        for j in range(1, win - 1):
+            dev += abs(f[j, 0] - bg) + abs(f[j, win - 1] - bg)
+        nz = max(1.2533 * dev / n_ring, 0.5)
+        noise[i] = nz
+        # Background-subtracted window, its sum and energy, and the moments of the part above 3 σ (the initial
+        # centre), in one pass.
+        total = 0.0
+        energy = 0.0
+        thr = 3.0 * nz
+        p00 = 0.0
+        p01 = 0.0
+        p02 = 0.0
+        p10 = 0.0
+        p11 = 0.0
+        p20 = 0.0
+        for y in range(win):
+            r0 = 0.0
+            r1 = 0.0
+            r2 = 0.0
+            for x in range(win):
+                q = f[y, x] - bg
+                f[y, x] = q
+                total += q
+                energy += q * q
+                if q > thr:
+                    r0 += q
+                    r1 += q * g[x]
+                    r2 += q * g[x] * g[x]
+            gy = g[y]
+            p00 += r0
+            p01 += r1
+            p02 += r2
+            p10 += gy * r0
+            p11 += gy * r1
+            p20 += gy * gy * r0
+        peak = -1e300
+        for y in range(half - 1, half + 2):
+            for x in range(half - 1, half + 2):
+                if f[y, x] > peak:
+                    peak = f[y, x]
+        snr[i] = peak / nz
+        if reason[i] == _OK and snr[i] < min_snr:
+            reason[i] = _FAINT
+        # Initial centre: moment centroid of the part above 3 σ; then the iterated Gaussian-weighted centroid.
+        p0s = p00 if abs(p00) > 1e-9 else 1e-9
+        cx = p01 / p0s
+        cy = p10 / p0s
+        vxx = p02 / p0s - cx * cx
+        vyy = p20 / p0s - cy * cy
+        vxy = p11 / p0s - cx * cy
+        s = math.sqrt(min(max((vxx + vyy) / 2, 0.25), s2_max))
+        sw = weight_sigma if weight_sigma > 0 else s
+        for it in range(iterations):
+            k = 1.0 / (2 * sw * sw)
+            _gauss(g, cx, k, wx)
+            _gauss(g, cy, k, wy)
+            _moments(f, wx, wy, g, wg, wgg, mom)
+            vxx = mom[2]
+            vyy = mom[3]
+            vxy = mom[4]
+            v = max((vxx + vyy) / 2, 0.05)
+            sw2 = sw * sw
+            s2 = v * sw2 / max(sw2 - v, 1e-3) if sw2 - v > 1e-3 else s2_max
+            gain = (s2 + sw2) / sw2
+            cx = min(max(cx + (mom[0] - cx) * gain, -half + 1.0), half - 1.0)
+            cy = min(max(cy + (mom[1] - cy) * gain, -half + 1.0), half - 1.0)
+            s = math.sqrt(min(max(s2, 0.05), s2_max))
+            if weight_sigma <= 0 and it == 0:
+                sw = s
+        # Misfit: residual energy after the best Gaussian of width s at the final centre.
+        ws = max(s, 0.3)
+        k = 1.0 / (2 * ws * ws)
+        gxx = 0.0
+        gyy = 0.0
+        _gauss(g, cx, k, wx)
+        _gauss(g, cy, k, wy)
+        for j in range(win):
+            gxx += wx[j] * wx[j]
+            gyy += wy[j] * wy[j]
+        fg = 0.0
+        for y in range(win):
+            r = 0.0
+            for x in range(win):
+                r += f[y, x] * wx[x]
+            fg += wy[y] * r
+        resid[i] = max(energy - fg * fg / (gxx * gyy), 0.0)
+        tr = vxx + vyy
+        det = vxx * vyy - vxy * vxy
+        disc = math.sqrt(max(tr * tr / 4 - det, 0.0))
+        l1 = tr / 2 + disc
+        l2 = max(tr / 2 - disc, 1e-9)
+        e = 1 - l2 / max(l1, 1e-9)
+        elong[i] = e
+        if reason[i] == _OK and e > max_elongation:
+            reason[i] = _SHAPE
+        sig[i] = s
+        flux[i] = total
+        uv[i, 0] = xi + cx
+        uv[i, 1] = yi + cy
+
+
+@_jit
+def _alloc(n):
+    return (
+        np.empty((n, 2)),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.zeros(n, dtype=np.int8),
+        np.empty(n, dtype=np.float32),
+        np.empty(n, dtype=np.float32),
+    )
+
+
+@_jit
+def _median_of(x, keep, m):
+    buf = np.empty(m)
+    k = 0
+    for i in range(x.shape[0]):
+        if keep[i]:
+            buf[k] = x[i]
+            k += 1
+    return np.median(buf[:k])
+
+
+@_jit
+def refine_windows(image, c, win, iterations, prm, consistency, ref, cons):
+    """:func:`.detection.refine_dots` in one compiled pass: measure every window, measure again those whose dot
+    lies more than 0.75 px from the window's centre (centred on the dot), then (``consistency``) the
+    misfit, size and flux tests against the frame's medians or ``ref`` = (σ px, flux) when finite.
+
+    prm = (weight_sigma (≤ 0: the spot's own width), min_snr, saturation, max_sigma, max_elongation);
+    cons = (max_misfit, size_tolerance, flux_low, flux_high).  Returns uv (N, 2), sigma, flux, peak_snr,
+    elongation (N,) float64, reason (N,) int8 and each window's ring noise σ and Gaussian-fit residual energy
+    (N,) float32.
+    """
+    n = c.shape[0]
+    out = _alloc(n)
+    uv, sig, flux, _, _, reason, noise, resid = out
+    _measure_into(image, c, np.arange(n), win, iterations, prm, *out)
+    again = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        if reason[i] == _OK or reason[i] == _SHAPE:
+            cu = c[i, 0] if math.isfinite(c[i, 0]) else 0.0
+            cv = c[i, 1] if math.isfinite(c[i, 1]) else 0.0
+            if max(abs(uv[i, 0] - np.rint(cu)), abs(uv[i, 1] - np.rint(cv))) > 0.75:
+                again[m] = i
+                m += 1
+    if m:
+        slots = again[:m].copy()
+        c2 = np.empty((m, 2))
+        for j in range(m):
+            c2[j, 0] = uv[slots[j], 0]
+            c2[j, 1] = uv[slots[j], 1]
+        _measure_into(image, c2, slots, win, iterations, prm, *out)
+    if not consistency:
+        return out
+    max_misfit, size_tol, flux_lo, flux_hi = cons[0], cons[1], cons[2], cons[3]
+    good = reason == _OK
+    n_good = int(good.sum())
+    if n_good >= 5:
+        noise_ref = _median_of(noise, good, n_good)
+        scale = 1.0 / (win * win * noise_ref * noise_ref)
+        chi = np.empty(n)
+        for i in range(n):
+            chi[i] = resid[i] * scale
+        chi_ref = max(3.0, max_misfit * _median_of(chi, good, n_good))
+        for i in range(n):
+            if good[i] and (chi[i] > chi_ref or noise[i] > max_misfit * noise_ref):
+                reason[i] = _MISFIT
+        good = reason == _OK
+        n_good = int(good.sum())
+    if math.isfinite(ref[0]) and math.isfinite(ref[1]):
+        s_ref, f_ref = ref[0], ref[1]
+    elif n_good >= 5:
+        s_ref, f_ref = _median_of(sig, good, n_good), _median_of(flux, good, n_good)
+    else:
+        return out
+    for i in range(n):
+        if reason[i] == _OK:
+            if abs(sig[i] - s_ref) > size_tol * s_ref:
+                reason[i] = _SIZE
+            elif flux[i] < flux_lo * f_ref or flux[i] > flux_hi * f_ref:
+                reason[i] = _FLUX
+    return out
+
+
+@_jit
+def triangulate2(P0, P1, U0, U1):
+    """Linear DLT triangulation of N points seen by two cameras (P (3, 4), U (N, 2) ideal px, all finite).
+
+    The same normal equations and Cramer's rule as :func:`.triangulation.triangulate` (refine=False);
+    returns X (N, 3) mm (NaN for a singular system) and the RMS reprojection residual (N,) px.
+    """
+    n = U0.shape[0]
+    X = np.empty((n, 3))
+    res = np.empty(n)
+    A = np.empty((4, 4))
+    for i in range(n):
+        for k in range(2):
+            P = P0 if k == 0 else P1
+            u = U0[i, 0] if k == 0 else U1[i, 0]
+            v = U0[i, 1] if k == 0 else U1[i, 1]
+            for j in range(4):
+                A[2 * k, j] = u * P[2, j] - P[0, j]
+                A[2 * k + 1, j] = v * P[2, j] - P[1, j]
+        # MtM x = Mtb with M = A[:, :3], b = −A[:, 3]
+        a00 = a01 = a02 = a11 = a12 = a22 = 0.0
+        b0 = b1 = b2 = 0.0
+        for r in range(4):
+            m0, m1, m2, bb = A[r, 0], A[r, 1], A[r, 2], -A[r, 3]
+            a00 += m0 * m0
+            a01 += m0 * m1
+            a02 += m0 * m2
+            a11 += m1 * m1
+            a12 += m1 * m2
+            a22 += m2 * m2
+            b0 += m0 * bb
+            b1 += m1 * bb
+            b2 += m2 * bb
+        a10, a20, a21 = a01, a02, a12
+        c0 = a11 * a22 - a12 * a21
+        c1 = a10 * a22 - a12 * a20
+        c2 = a10 * a21 - a11 * a20
+        det = a00 * c0 - a01 * c1 + a02 * c2
+        if not abs(det) > 1e-300:
+            X[i, 0] = X[i, 1] = X[i, 2] = np.nan
+            res[i] = np.nan
+            continue
+        x0 = (b0 * c0 - a01 * (b1 * a22 - a12 * b2) + a02 * (b1 * a21 - a11 * b2)) / det
+        x1 = (a00 * (b1 * a22 - a12 * b2) - b0 * c1 + a02 * (a10 * b2 - b1 * a20)) / det
+        x2 = (a00 * (a11 * b2 - b1 * a21) - a01 * (a10 * b2 - b1 * a20) + b0 * c2) / det
+        X[i, 0] = x0
+        X[i, 1] = x1
+        X[i, 2] = x2
+        e2 = 0.0
+        for k in range(2):
+            P = P0 if k == 0 else P1
+            u = U0[i, 0] if k == 0 else U1[i, 0]
+            v = U0[i, 1] if k == 0 else U1[i, 1]
+            hx = P[0, 0] * x0 + P[0, 1] * x1 + P[0, 2] * x2 + P[0, 3]
+            hy = P[1, 0] * x0 + P[1, 1] * x1 + P[1, 2] * x2 + P[1, 3]
+            hz = P[2, 0] * x0 + P[2, 1] * x1 + P[2, 2] * x2 + P[2, 3]
+            du = hx / hz - u
+            dv = hy / hz - v
+            e2 += du * du + dv * dv
+        res[i] = math.sqrt(e2 / 2)
+    return X, res
+
+
+@_jit
+def plane_lattice(ideal, Hpix_inv, Hlat_inv):
+    """Ideal pixels (N, 2) → world plane (Hpix_inv: pixels → plane) → continuous lattice (col, row) (N, 2)."""
+    n = ideal.shape[0]
+    out = np.empty((n, 2))
+    for i in range(n):
+        u = ideal[i, 0]
+        v = ideal[i, 1]
+        hx = Hpix_inv[0, 0] * u + Hpix_inv[0, 1] * v + Hpix_inv[0, 2]
+        hy = Hpix_inv[1, 0] * u + Hpix_inv[1, 1] * v + Hpix_inv[1, 2]
+        hz = Hpix_inv[2, 0] * u + Hpix_inv[2, 1] * v + Hpix_inv[2, 2]
+        X = hx / hz
+        Y = hy / hz
+        lx = Hlat_inv[0, 0] * X + Hlat_inv[0, 1] * Y + Hlat_inv[0, 2]
+        ly = Hlat_inv[1, 0] * X + Hlat_inv[1, 1] * Y + Hlat_inv[1, 2]
+        lz = Hlat_inv[2, 0] * X + Hlat_inv[2, 1] * Y + Hlat_inv[2, 2]
+        out[i, 0] = lx / lz
+        out[i, 1] = ly / lz
+    return out
+
+
+@_jit
+def track_windows(image, last_uv, model_uv, w, h, win, iterations, prm, ref, cons):
+    """Tracking step of one camera (:meth:`.reconstruction.Reconstructor._track`): each node's window centred on
+    its last position (per coordinate: the grid model's where the last is NaN), nodes whose window lies inside
+    the w × h image measured by :func:`refine_windows` (with the consistency tests).
+
+    Returns the measured nodes' indices sel (M,) and refine_windows' eight arrays for them."""
+    n = last_uv.shape[0]
+    half = win // 2
+    sel = np.empty(n, dtype=np.int64)
+    c = np.empty((n, 2))
+    m = 0
+    for i in range(n):
+        pu = last_uv[i, 0] if math.isfinite(last_uv[i, 0]) else model_uv[i, 0]
+        pv = last_uv[i, 1] if math.isfinite(last_uv[i, 1]) else model_uv[i, 1]
+        if pu >= half and pu < w - half and pv >= half and pv < h - half:
+            sel[m] = i
+            c[m, 0] = pu
+            c[m, 1] = pv
+            m += 1
+    out = refine_windows(image, c[:m].copy(), win, iterations, prm, True, ref, cons)
+    return sel[:m].copy(), out
+
+
+@_jit
+def verify_nodes(sel, uv, reason, Hpix_inv, Hlat_inv, cols, tol, n, reject):
+    """Index check of tracked dots: each accepted dot (reason 0) back-projected (ideal pixels → plane → lattice,
+    as :func:`plane_lattice`) must lie within ``tol`` of its own node sel[j] = row·cols + col.
+
+    Returns node positions (n, 2) (NaN where not verified), the accepted count and the rejected count
+    (quality rejections by the lookup table ``reject`` of reason codes, plus failed index checks)."""
+    out = np.full((n, 2), np.nan)
+    n_ok = 0
+    rejected = 0
+    for j in range(sel.shape[0]):
+        if reject[reason[j]]:
+            rejected += 1
+        if reason[j] != _OK:
+            continue
+        n_ok += 1
+        u = uv[j, 0]
+        v = uv[j, 1]
+        hx = Hpix_inv[0, 0] * u + Hpix_inv[0, 1] * v + Hpix_inv[0, 2]
+        hy = Hpix_inv[1, 0] * u + Hpix_inv[1, 1] * v + Hpix_inv[1, 2]
+        hz = Hpix_inv[2, 0] * u + Hpix_inv[2, 1] * v + Hpix_inv[2, 2]
+        X = hx / hz
+        Y = hy / hz
+        lx = Hlat_inv[0, 0] * X + Hlat_inv[0, 1] * Y + Hlat_inv[0, 2]
+        ly = Hlat_inv[1, 0] * X + Hlat_inv[1, 1] * Y + Hlat_inv[1, 2]
+        lz = Hlat_inv[2, 0] * X + Hlat_inv[2, 1] * Y + Hlat_inv[2, 2]
+        node = sel[j]
+        if math.hypot(lx / lz - node % cols, ly / lz - node // cols) < tol:
+            out[node, 0] = u
+            out[node, 1] = v
+        else:
+            rejected += 1
+    return out, n_ok, rejected
+
+
+@_jit
+def later_of_close_pairs(uv, r):
+    """Boolean mask (N,): point j has an earlier point i < j within distance r (≤ r) — the second members of
+    ``scipy.spatial.cKDTree(uv).query_pairs(r)``.  A sweep over the points sorted by u: O(N log N)."""
+    n = uv.shape[0]
+    order = np.argsort(uv[:, 0])
+    later = np.zeros(n, dtype=np.bool_)
+    r2 = r * r
+    for a in range(n):
+        i = order[a]
+        for b in range(a + 1, n):
+            j = order[b]
+            du = uv[j, 0] - uv[i, 0]
+            if du > r:
+                break
+            dv = uv[j, 1] - uv[i, 1]
+            if du * du + dv * dv <= r2:
+                later[max(i, j)] = True
+    return later
+
+
+def warm_up() -> None:
+    """Compile (or load from the on-disk cache) every kernel for the image types used, so the first frame
+    of a run is not slowed by compilation; cheap once cached."""
+    c = np.array([[10.0, 10.0]])
+    prm = np.array([0.0, 8.0, 254.0, 3.0, 0.35])
+    for dt in (np.uint8, np.uint16):
+        img = np.zeros((21, 21), dtype=dt)
+        refine_windows(img, c, 9, 2, prm, True, np.array([np.nan, np.nan]), np.array([1.7, 0.2, 0.4, 2.5]))
+    P = np.eye(3, 4)
+    U = np.ones((1, 2))
+    triangulate2(P, P, U, U)
+    plane_lattice(U, np.eye(3), np.eye(3))
+    later_of_close_pairs(np.zeros((2, 2)), 2.0)
+    lut = np.zeros(256, dtype=np.bool_)
+    for dt in (np.uint8, np.uint16):
+        sel, out = track_windows(
+            np.zeros((21, 21), dtype=dt),
+            c,
+            c,
+            21,
+            21,
+            9,
+            2,
+            prm,
+            np.array([np.nan, np.nan]),
+            np.array([1.7, 0.2, 0.4, 2.5]),
+        )
+        verify_nodes(sel, out[0], out[5], np.eye(3), np.eye(3), 50, 0.3, 1, lut)
+
+
+FloatArray = NDArray[np.float64]
+__all__ = [
+    "later_of_close_pairs",
+    "plane_lattice",
+    "refine_windows",
+    "track_windows",
+    "triangulate2",
+    "verify_nodes",
+    "warm_up",
+]

@@ -1,0 +1,311 @@
+"""Frame pair → 3D grid points: detect both → index → triangulate, tracking dots through a run.
+
+:class:`Reconstructor` is the per-run state machine.  On the first pair (or when a camera loses most of
+its dots) it detects dots in the whole frame and fits the grid model (:mod:`.grid`); on every later pair
+it measures each grid node in a small window around where that node was in the previous frame (dots move
+a pixel or two between frames at 100 fps), verifies the node's index against the grid model, and
+triangulates.  Output arrays are (rows, cols, …) with NaN where a node was not measured; nothing is
+filled here.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+from tankside.pipeline.errors import GridError, PipelineError
+from tankside.pipeline.stereo.camera import StereoRig
+from tankside.pipeline.stereo.detection import DetectorConfig, DotMeasurements, detect_dots, refine_dots
+from tankside.pipeline.stereo.grid import GridModel, assign_nodes, fit_grid
+from tankside.pipeline.stereo.triangulation import triangulate
+from tankside.pipeline.types import Image
+
+Array = NDArray[np.float64]
+T = TypeVar("T")
+QUALITY_REJECT = (2, 4, 5, 6, 7, 8)  # saturated, size, flux, shape, duplicate, moved
+_REJECT = np.zeros(256, dtype=bool)
+_REJECT[list(QUALITY_REJECT)] = True
+
+
+def _n_quality_rejected(reason: NDArray[np.int8]) -> int:
+    return int(np.count_nonzero(_REJECT[reason.astype(np.uint8)]))
+
+
+@dataclass(frozen=True)
+class ReconstructionConfig:
+    """Settings of one run's reconstruction.
+
+    Attributes:
+        rows, cols: projected grid dimensions (rows ≠ cols).
+        z0_mm: height of the plane the dots are indexed on (the still water level, world Z).
+        tracking: measure dots around their previous positions (False: full detection every frame).
+        max_reprojection_px: a triangulated point whose RMS reprojection residual exceeds this is rejected.
+        index_tolerance: max distance of a dot to its node, in grid spacings, for it to be indexed.
+        allow_partial_grid: accept a first frame that does not show the whole grid.
+        lost_after_frames: frames a node may be missing before its search falls back to the grid model.
+        threads: worker threads for the two cameras' detection (1 = none).
+        refine_triangulation: Gauss–Newton refinement of each point's reprojection error after the linear
+            solution.  Off by default: on the default rig it moves points by < 0.001 mm at the noise level
+            of the measurement (and by 0.01 mm at 0.5 px noise, measured), for 1.8 ms a pair; turn it on for
+            strongly unequal or wide-angle views.
+    """
+
+    rows: int = 27
+    cols: int = 50
+    z0_mm: float = 0.0
+    detector: DetectorConfig = field(default_factory=DetectorConfig)
+    tracking: bool = True
+    max_reprojection_px: float = 1.0
+    index_tolerance: float = 0.3
+    allow_partial_grid: bool = False
+    lost_after_frames: int = 3
+    threads: int = 2
+    refine_triangulation: bool = False
+
+
+@dataclass
+class FrameResult:
+    """Reconstruction of one frame pair.
+
+    xyz (rows, cols, 3) mm world, NaN = not measured; residual_px (rows, cols) RMS reprojection error;
+    uv (n_cams, rows, cols, 2) measured pixel positions (NaN where not indexed);
+    n_detected (n_cams,) dots accepted by the detector; n_indexed nodes triangulated and kept;
+    n_rejected candidates rejected (quality tests, index conflicts, triangulation residual);
+    timings seconds per stage.
+    """
+
+    xyz: Array
+    residual_px: Array
+    uv: Array
+    n_detected: NDArray[np.int64]
+    n_indexed: int
+    n_rejected: int
+    timings: dict[str, float]
+    acquired: bool = False
+
+
+class Reconstructor:
+    """Stateful reconstruction of a run from a calibrated two-camera rig."""
+
+    def __init__(self, rig: StereoRig, config: ReconstructionConfig = ReconstructionConfig()) -> None:
+        rig.require(2)
+        self.rig = rig
+        self.cfg = config
+        self.model: GridModel | None = None
+        n = config.rows * config.cols
+        self.last_uv = [np.full((n, 2), np.nan) for _ in range(2)]
+        self.missing = [np.zeros(n, dtype=np.int64) for _ in range(2)]
+        self.model_uv: list[Array] = []
+        self.reference: list[tuple[float, float] | None] = [None, None]
+        # Ideal pixels → still-water plane of each camera, and plane → lattice (set by acquire).
+        self._plane_inv = [np.linalg.inv(rig[k].plane_homography(config.z0_mm)) for k in range(2)]
+        self._lattice_inv = np.eye(3)
+        #: track with the fused kernels where a camera has no distortion (False: the step-by-step reference path)
+        self.compiled_tracking = True
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="camera1") if config.threads > 1 else None
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=False)
+            self._pool = None
+
+    def __enter__(self) -> Reconstructor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # --- stages ------------------------------------------------------------------------------
+    def acquire(self, images: Sequence[Image]) -> None:
+        """Detect dots in whole frames and fit the grid model (the first frame of a run: still water)."""
+        meas = self._map(lambda k: detect_dots(images[k], self.cfg.detector))
+        xy = []
+        for k, m in enumerate(meas):
+            xy.append(self.rig[k].pixels_to_plane(m.uv[m.ok], self.cfg.z0_mm))
+            good = m.ok
+            if good.sum() >= 5:
+                self.reference[k] = (float(np.median(m.sigma[good])), float(np.median(m.flux[good])))
+        primary = int(np.argmax([len(p) for p in xy]))
+        self.model = fit_grid(
+            xy[primary], self.cfg.rows, self.cfg.cols, self.cfg.allow_partial_grid, extra=xy[1 - primary]
+        )
+        self._lattice_inv = np.ascontiguousarray(np.linalg.inv(self.model.H))
+        nodes = self.model.node_xy().reshape(-1, 2)
+        pts = np.column_stack([nodes, np.full(len(nodes), self.cfg.z0_mm)])
+        self.model_uv = [self.rig[k].project(pts) for k in range(2)]
+        for k in range(2):
+            self.last_uv[k][:] = np.nan
+            self.missing[k][:] = 0
+        self._acquired_meas = meas
+
+    def _map(self, fn: Callable[[int], T]) -> list[T]:
+        """fn(0), fn(1): camera 1 on the worker thread while the calling thread does camera 0 (one hand-over
+        per pair; the compiled kernels release the GIL, so the two run at once)."""
+        if self._pool is None:
+            return [fn(0), fn(1)]
+        other = self._pool.submit(fn, 1)
+        first = fn(0)
+        return [first, other.result()]
+
+    def _index_full(self, k: int, m: DotMeasurements) -> tuple[Array, Array, int]:
+        """Node pixel positions (n, 2) from a full-frame detection; returns them, the same nodes' ideal
+        (undistorted) pixels (n, 2) and the rejected count."""
+        assert self.model is not None
+        n = self.cfg.rows * self.cfg.cols
+        out = np.full((n, 2), np.nan)
+        out_ideal = np.full((n, 2), np.nan)
+        uv = m.uv[m.ok]
+        ideal = self.rig[k].undistort_pixels(uv)
+        row, col, _ = assign_nodes(
+            self.model, self.rig[k].pixels_to_plane(ideal, self.cfg.z0_mm, undistort=False), self.cfg.index_tolerance
+        )
+        hit = row >= 0
+        at = row[hit] * self.cfg.cols + col[hit]
+        out[at] = uv[hit]
+        out_ideal[at] = ideal[hit]
+        rejected = _n_quality_rejected(m.reason) + int((~hit).sum())
+        return out, out_ideal, rejected
+
+    def _track(self, k: int, image: Image) -> tuple[Array, Array, int, int, float]:
+        """Measure every node in a window at its predicted position.
+
+        Returns node uv (n, 2), their ideal (undistorted) pixels (n, 2), dots detected, candidates rejected
+        and the seconds spent verifying indices.
+        """
+        from tankside.pipeline.stereo.kernels import plane_lattice
+
+        assert self.model is not None
+        cam = self.rig[k]
+        w, h = cam.image_size if cam.image_size is not None else (image.shape[1], image.shape[0])
+        if cam.dist is None and self.compiled_tracking:  # ideal pixels = measured: two compiled calls
+            return self._track_compiled(k, image, w, h)
+        pred = np.where(np.isfinite(self.last_uv[k]), self.last_uv[k], self.model_uv[k])
+        half = self.cfg.detector.window // 2
+        sel = np.flatnonzero(
+            (pred[:, 0] >= half) & (pred[:, 0] < w - half) & (pred[:, 1] >= half) & (pred[:, 1] < h - half)
+        )
+        m = refine_dots(image, pred[sel], self.cfg.detector, reference=self.reference[k])
+        t_index = time.perf_counter()
+        ok = m.ok
+        nodes = sel[ok]
+        uv = m.uv[ok]
+        ideal = np.ascontiguousarray(cam.undistort_pixels(uv))
+        # ideal pixels → still-water plane → lattice (col, row): Camera.pixels_to_plane then GridModel.lattice
+        lat = plane_lattice(ideal, self._plane_inv[k], self._lattice_inv)
+        lat[:, 0] -= nodes % self.cfg.cols
+        lat[:, 1] -= nodes // self.cfg.cols
+        verified = np.hypot(lat[:, 0], lat[:, 1]) < self.cfg.index_tolerance
+        out = np.full_like(self.last_uv[k], np.nan)
+        out_ideal = np.full_like(self.last_uv[k], np.nan)
+        at = nodes[verified]
+        out[at] = uv[verified]
+        out_ideal[at] = ideal[verified]
+        rejected = _n_quality_rejected(m.reason) + int((~verified).sum())
+        return out, out_ideal, int(ok.sum()), rejected, time.perf_counter() - t_index
+
+    def _track_compiled(self, k: int, image: Image, w: int, h: int) -> tuple[Array, Array, int, int, float]:
+        """:meth:`_track` for a camera without lens distortion: prediction, windows, consistency, index check
+        and output in :func:`.kernels.track_windows` and :func:`.kernels.verify_nodes` (same arithmetic)."""
+        from tankside.pipeline.stereo.detection import _check_image, _detector_arrays
+        from tankside.pipeline.stereo.kernels import track_windows, verify_nodes
+
+        _check_image(image)
+        det = self.cfg.detector
+        prm, ref, cons = _detector_arrays(image, det, self.reference[k])
+        sel, m = track_windows(
+            np.ascontiguousarray(image), self.last_uv[k], self.model_uv[k], int(w), int(h), int(det.window),
+            int(det.iterations), prm, ref, cons,
+        )  # fmt: skip
+        t_index = time.perf_counter()
+        out, n_ok, rejected = verify_nodes(
+            sel, m[0], m[5], self._plane_inv[k], self._lattice_inv, int(self.cfg.cols),
+            float(self.cfg.index_tolerance), len(self.last_uv[k]), _REJECT,
+        )  # fmt: skip
+        return out, out, int(n_ok), int(rejected), time.perf_counter() - t_index
+
+    def process(self, images: Sequence[Image]) -> FrameResult:
+        """Reconstruct one frame pair (images[0] = left/camera 0, images[1] = right/camera 1)."""
+        if len(images) != 2:
+            raise PipelineError(f"a frame pair needs 2 images, got {len(images)}")
+        for k, img in enumerate(images):
+            size = self.rig[k].image_size
+            if size is not None and (img.shape[1], img.shape[0]) != tuple(size):
+                raise PipelineError(
+                    f"camera {k} image is {img.shape[1]}x{img.shape[0]} px, calibration says {size[0]}x{size[1]}"
+                )
+        timings = {"detect": 0.0, "index": 0.0, "triangulate": 0.0, "acquire": 0.0}
+        acquired = False
+        t0 = time.perf_counter()
+        if self.model is None:
+            self.acquire(images)
+            acquired = True
+            timings["acquire"] = time.perf_counter() - t0
+        node_uv: list[Array] = [np.empty(0), np.empty(0)]
+        node_ideal: list[Array] = [np.empty(0), np.empty(0)]
+        detected = np.zeros(2, dtype=np.int64)
+        rejected = 0
+        if acquired or not self.cfg.tracking:
+            t1 = time.perf_counter()
+            meas = self._acquired_meas if acquired else self._map(lambda k: detect_dots(images[k], self.cfg.detector))
+            t2 = time.perf_counter()
+            for k in range(2):
+                node_uv[k], node_ideal[k], rej = self._index_full(k, meas[k])
+                detected[k] = int(meas[k].ok.sum())
+                rejected += rej
+            if not acquired:
+                timings["detect"] = t2 - t1
+            timings["index"] = time.perf_counter() - t2
+        else:
+            t1 = time.perf_counter()
+            results = self._map(lambda k: self._track(k, images[k]))
+            elapsed = time.perf_counter() - t1
+            timings["index"] = sum(r[4] for r in results) / len(results)
+            timings["detect"] = elapsed - timings["index"]
+            for k in range(2):
+                node_uv[k], node_ideal[k], detected[k], rej, _ = results[k]
+                rejected += rej
+                prev = int(np.isfinite(self.last_uv[k][:, 0]).sum())
+                if prev >= 12 and np.isfinite(node_uv[k][:, 0]).sum() < 0.5 * prev:
+                    t3 = time.perf_counter()  # lost most dots: re-detect this camera in the whole frame
+                    m = detect_dots(images[k], self.cfg.detector)
+                    node_uv[k], node_ideal[k], rej = self._index_full(k, m)
+                    detected[k] = int(m.ok.sum())
+                    timings["acquire"] += time.perf_counter() - t3
+        for k in range(2):
+            found = np.isfinite(node_uv[k][:, 0])
+            self.missing[k] = np.where(found, 0, self.missing[k] + 1)
+            keep_old = ~found & (self.missing[k] < self.cfg.lost_after_frames)
+            self.last_uv[k] = np.where(found[:, None], node_uv[k], np.where(keep_old[:, None], self.last_uv[k], np.nan))
+        t4 = time.perf_counter()
+        both = np.isfinite(node_uv[0][:, 0]) & np.isfinite(node_uv[1][:, 0])
+        idx = np.flatnonzero(both)
+        ideal = [node_ideal[k][idx] for k in range(2)]
+        X, res = triangulate([self.rig[0].P, self.rig[1].P], ideal, refine=self.cfg.refine_triangulation)
+        bad = ~(res <= self.cfg.max_reprojection_px)
+        rejected += int(bad.sum())
+        n = self.cfg.rows * self.cfg.cols
+        xyz = np.full((n, 3), np.nan)
+        resid = np.full(n, np.nan)
+        xyz[idx[~bad]] = X[~bad]
+        resid[idx[~bad]] = res[~bad]
+        timings["triangulate"] = time.perf_counter() - t4
+        shape = (self.cfg.rows, self.cfg.cols)
+        uv = np.stack([u.reshape(*shape, 2) for u in node_uv])
+        return FrameResult(
+            xyz=xyz.reshape(*shape, 3),
+            residual_px=resid.reshape(shape),
+            uv=uv,
+            n_detected=detected,
+            n_indexed=int((~bad).sum()),
+            n_rejected=rejected,
+            timings=timings,
+            acquired=acquired,
+        )
+
+
+__all__ = ["FrameResult", "GridError", "ReconstructionConfig", "Reconstructor"]

@@ -1,0 +1,304 @@
+"""Routes of the Archive and Review pages; the Record page's (:mod:`.record`) are included at the end.
+
+Reading needs a signed-in user; recording (moves the wavemaker and arms the cameras) needs the control lease
+(:func:`require_control`); creating sessions/campaigns and starting reprocessing need a technician or admin.
+The archive is :class:`tankside.sessions.archive.index.Archive` on the station's data directory and database URL.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from fastapi import APIRouter, Depends, HTTPException, Query, Request
+from fastapi.responses import FileResponse, Response
+from pydantic import BaseModel, Field
+from sqlalchemy import select
+from tankside.server.archive_access import archive_lifespan, find_run, get_archive
+from tankside.server.db import Comment
+from tankside.server.routes import record as api_record
+from tankside.server.security.auth import Principal, client_of, current_user, require_role
+from tankside.server.station import Station, get_station
+from tankside.sessions.archive import run_files as rf
+from tankside.sessions.archive.index import Archive, SessionRow, run_record, run_subject
+from tankside.sessions.errors import SessionsError
+from tankside.sessions.products.nc_lock import NC_LOCK
+
+router = APIRouter(prefix="/api", lifespan=archive_lifespan)  # opens the archive at station start
+staff = require_role("technician", "admin")
+
+
+class NewSession(BaseModel):
+    name: str = Field(min_length=1, max_length=128, pattern=r"^[^/]+$")
+    water_depth_mm: float | None = Field(default=None, gt=0, le=10_000)
+    structure: dict[str, Any] = Field(default_factory=dict)
+    notes: str = Field(default="", max_length=10_000)
+    tags: list[str] = Field(default_factory=list, max_length=50)
+
+
+class NewComment(BaseModel):
+    text: str = Field(min_length=1, max_length=10_000)
+
+
+@router.get("/sessions")
+def list_sessions(_: Principal = Depends(current_user), a: Archive = Depends(get_archive)) -> dict[str, Any]:
+    with a.session() as s:
+        rows = s.scalars(select(SessionRow).order_by(SessionRow.name)).all()
+        out = [{"id": r.id, "name": r.name, "created": r.created.isoformat() + "Z", "water_depth_mm": r.water_depth_mm,
+                "structure": r.structure, "notes": r.notes, "tags": r.tags} for r in rows]
+    return {"sessions": out}
+
+
+@router.post("/sessions", status_code=201)
+def add_session(body: NewSession, _: Principal = Depends(staff), a: Archive = Depends(get_archive)) -> dict[str, Any]:
+    row = a.get_or_create_session(body.name, water_depth_mm=body.water_depth_mm, structure=body.structure,
+                                  notes=body.notes, tags=body.tags)
+    return {"id": row.id, "name": row.name}
+
+
+@router.get("/runs")
+def list_runs(
+    session: str | None = Query(None, max_length=128), state: str | None = Query(None, max_length=16),
+    waveform: str | None = Query(None, max_length=64), tag: str | None = Query(None, max_length=64),
+    since: str | None = Query(None, max_length=32), until: str | None = Query(None, max_length=32),
+    q: str | None = Query(None, max_length=200),
+    _: Principal = Depends(current_user), a: Archive = Depends(get_archive),
+) -> dict[str, Any]:
+    """Runs filtered by session, state, waveform, tag, start date range (ISO) and free text."""
+    recs = [run_record(r, n) for r, n in a.runs(session, state)]
+    if waveform:
+        recs = [r for r in recs if r["waveform"] == waveform]
+    if tag:
+        recs = [r for r in recs if tag in r["tags"]]
+    if since:
+        recs = [r for r in recs if (r["started"] or "") >= since]
+    if until:
+        recs = [r for r in recs if r["started"] and r["started"] <= until + "~"]
+    if q:
+        recs = [r for r in recs if q.lower() in f"{r['session']} {r['reason']} {r['operator']} {r['factors']}".lower()]
+    return {"runs": recs}
+
+
+@router.get("/runs/{run_id}")
+def get_run(run_id: int, _: Principal = Depends(current_user), a: Archive = Depends(get_archive)) -> dict[str, Any]:
+    r, n = find_run(a, run_id)
+    rec = run_record(r, n)
+    rec["camera_settings"] = r.camera_settings
+    rec["plan"] = r.plan.get("header", {})
+    files = sorted(p.name for p in a.run_dir(r).glob("*") if p.is_file()) if a.run_dir(r).exists() else []
+    rec["files"] = files
+    return rec
+
+
+@router.get("/runs/{run_id}/series")
+def run_series(run_id: int, max_points: int = Query(2000, ge=10, le=20000), _: Principal = Depends(current_user),
+               a: Archive = Depends(get_archive)) -> dict[str, Any]:
+    """Elevation (centre node, grid mean) and probe time series, decimated to ``max_points``; mm and s."""
+    from tankside.sessions.archive.export import load_series
+
+    r, _n = find_run(a, run_id)
+    s = load_series(a.run_dir(r))
+
+    def dec(v: Any) -> list[float | None]:
+        arr = np.asarray(v, dtype=np.float64)
+        step = max(1, len(arr) // max_points)
+        return [None if not np.isfinite(x) else round(float(x), 5) for x in arr[::step]]
+
+    out: dict[str, Any] = {"t": [], "eta_centre": [], "eta_mean": [], "probes": {}}
+    if "t" in s:
+        out.update(t=dec(s["t"]), eta_centre=dec(s["eta_centre"]), eta_mean=dec(s["eta_mean"]))
+    out["probe_t"] = dec(s["probe_t"])
+    out["probes"] = {name: dec(s["probe_mm"][:, k]) for k, name in enumerate(s["probe_names"])}
+    with np.errstate(all="ignore"):
+        out["amplitude_mm"] = None if "t" not in s else float(np.sqrt(2) * np.nanstd(s["eta_centre"]))
+    return out
+
+
+def _grid(v: Any) -> list[list[float | None]]:
+    arr = np.asarray(v, dtype=np.float64)
+    return [[None if not np.isfinite(x) else round(float(x), 4) for x in row] for row in arr]
+
+
+@router.get("/runs/{run_id}/maps")
+def run_maps(run_id: int, _: Principal = Depends(current_user), a: Archive = Depends(get_archive)) -> dict[str, Any]:
+    """Amplitude (mm) and phase (rad) maps (row, col), an XTZ slice η(time, col) mm along the centre row, and
+    the RAO map (amplitude / the reference run's amplitude, thesis eq. 3.2) when the run has a reference."""
+    import xarray as xr
+
+    r, p = _products(a, run_id)
+    with NC_LOCK, xr.open_dataset(p) as ds:
+        amp, phase, eta, t = ds["amplitude"].values, ds["phase"].values, ds["eta"].values, ds["time"].values
+        freq = float(ds.attrs.get("freq_hz", 0.0))
+    step = max(1, len(t) // 200)
+    out: dict[str, Any] = {"freq_hz": freq, "amplitude_mm": _grid(amp), "phase_rad": _grid(phase),
+                           "xtz": {"t": [round(float(x), 4) for x in t[::step]],
+                                   "eta_mm": _grid(eta[::step, eta.shape[1] // 2, :])}, "rao": None}
+    ref_amp = _reference_amplitude(a, r, amp.shape)
+    if ref_amp is not None:
+        with np.errstate(all="ignore"):
+            out["rao"] = _grid(amp / ref_amp)
+    return out
+
+
+MAP_FIGURES = ("amplitude", "phase", "xtz", "rao")
+
+
+@router.get("/runs/{run_id}/maps/{kind}.png", response_class=Response,
+            responses={200: {"content": {"image/png": {}}}})
+def run_map_figure(run_id: int, kind: str, _: Principal = Depends(current_user),
+                   a: Archive = Depends(get_archive)) -> Response:
+    """One of the run's maps (``kind`` in :data:`MAP_FIGURES`) as a PNG drawn by matplotlib
+    (:mod:`tankside.sessions.products.figures`) from ``PRODUCTS.nc``: amplitude (mm) and unwrapped phase contours (rad)
+    over the node positions, the XTZ slice η(x, t) along the centre row, and the RAO against the reference run.
+    ``kind`` is checked against the fixed list and the run id is an integer: no path is built from user text."""
+    import tempfile
+
+    import xarray as xr
+    from tankside.sessions.products import figures
+
+    if kind not in MAP_FIGURES:
+        raise HTTPException(404, f"map {kind!r} is not one of {', '.join(MAP_FIGURES)}")
+    r, p = _products(a, run_id)
+    with NC_LOCK, xr.open_dataset(p) as ds:
+        amp, phase = ds["amplitude"].values, ds["phase"].values
+        x0, y0, freq = ds["x0"].values, ds["y0"].values, float(ds.attrs.get("freq_hz", 0.0))
+        eta = ds["eta"].values[:, amp.shape[0] // 2, :] if kind == "xtz" else None
+        t = ds["time"].values
+    with tempfile.TemporaryDirectory(prefix="tankside-fig-") as tmp:
+        out = Path(tmp) / f"{kind}.png"
+        xs, ys = _axis(x0, 0), _axis(y0, 1)
+        gx, gy = np.meshgrid(xs, ys)
+        if kind == "amplitude":
+            figures.amplitude_map(gx, gy, amp, out, freq_hz=freq)
+        elif kind == "phase":
+            figures.phase_contours(gx, gy, phase, out)
+        elif kind == "xtz":
+            figures.xtz_figure(xs, t, eta, out, row=amp.shape[0] // 2)
+        else:
+            ref_amp = _reference_amplitude(a, r, amp.shape)
+            if ref_amp is None:
+                raise HTTPException(404, f"run {run_id} has no reference run with products of the same grid: no RAO")
+            with np.errstate(all="ignore"):
+                rao = amp / ref_amp
+            rds = xr.Dataset({"rao": (("row", "col"), rao), "x0": (("row", "col"), gx),
+                              "y0": (("row", "col"), gy)}, attrs={"freq_hz": freq})
+            figures.rao_figure(rds, out)
+        return Response(out.read_bytes(), media_type="image/png", headers={"Cache-Control": "no-store"})
+
+
+def _axis(v: np.ndarray, axis: int) -> np.ndarray:
+    """Mean node coordinate (mm) per column (axis 0) or row (axis 1) of a (row, col) map; a column or row with no
+    valid node is filled from a straight-line fit of the others, so the figure axes are finite and monotonic."""
+    ok = np.isfinite(v)
+    n = ok.sum(axis=axis)
+    m = np.where(n > 0, np.where(ok, v, 0.0).sum(axis=axis) / np.maximum(n, 1), np.nan)
+    good = np.flatnonzero(np.isfinite(m))
+    idx = np.arange(m.size, dtype=np.float64)
+    if good.size == 0:
+        return idx
+    if good.size == 1:
+        return m[good[0]] + idx - good[0]
+    fit = np.polyval(np.polyfit(good, m[good], 1), idx)  # grid rows/columns are near-evenly spaced
+    return np.where(np.isfinite(m), m, fit)
+
+
+def _products(a: Archive, run_id: int) -> tuple[Any, Path]:
+    """(run row, its PRODUCTS.nc path); 404 naming what makes them when the run has none."""
+    r, _n = find_run(a, run_id)
+    p = a.run_dir(r) / rf.PRODUCTS
+    if not p.exists():
+        raise HTTPException(404, f"run {run_id} has no analysis products (regular-wave plan needed; "
+                                 "tankside reprocess makes them)")
+    return r, p
+
+
+def _reference_amplitude(a: Archive, r: Any, shape: tuple[int, ...]) -> np.ndarray | None:
+    """The reference run's amplitude map (mm) when it exists and has ``shape``, else None."""
+    import xarray as xr
+
+    if not r.reference_run_id:
+        return None
+    rp = a.run_dir(a.get_run(r.reference_run_id)) / rf.PRODUCTS
+    if not rp.exists():
+        return None
+    with NC_LOCK, xr.open_dataset(rp) as rds:
+        ref_amp = rds["amplitude"].values
+    return ref_amp if ref_amp.shape == shape else None
+
+
+@router.post("/runs/{run_id}/view")
+def show_in_view(run_id: int, frame: int = Query(0, ge=0), _: Principal = Depends(current_user),
+                 st: Station = Depends(get_station), a: Archive = Depends(get_archive)) -> dict[str, Any]:
+    """Show frame ``frame`` of the run's surface in the 3D view (viewing only: no hardware moves)."""
+    import xarray as xr
+
+    r, _n = find_run(a, run_id)
+    p = a.run_dir(r) / rf.SURFACE
+    if not p.exists():
+        raise HTTPException(404, f"run {run_id} has no surface")
+    with NC_LOCK, xr.open_dataset(p) as ds:
+        n = ds.sizes["time"]
+        if frame >= n:
+            raise HTTPException(422, f"frame {frame} is beyond the run's {n} frames")
+        x, y, z = (ds[v].values[frame] for v in ("x", "y", "z"))
+    if st.view is not None:
+        st.view.update_surface(x, y, z)
+    return {"run_id": run_id, "frame": frame, "shown": st.view is not None}
+
+
+@router.get("/compare")
+def compare(a_id: int = Query(..., alias="a"), b_id: int = Query(..., alias="b"),
+            p: Principal = Depends(current_user), a: Archive = Depends(get_archive)) -> dict[str, Any]:
+    """Two runs side by side and the amplitude ratio b / a (an RAO when a is b's reference)."""
+    sa, sb = run_series(a_id, 2000, p, a), run_series(b_id, 2000, p, a)
+    amp_a, amp_b = sa["amplitude_mm"], sb["amplitude_mm"]
+    ratio = amp_b / amp_a if amp_a and amp_b else None
+    return {"a": {"run": get_run(a_id, p, a), "series": sa}, "b": {"run": get_run(b_id, p, a), "series": sb},
+            "amplitude_ratio": ratio}
+
+
+@router.get("/runs/{run_id}/comments")
+def comments(run_id: int, _: Principal = Depends(current_user), st: Station = Depends(get_station),
+             a: Archive = Depends(get_archive)) -> dict[str, Any]:
+    """A run's comments: the station's one comment store (``/api/comments``), subject ``run/<id>``."""
+    find_run(a, run_id)
+    with st.db.session() as s:
+        q = select(Comment).where(Comment.subject == run_subject(run_id)).order_by(Comment.id)
+        return {"comments": [{"id": c.id, "at": c.at.isoformat() + "Z", "user": c.user, "subject": c.subject,
+                              "text": c.text} for c in s.scalars(q).all()]}
+
+
+@router.post("/runs/{run_id}/comments", status_code=201)
+def add_comment(run_id: int, body: NewComment, request: Request, p: Principal = Depends(current_user),
+                st: Station = Depends(get_station), a: Archive = Depends(get_archive)) -> dict[str, Any]:
+    """Any signed-in user may comment on a run (supervisors review by commenting); audited like /api/comments."""
+    find_run(a, run_id)
+    with st.db.session() as s:
+        c = Comment(user=p.name, subject=run_subject(run_id), text=body.text)
+        s.add(c)
+        s.flush()
+        cid = c.id
+    st.db.audit(p.name, "comment.add", target=run_subject(run_id), client=client_of(request))
+    return {"id": cid}
+
+
+@router.get("/runs/{run_id}/export/{fmt}")
+def export_run(run_id: int, fmt: str, _: Principal = Depends(current_user), a: Archive = Depends(get_archive)) -> Any:
+    from tankside.sessions.archive.export import FORMATS, export
+
+    if fmt not in FORMATS:
+        raise HTTPException(404, f"export format {fmt!r} is not one of {', '.join(FORMATS)}")
+    r, _n = find_run(a, run_id)
+    ext = {"netcdf": "nc", "csv": "csv", "png": "png", "rrd": "rrd"}[fmt]
+    out = a.run_dir(r) / "exports" / f"run{run_id}.{ext}"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        export(a, run_id, fmt, out)
+    except SessionsError as exc:
+        raise HTTPException(422, str(exc)) from None
+    return FileResponse(out, filename=out.name)
+
+
+router.include_router(api_record.router)
+router.include_router(__import__("tankside.server.routes.tracks", fromlist=["router"]).router)  # motion capture

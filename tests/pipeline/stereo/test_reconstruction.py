@@ -1,0 +1,133 @@
+import numpy as np
+import pytest
+from flume_scenes import renderer, small_cameras
+from tankside.pipeline.errors import GridError, PipelineError
+from tankside.pipeline.flume.evaluate import score
+from tankside.pipeline.flume.render import FlumeRenderer, Optics
+from tankside.pipeline.flume.scene import CameraSpec, FlumeScene, Projector
+from tankside.pipeline.flume.surfaces import FocusedWave, RegularWave, SolitaryWave
+from tankside.pipeline.stereo.reconstruction import ReconstructionConfig, Reconstructor
+
+
+def run(r: FlumeRenderer, n: int, tracking: bool = True, step: int = 1, **kw):
+    cfg = ReconstructionConfig(tracking=tracking, **kw)
+    out, truth, vis, view = [], [], [], []
+    with Reconstructor(r.rig, cfg) as rec:
+        for i in range(n):
+            f = r.render(i * step / 100.0)
+            res = rec.process(f.images)
+            out.append(res.xyz)
+            truth.append(f.points)
+            vis.append(f.visible[0] & f.visible[1])
+            view.append(f.in_view[0] & f.in_view[1])
+        assert rec.model is not None
+        return score(out, truth, vis, rec.model.spacing_mm, view), out
+
+
+def test_default_regular_wave_meets_the_accuracy_targets():
+    """The issue's target scene: full 2048×1536 rig, 27×50 grid, 1.5 mm 2 Hz wave, 50 mm deep, σ = 2 DN."""
+    acc, _ = run(FlumeRenderer(seed=11), 12)
+    assert acc.z_rmse_mm <= 0.05
+    assert acc.coverage >= 0.995
+    assert acc.wrong_index == 0 and acc.spurious == 0
+
+
+@pytest.mark.parametrize(
+    "scene",
+    ["rotated", "oblique", "dust-bubbles-glare", "missing-dots", "focused", "solitary", "sixteen-bit", "distortion"],
+)
+def test_robustness_scenes(scene):
+    kw: dict = {}
+    cams = small_cameras()
+    optics = Optics(spot_mm=0.9, blur_px=0.8)
+    proj = Projector()
+    surface = RegularWave(amplitude_mm=2.0, freq_hz=2.5)
+    z_limit, cover = 0.08, 0.99
+    if scene == "rotated":
+        cams = small_cameras(roll_deg=25.0)
+        proj = Projector(roll_deg=-15.0)
+    elif scene == "oblique":
+        cams = small_cameras(oblique=True)
+        z_limit = 0.12  # cameras 1.7 m away at 25° from vertical: a different depth geometry
+    elif scene == "dust-bubbles-glare":
+        optics = Optics(spot_mm=0.9, blur_px=0.8, dust=15, bubbles=20, glare=1)
+        cover = 0.97
+    elif scene == "missing-dots":
+        proj = Projector(missing=tuple((r, (7 * r) % 50) for r in range(27)))
+    elif scene == "focused":
+        surface = FocusedWave(amplitude_mm=1.5, gain_peak=1.0)
+    elif scene == "solitary":
+        surface = SolitaryWave(height_mm=6.0, x0_mm=-250.0)
+    elif scene == "sixteen-bit":
+        optics = Optics(spot_mm=0.9, blur_px=0.8, bit_depth=16)
+    elif scene == "distortion":
+        cams = [CameraSpec(**{**c.__dict__, "dist": (-0.08, 0.02, 0.0005, -0.0003, 0.0)}) for c in small_cameras()]
+    r = renderer(surface=surface, cameras=cams, projector=proj, optics=optics, seed=3)
+    acc, _ = run(r, 8, step=3, **kw)
+    assert acc.wrong_index == 0, acc
+    assert acc.spurious == 0, acc
+    assert acc.coverage >= cover, acc
+    assert acc.z_rmse_mm <= z_limit, acc
+
+
+def test_tracking_gives_each_dot_the_same_index_in_every_frame():
+    r = renderer(surface=RegularWave(amplitude_mm=4.0, freq_hz=1.5), seed=5)  # large, fast dot motion
+    acc, _out = run(r, 25, step=2)
+    assert acc.wrong_index == 0 and acc.coverage > 0.995
+    full, _ = run(r, 25, step=2, tracking=False)
+    assert full.wrong_index == 0
+    assert acc.z_rmse_mm <= 1.05 * full.z_rmse_mm  # tracking is as accurate as detecting from scratch
+
+
+def test_a_dot_lost_in_glare_is_picked_up_again():
+    r = renderer(seed=9)
+    with Reconstructor(r.rig, ReconstructionConfig()) as rec:
+        f = r.render(0.0)
+        rec.process(f.images)
+        blank = [img.copy() for img in f.images]
+        uv = f.uv[0, 10, 20]
+        x, y = int(uv[0]), int(uv[1])
+        blank[0][y - 20 : y + 20, x - 20 : x + 20] = 255  # a glare flash over one dot in camera 0
+        res = rec.process(blank)
+        assert np.isnan(res.xyz[10, 20]).all()
+        assert np.isfinite(res.xyz[10, 10]).all()
+        res = rec.process(r.render(0.01).images)
+        assert np.isfinite(res.xyz[10, 20]).all()
+
+
+def test_bad_pairs_are_refused():
+    r = renderer(seed=1)
+    f = r.render(0.0)
+    with Reconstructor(r.rig, ReconstructionConfig()) as rec:
+        with pytest.raises(PipelineError, match="calibration says 1024x768"):
+            rec.process([f.images[0][:700], f.images[1]])
+        with pytest.raises(PipelineError, match="needs 2 images"):
+            rec.process([f.images[0]])
+    with Reconstructor(r.rig, ReconstructionConfig(rows=20, cols=30)) as rec:
+        with pytest.raises(GridError):
+            rec.process(f.images)
+    dark = FlumeRenderer(scene=FlumeScene(cameras=small_cameras()), optics=Optics(peak_dn=0.0))
+    with Reconstructor(dark.rig, ReconstructionConfig()) as rec:
+        with pytest.raises(GridError, match="dots found"):
+            rec.process(dark.render(0.0).images)
+
+
+def test_fused_tracking_equals_the_step_by_step_path():
+    """The compiled tracking step (prediction, windows, index check in two kernels) gives the same nodes,
+    counts and 3D points as the step-by-step path, frame after frame of a moving wave with dust and glare."""
+    r = renderer(optics=Optics(spot_mm=0.9, blur_px=0.8, dust=10, bubbles=10, glare=1), seed=21)
+    frames = [r.render(i / 100.0) for i in range(6)]
+    recs = [Reconstructor(r.rig, ReconstructionConfig(rows=27, cols=50, threads=1)) for _ in range(2)]
+    recs[1].compiled_tracking = False
+    try:
+        for f in frames:
+            a, b = (rec.process(f.images) for rec in recs)
+            np.testing.assert_array_equal(np.isnan(a.uv), np.isnan(b.uv))
+            assert np.nanmax(np.abs(a.uv - b.uv), initial=0.0) < 1e-9
+            np.testing.assert_array_equal(a.n_detected, b.n_detected)
+            assert (a.n_indexed, a.n_rejected) == (b.n_indexed, b.n_rejected)
+            np.testing.assert_allclose(a.xyz, b.xyz, atol=1e-9, equal_nan=True)
+        assert a.n_indexed > 1000 and a.n_rejected > 0  # a real scene: most nodes measured, some rejected
+    finally:
+        for rec in recs:
+            rec.close()
