@@ -83,7 +83,8 @@ class SimOptions:
 PR_SET_PDEATHSIG = 1
 
 
-def _die_with_parent() -> None:  # runs in the child between fork and exec
+def die_with_parent() -> None:
+    """The calling child gets SIGKILL when its parent (the thread that started it) ends: use as ``preexec_fn``."""
     try:
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
     except (OSError, AttributeError):
@@ -101,7 +102,7 @@ class SimulatedBoard:
         on_main = threading.current_thread() is threading.main_thread()
         self._proc = subprocess.Popen([str(exe), *self.options.argv()], stdout=subprocess.PIPE,
                                       stderr=subprocess.PIPE, text=True,
-                                      preexec_fn=_die_with_parent if on_main else None)
+                                      preexec_fn=die_with_parent if on_main else None)
         assert self._proc.stdout is not None
         line = self._proc.stdout.readline().strip()
         if not line.startswith("PTY "):

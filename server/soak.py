@@ -13,6 +13,7 @@ Everything stays on 127.0.0.1; every loop is bounded by the runs asked for and s
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import socket
@@ -28,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+from tankside.drivers.sim_board import die_with_parent
 from tankside.sessions.archive import run_files as rf
 
 PASSWORD = "soak test password 4d9e"
@@ -48,6 +50,7 @@ class SoakSettings:
     pollers: int = 10
     readers: int = 0
     browser: bool = False
+    drive: str = "api"  # "browser": recordings, probe routines and the e-stop started by clicks in the pages
     estop: bool = True
     sim_speed: float = 1.0
     prerender: bool = True  # the simulated cameras render before each run: the soak measures the station, not them
@@ -120,7 +123,8 @@ class Station:
         self.log = open(data / "station.log", "w")  # closed in stop()
         env = {**os.environ, "TANKSIDE_SIM_SPEED": repr(sim_speed)}
         self.proc = subprocess.Popen([*_tankside(), "serve", "--data", str(data), "--config", str(cfg),
-                                      "--port", str(self.port)], stdout=self.log, stderr=subprocess.STDOUT, env=env)
+                                      "--port", str(self.port)], stdout=self.log, stderr=subprocess.STDOUT, env=env,
+                                     preexec_fn=die_with_parent)  # never outlives the soak, killed or not
         end = time.monotonic() + START_TIMEOUT_S
         while time.monotonic() < end and self.alive:
             try:
@@ -193,20 +197,92 @@ def _browser(base: str, stop: threading.Event, notes: list[str]) -> None:
     with sync_playwright() as pw:
         b = pw.chromium.launch(executable_path=exe, args=["--no-sandbox", "--disable-gpu"])
         try:
-            page = b.new_page(viewport={"width": 1366, "height": 900})
-            page.goto(f"{base}/login.html")
+            ctx = b.new_context(viewport={"width": 1366, "height": 900})
+            page = ctx.new_page()
+            page.goto(f"{base}/login")
             page.fill("#name", "tech")
             page.fill("#password", PASSWORD)
             page.click("button[type=submit]")
             page.wait_for_url(f"{base}/**", timeout=30_000)
             page.goto(f"{base}/#record")
-            view = page.context.new_page()
+            view = ctx.new_page()
             view.goto(f"{base}/viser/")
             notes.append("browser: Record page and 3D view open")
             while not stop.wait(1.0):
                 page.evaluate("1")  # keep both pages live (their event streams run meanwhile)
         finally:
             b.close()
+
+
+class _Pages:
+    """A technician's Chromium, signed in, holding the pages that start what moves: the Record page (which
+    shows the live surface while it records), the Probes page and the header's E-STOP, with the 3D view open
+    in a second tab throughout.  Used from the thread that made it (Playwright's sync API)."""
+
+    def __init__(self, base: str, notes: list[str]) -> None:
+        from playwright.sync_api import sync_playwright
+
+        exe = shutil.which("chromium") or shutil.which("chromium-browser")
+        if exe is None:
+            raise RuntimeError("drive=browser needs Debian's chromium on PATH (apt-get install chromium)")
+        self.base, self.notes = base, notes
+        self._pw = sync_playwright().start()
+        self._b = self._pw.chromium.launch(executable_path=exe, args=["--no-sandbox", "--disable-gpu"])
+        ctx = self._b.new_context(viewport={"width": 1366, "height": 900})
+        self.page = ctx.new_page()
+        self.page.set_default_timeout(60_000)  # a saturated 2-core machine
+        self.page.goto(f"{base}/login")
+        self.page.fill("#name", "tech")
+        self.page.fill("#password", PASSWORD)
+        self.page.click("button[type=submit]")
+        self.page.wait_for_selector("#estop:not([hidden])")
+        self.view = ctx.new_page()
+        self.view.goto(f"{base}/viser/")
+        notes.append("browser: signed in; the Record page and the 3D view open; runs started by clicks")
+
+    def _open(self, page: str) -> None:
+        self.page.click(f"nav a[href='#{page}']")
+        self.page.wait_for_selector(f"#page-{page}:not([hidden])")
+
+    def _click_for(self, selector: str, path: str) -> tuple[int, dict[str, Any]]:
+        """Click ``selector`` (waiting until it is enabled) and return the status and JSON body of the
+        ``POST path`` the page sends for it."""
+        self.page.wait_for_selector(f"{selector}:not([disabled])")
+        with self.page.expect_response(lambda r: r.url.endswith(path) and r.request.method == "POST") as info:
+            self.page.click(selector)
+        r = info.value  # (a form the browser finds invalid sends nothing: the wait above times out)
+        try:
+            body = r.json()
+        except Exception:  # a non-JSON answer is reported as its text
+            body = {"text": r.text()[:500]}
+        return r.status, body if isinstance(body, dict) else {"body": body}
+
+    def record(self, body: dict[str, Any]) -> tuple[int, dict[str, Any]]:
+        """Fill the Record page's form as a technician does and press Start recording."""
+        self._open("record")
+        self.page.fill("#rec-session", str(body["session"]))
+        self.page.fill("#rec-plan", str(body["plan_path"]))
+        self.page.fill("#rec-duration", f"{math.ceil(body['duration_s'] * 10) / 10:.1f}")  # the field's 0.1 s step
+        self.page.fill("#rec-fps", f"{body['fps']:g}")
+        return self._click_for("#rec-start", "/api/record")
+
+    def probe_routine(self) -> tuple[int, dict[str, Any]]:
+        """Press Start calibration on the Probes page (its defaults are the thesis' 53-point routine)."""
+        self._open("probes")
+        return self._click_for("#pr-start", "/api/probes/calibrate")
+
+    def accept_probe(self) -> int:
+        return self._click_for("#pr-accept", "/api/probes/calibration/accept")[0]
+
+    def estop(self) -> tuple[int, dict[str, Any]]:
+        """Press the header's EMERGENCY STOP."""
+        return self._click_for("#estop", "/api/estop")
+
+    def close(self) -> None:
+        try:
+            self._b.close()
+        finally:
+            self._pw.stop()
 
 
 def _wait_run(c: httpx.Client, timeout_s: float) -> dict[str, Any]:
@@ -234,17 +310,20 @@ def _faults(text: str) -> Counter[str]:
 
 def run_soak(s: SoakSettings) -> dict[str, Any]:
     """Run the soak (see module docstring); returns the report."""
+    if s.drive not in ("api", "browser"):
+        raise ValueError(f"drive {s.drive!r}: api or browser")
     data = Path(tempfile.mkdtemp(prefix="tankside-soak-")) if s.keep is None else s.keep
     data.mkdir(parents=True, exist_ok=True)
     plan_path, plan_s = write_plan(data, s.plan)
     station = Station(data, s.sim_speed)  # up first: the load starts once it answers
-    busy = [subprocess.Popen([sys.executable, "-c", BUSY]) for _ in range(s.busy)]
+    busy = [subprocess.Popen([sys.executable, "-c", BUSY], preexec_fn=die_with_parent) for _ in range(s.busy)]
     tally, stop, notes = _Tally(), threading.Event(), []  # type: ignore[var-annotated]
     threads: list[threading.Thread] = []
     outcomes: list[dict[str, Any]] = []
     faults: Counter[str] = Counter()
     probes: list[dict[str, Any]] = []
     estop: dict[str, Any] = {}
+    pages: _Pages | None = None
     t_start, load_start = time.monotonic(), os.getloadavg()
     try:
         c = _client(station.base, "tech")
@@ -253,17 +332,19 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
             threads.append(threading.Thread(target=_poll, args=(station.base, tally, stop,
                                                                 ["/api/runs", "/api/devices", "/api/record"]),
                                             daemon=True))
-        if s.browser:
+        if s.drive == "browser":
+            pages = _Pages(station.base, notes)
+        elif s.browser:
             threads.append(threading.Thread(target=_browser, args=(station.base, stop, notes), daemon=True))
         for t in threads:
             t.start()
         body = {"session": "soak", "plan_path": plan_path, "duration_s": round(plan_s + 3.0, 3), "fps": s.fps,
                 "preroll_s": 0.5, "prerender": s.prerender}
         for i in range(s.runs):
-            r = c.post("/api/record", json=body)
-            tally.add(r.status_code, "POST /api/record")
-            if r.status_code != 202:
-                outcomes.append({"run": None, "state": f"refused {r.status_code}", "reason": r.text})
+            status, answer = pages.record(body) if pages else _post(c, "/api/record", body)
+            tally.add(status, "POST /api/record")
+            if status != 202:
+                outcomes.append({"run": None, "state": f"refused {status}", "reason": json.dumps(answer)})
                 continue
             run = _wait_run(c, plan_s + 600)  # the first run after an install also compiles the kernels
             motor = _motor(data, run)
@@ -282,14 +363,17 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
             if run["state"] != "complete":  # a fault leaves the wavemaker stopped, off home: as a technician would
                 _recover(c)
         for _ in range(s.probe_routines):
-            probes.append(_probe_routine(c, faults))
+            probes.append(_probe_routine(c, faults, pages))
         if s.estop:
-            estop = _estop(c, body)
+            estop = _estop(c, body, pages, data)
     finally:
+        if pages is not None:
+            pages.close()
         alive = station.alive
         stop.set()
         for t in threads:
-            t.join(timeout=30)
+            if t.ident is not None:  # started
+                t.join(timeout=30)
         station.stop()
         for b in busy:
             b.kill()
@@ -325,11 +409,20 @@ def _recover(c: httpx.Client) -> None:
             time.sleep(0.2)
 
 
-def _probe_routine(c: httpx.Client, faults: Counter[str]) -> dict[str, Any]:
-    """The thesis' 53-point routine from the Probes page's route; accepted when fitted."""
-    r = c.post("/api/probes/calibrate", json={"probe": "probe0"})
-    if r.status_code != 200:
-        return {"state": f"refused {r.status_code}", "message": r.text}
+def _post(c: httpx.Client, path: str, body: dict[str, Any]) -> tuple[int, dict[str, Any]]:
+    r = c.post(path, json=body)
+    try:
+        answer = r.json()
+    except ValueError:
+        answer = {"text": r.text[:500]}
+    return r.status_code, answer if isinstance(answer, dict) else {"body": answer}
+
+
+def _probe_routine(c: httpx.Client, faults: Counter[str], pages: _Pages | None) -> dict[str, Any]:
+    """The thesis' 53-point routine, from the Probes page (``pages``) or its route; accepted when fitted."""
+    status, answer = pages.probe_routine() if pages else _post(c, "/api/probes/calibrate", {"probe": "probe0"})
+    if status != 200:
+        return {"state": f"refused {status}", "message": json.dumps(answer)}
     end = time.monotonic() + 3600
     st: dict[str, Any] = {}
     while time.monotonic() < end:
@@ -341,31 +434,34 @@ def _probe_routine(c: httpx.Client, faults: Counter[str]) -> dict[str, Any]:
     out = {"state": st.get("state"), "points": len(st.get("points", [])), "message": st.get("message", "")}
     if st.get("state") == "fitted":
         out["r2"] = (st.get("fit") or {}).get("r2")
-        c.post("/api/probes/calibration/accept")
+        out["accepted"] = pages.accept_probe() if pages else c.post("/api/probes/calibration/accept").status_code
     else:
         _recover(c)
     return out
 
 
-def _estop(c: httpx.Client, body: dict[str, Any]) -> dict[str, Any]:
-    """One recording e-stopped 2 s after its motor started: stop time, steps, outcome, refusal until re-arm."""
-    r = c.post("/api/record", json=body)
-    if r.status_code != 202:
-        return {"refused": r.status_code, "detail": r.text}
-    run_id = r.json()["run_id"]
+def _estop(c: httpx.Client, body: dict[str, Any], pages: _Pages | None, data: Path) -> dict[str, Any]:
+    """One recording e-stopped 2 s after its motor started (the header's button when ``pages``): stop time,
+    steps, outcome, refusal until re-arm."""
+    status, answer = pages.record(body) if pages else _post(c, "/api/record", body)
+    if status != 202:
+        return {"refused": status, "detail": answer}
+    run_id = answer["run_id"]
     end = time.monotonic() + 60
     while time.monotonic() < end and c.get("/api/wavemaker/state").json().get("board", {}).get("connected") is not True:
         time.sleep(0.05)
     time.sleep(2.5)  # pre-roll 0.5 s, then 2 s of waves
     t0 = time.perf_counter()
-    e = c.post("/api/estop")
+    e_status, e_answer = pages.estop() if pages else _post(c, "/api/estop", {})
     answered_ms = (time.perf_counter() - t0) * 1000
     run = _wait_run(c, 120)
+    motor = _motor(data, run)
     again = c.post("/api/record", json=body)
     c.post("/api/devices/rearm")
-    return {"status": e.status_code, "answered_ms": round(answered_ms, 1),
-            "wavemaker_stopped_after_ms": e.json().get("stopped_after_ms", {}).get("wavemaker"),
+    return {"status": e_status, "answered_ms": round(answered_ms, 1), "by": "page button" if pages else "API",
+            "wavemaker_stopped_after_ms": e_answer.get("stopped_after_ms", {}).get("wavemaker"),
             "run": run_id, "state": run["state"], "reason": run["reason"],
+            "executed_steps": motor.get("executed_steps"), "planned_steps": motor.get("planned"),
             "new_recording_while_stopped": again.status_code}
 
 

@@ -54,7 +54,7 @@ from typing import IO, Any
 import numpy as np
 
 from ..errors import CameraError
-from ..sim_board import _die_with_parent
+from ..sim_board import die_with_parent
 
 GIGE_DIR = Path(__file__).resolve().parents[1] / "gige_sim"
 EXE = GIGE_DIR / "build" / "tankside-gige-sim"
@@ -209,7 +209,7 @@ class GigeSimulator:
         self.bank, self.config = bank, config
         exe = ensure_built()
         self.proc = subprocess.Popen([str(exe), *config.argv(bank)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True, preexec_fn=_die_with_parent)
+                                     text=True, preexec_fn=die_with_parent)
         self._lines: list[dict[str, Any]] = []
         self._cond = threading.Condition()
         self._reader = threading.Thread(target=self._read, args=(self.proc.stdout,), daemon=True)

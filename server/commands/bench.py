@@ -81,6 +81,8 @@ def bench_soak(
                                 "the first run while the others record."),
     browser: bool = typer.Option(False, "--browser/--no-browser", help="Headless Chromium with the Record page "
                                  "and the 3D view open throughout."),
+    drive: str = typer.Option("api", "--drive", help="api: runs started through the API; browser: by clicks "
+                              "in the Record and Probes pages and the header's E-STOP (implies a browser)."),
     estop: bool = typer.Option(True, "--estop/--no-estop", help="Finish with a recording e-stopped 2 s in."),
     prerender: bool = typer.Option(True, "--prerender/--no-prerender", help="Simulated cameras render each run "
                                    "before it starts (they take no CPU while it records, as real cameras)."),
@@ -91,7 +93,7 @@ def bench_soak(
     from ..soak import SoakSettings, run_soak
 
     r = run_soak(SoakSettings(runs=runs, plan=plan, fps=fps, probe_routines=probe_routines, busy=busy,
-                              pollers=pollers, readers=readers, browser=browser, estop=estop, keep=keep,
+                              pollers=pollers, readers=readers, browser=browser, drive=drive, estop=estop, keep=keep,
                               prerender=prerender))
     if as_json:
         typer.echo(json.dumps(r))
