@@ -82,13 +82,21 @@ class DriverPairSource:
 
 
 def sim_driver_source(spec: SimRigSpec, seed: int = 0) -> DriverPairSource:
-    """The driver's simulated camera pair on ``spec``'s flume (a periodic regular wave: no pre-roll front)."""
+    """The driver's simulated camera pair on ``spec``'s flume: a periodic regular wave (the driver's cameras render
+    one period by phase: no pre-roll front, no ramps), the plan's frequency and amplitude (``spec.wave``), flat for
+    a run without a plan."""
     from ..drivers.cameras.flume_source import FlumeSource
     from ..drivers.cameras.sim import sim_pair
     from ..drivers.cameras.trigger import SoftwareTrigger
     from ..pipeline.flume.surfaces import RegularWave
 
-    surface = RegularWave(amplitude_mm=spec.amplitude_mm, freq_hz=spec.freq_hz)
+    wave = spec.wave
+    if isinstance(wave, RegularWave):  # the planned wave, developed
+        surface = RegularWave(amplitude_mm=wave.amplitude_mm, freq_hz=wave.freq_hz, depth_mm=wave.depth_mm)
+    elif wave is not None:  # still water (no plan)
+        surface = RegularWave(amplitude_mm=0.0, freq_hz=spec.freq_hz)
+    else:
+        surface = RegularWave(amplitude_mm=spec.amplitude_mm, freq_hz=spec.freq_hz)
     source = FlumeSource(scene=spec.scene(), surface=surface, seed=seed)
     trig = SoftwareTrigger(rate_hz=None)
     return DriverPairSource(sim_pair(source=source, trigger=trig, seed=seed), trig, spec.scene().rig())

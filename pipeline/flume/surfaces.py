@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from tankside.pipeline.waves.dispersion import G_MM_S2
+from tankside.pipeline.waves.dispersion import group_celerity as _group_celerity
 from tankside.pipeline.waves.dispersion import wavenumber as _wavenumber
 
 from ..errors import FlumeError
@@ -118,6 +119,57 @@ class FocusedWave(RegularWave):
     def describe(self) -> dict[str, object]:
         d = super().describe()
         d.update(type="focused", gain_peak=self.gain_peak, radius_mm=self.radius_mm)
+        return d
+
+
+@dataclass
+class PlannedWave(RegularWave):
+    """A regular wave that a wavemaker at x = ``start_x_mm`` makes while it plays a plan.
+
+    The motion starts at ``start_t_s`` and lasts ``duration_s``, with raised-cosine ramps of ``ramp_s`` at
+    both ends (as :func:`tankside.pipeline.waveforms.periodic` shapes the plunger).  That envelope travels
+    down the flume at the group celerity: a point at x sees it ``(x − start_x_mm) / c_g`` later, so the water
+    is still before the front arrives and again once the tail has passed.  Upstream of the wavemaker (x <
+    ``start_x_mm``) the water stays still.  :meth:`envelope` gives the factor (0 … 1) on its own.
+    """
+
+    start_x_mm: float | None = -400.0
+    ramp_s: float = 0.0
+    duration_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.duration_s <= 0 or self.ramp_s < 0 or 2 * self.ramp_s > self.duration_s + 1e-9:
+            raise FlumeError(f"planned wave: duration {self.duration_s} s must be > 0 s and hold both "
+                             f"{self.ramp_s} s ramps")
+
+    @property
+    def group_celerity_mm_s(self) -> float:
+        return float(_group_celerity(self.freq_hz, self.depth_mm))
+
+    def envelope(self, x: ArrayLike, t: float) -> Array:
+        """The plan's amplitude factor (0 … 1) at positions x (mm) and time t (s)."""
+        x = np.asarray(x, dtype=np.float64)
+        x0 = 0.0 if self.start_x_mm is None else self.start_x_mm
+        tau = t - self.start_t_s - (x - x0) / self.group_celerity_mm_s
+        e = np.where((tau >= 0) & (tau <= self.duration_s) & (x >= x0), 1.0, 0.0)
+        if self.ramp_s > 0:
+            up = np.clip(tau / self.ramp_s, 0.0, 1.0)
+            down = np.clip((self.duration_s - tau) / self.ramp_s, 0.0, 1.0)
+            e = e * 0.5 * (1 - np.cos(np.pi * np.minimum(up, down)))
+        return np.asarray(e, dtype=np.float64)
+
+    def __call__(self, x: ArrayLike, y: ArrayLike, t: float) -> Array:
+        x = np.asarray(x, dtype=np.float64)
+        y = np.asarray(y, dtype=np.float64)
+        th = np.deg2rad(self.direction_deg)
+        x0 = 0.0 if self.start_x_mm is None else self.start_x_mm
+        arg = self.k * ((x - x0) * np.cos(th) + y * np.sin(th)) - 2 * np.pi * self.freq_hz * (t - self.start_t_s)
+        return np.asarray(self.amplitude_mm * self.envelope(x, t) * np.cos(arg + self.phase_rad), dtype=np.float64)
+
+    def describe(self) -> dict[str, object]:
+        d = super().describe()
+        d.update(type="planned", start_x_mm=self.start_x_mm, start_t_s=self.start_t_s, ramp_s=self.ramp_s,
+                 duration_s=self.duration_s)
         return d
 
 

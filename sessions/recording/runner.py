@@ -5,7 +5,8 @@ the devices it is handed (:class:`RunDevices`: the rig's wavemaker — the stati
 it — a camera source, an interlock that says when the rig is e-stopped).  ``sessions/`` builds no device:
 the station (``server/routes/record.py``) and the CLI (``tankside record --config``) hand theirs in.  Without a
 camera source the virtual flume's cameras (:mod:`.sim_rig`) record; probes are simulated on the same surface.
-The wave in the virtual flume follows the plan's frequency and amplitude and starts after the pre-roll.
+The water in the virtual flume follows the plan (:func:`.sim_rig.plan_surface`: its frequency, amplitude,
+ramps and duration, from the end of the pre-roll; still water when the run has no plan).
 Anything that stops a run before it starts raises :class:`RecordingError` and leaves the run ``aborted``
 with the reason, never ``planned`` or ``recording``.
 """
@@ -23,7 +24,13 @@ from tankside.pipeline.stereo.reconstruction import ReconstructionConfig
 from tankside.sessions.archive.index import Archive, RunRow, utcnow
 from tankside.sessions.errors import RecordingError
 from tankside.sessions.recording.sequence import Recorder, RecordSettings
-from tankside.sessions.recording.sim_rig import FlumeFrameSource, ProcessFrameSource, SimProbes, SimRigSpec
+from tankside.sessions.recording.sim_rig import (
+    FlumeFrameSource,
+    ProcessFrameSource,
+    SimProbes,
+    SimRigSpec,
+    plan_surface,
+)
 
 
 @dataclass
@@ -125,6 +132,9 @@ def _record(archive: Archive, req: SimRunRequest, dev: RunDevices, ids: list[int
                              "wave_start_s": req.settings.preroll_s})
     if spec.body:  # the float is released (or forced) when the pre-roll ends
         spec = replace(spec, wave_start_s=req.settings.preroll_s)
+    elif spec.wave is None:  # the water follows the plan (its ramps and duration); still water without one
+        spec = replace(spec, wave=plan_surface(plan.header if plan is not None else None, req.settings.preroll_s,
+                                               sess.water_depth_mm or 50.0))
     body = spec.floating_body()
     if body is not None and (dev.cameras is not None or req.settings.mode != "raw"):
         raise RecordingError(f"a simulated body ({spec.body}) is recorded in raw mode by the flume cameras "
@@ -166,6 +176,8 @@ def _record(archive: Archive, req: SimRunRequest, dev: RunDevices, ids: list[int
             rec.journal_extra["wave_freq_hz"] = float(params["freq_hz"])
         if body is not None:
             rec.journal_extra["body"] = body.describe()
+        elif spec.wave is not None:
+            rec.journal_extra["sim_water"] = spec.wave.describe()
         if stop is not None:
             rec.journal_extra["reflection_stop"] = stop.as_dict()
         if isinstance(source, ProcessFrameSource):

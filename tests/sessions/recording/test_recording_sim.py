@@ -40,7 +40,7 @@ def test_record_raw_two_seconds(tmp_path: Path, plan: Path) -> None:
     assert z.shape == (200, 9, 14) and np.isfinite(z).mean() > 0.95
     assert np.nanstd(z[:40]) < 0.2  # still water during the pre-roll
     amp = np.nanpercentile(np.abs(z[120:]), 99)
-    assert 0.6 < amp < 1.5  # the plan's 1.0 mm wave in the virtual flume
+    assert 0.3 < amp < 0.8  # the plan's wave: 1.0 mm of plunger × H/S 0.5 (the default transfer table)
     ds.close()
     probes = np.loadtxt(d / "probes.csv", delimiter=",", skiprows=1)
     assert probes.shape[1] == 4 and 1.95 < probes[-1, 0] < 2.0
