@@ -170,22 +170,36 @@ def mega_rate_run(runner: Path, elf: Path, interval_us: int, duration_us: int = 
                       sum(x for x in late if x != float("inf")) / max(played, 1), "; ".join(problems))
 
 
-def mega_plan_run(runner: Path, elf: Path, segments: list, timeout_s: float = 600) -> dict:
-    """Plays ``segments`` (protocol v2, from ``StepPlan.segments()``; at most the queue's capacity) on the
-    Mega image; returns every APPEND's result, steps planned/played, directions right, and the lateness
-    against the board's own expansion (:func:`~tankside.pipeline.wavemaker.step_segments.expand`)."""
+def mega_plan_run(runner: Path, elf: Path, segments: list, timeout_s: float = 600, preload: int | None = None,
+                  append_every_us: int = 30_000) -> dict:
+    """Plays ``segments`` (protocol v2, from ``StepPlan.segments()``) on the Mega image; returns every APPEND's
+    result, steps planned/played, directions right, and the lateness against the board's own expansion
+    (:func:`~tankside.pipeline.wavemaker.step_segments.expand`).  All segments are queued before START, or
+    only the first ``preload`` and the rest streamed during the run (an APPEND every ``append_every_us``, a
+    HEARTBEAT between), as the station does."""
     from tankside.pipeline.wavemaker.step_segments import expand
 
     from .protocol import SEGMENTS_PER_APPEND
 
+    first = len(segments) if preload is None else preload
     s = AvrSession(runner, elf)
     s.cmd(Cmd.SET_CONFIG, pack_config(ConfigKey.WATCHDOG_MS, 0))
     s.cmd(Cmd.ARM)
-    appends = [s.cmd(Cmd.APPEND, pack_segments(segments[i:i + SEGMENTS_PER_APPEND]), wait_us=50_000)
-               for i in range(0, len(segments), SEGMENTS_PER_APPEND)]
-    s.cmd(Cmd.END)
+    appends = [s.cmd(Cmd.APPEND, pack_segments(segments[i:min(i + SEGMENTS_PER_APPEND, first)]), wait_us=50_000)
+               for i in range(0, first, SEGMENTS_PER_APPEND)]
+    if first == len(segments):
+        s.cmd(Cmd.END)
     want, dirs = expand(segments, start_us=0)
-    st = s.cmd(Cmd.START, wait_us=int(want[-1]) + 500_000 if len(want) else 50_000)
+    st = s.cmd(Cmd.START, wait_us=5_000)
+    elapsed = 5_000
+    for i in range(first, len(segments), SEGMENTS_PER_APPEND):
+        appends.append(s.cmd(Cmd.APPEND, pack_segments(segments[i:i + SEGMENTS_PER_APPEND]),
+                             wait_us=append_every_us // 2))
+        s.cmd(Cmd.HEARTBEAT, wait_us=append_every_us - append_every_us // 2)
+        elapsed += append_every_us
+    if first < len(segments):
+        s.cmd(Cmd.END, wait_us=0)
+    s.run(max(int(want[-1]) - elapsed, 0) + 500_000 if len(want) else 50_000)
     steps, frames = s.execute(timeout_s)
     results = [Result(_response(frames, a, Cmd.APPEND).payload[0]).name for a in appends]
     start = _response(frames, st, Cmd.START).payload

@@ -26,7 +26,7 @@ LDFLAGS  := -mmcu=$(MCU) -Wl,--gc-sections
 SRCS     := ../src/protocol.cpp ../src/executor.cpp ../src/trigger.cpp ../src/probe_cal.cpp \
             ../src/controller.cpp avr_hal.cpp clock.cpp stepper.cpp uart.cpp cxx_runtime.cpp main.cpp
 HEADERS  := $(wildcard ../src/*.h) $(wildcard *.h) $(wildcard compat/*)
-OBJS     := $(patsubst %.cpp,$(BUILD)/%.o,$(notdir $(SRCS)))
+OBJS     := $(patsubst %.cpp,$(BUILD)/%.o,$(notdir $(SRCS))) $(BUILD)/ramp_fill.o
 
 .PHONY: all size clean sim
 
@@ -36,6 +36,11 @@ vpath %.cpp ../src .
 $(BUILD)/%.o: %.cpp $(HEADERS) Makefile
 	@mkdir -p $(BUILD)
 	$(CXX) $(CXXFLAGS) -c $< -o $@
+
+# The ramp loop of the fast step path in assembly (Executor::fill_ring, RampBatch in ../src/executor.h).
+$(BUILD)/ramp_fill.o: ramp_fill.S Makefile
+	@mkdir -p $(BUILD)
+	$(CXX) -mmcu=$(MCU) -c $< -o $@
 
 $(ELF): $(OBJS)
 	$(CXX) $(LDFLAGS) -o $@ $(OBJS)

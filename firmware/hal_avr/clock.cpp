@@ -52,6 +52,7 @@ void clock_init() {
 
 ISR(TIMER1_OVF_vect) { g_overflows = g_overflows + 1; }
 
+// The 64-bit value is put together from 16-bit words: avr-gcc calls a library loop for 64-bit shifts.
 uint64_t now_ticks() {
   uint16_t t;
   uint32_t o;
@@ -60,7 +61,26 @@ uint64_t now_ticks() {
     o = g_overflows;
     if ((TIFR1 & _BV(TOV1)) && t < 0x8000u) ++o;  // wrapped, overflow interrupt not yet run
   }
-  return (uint64_t(o) << 16) | t;
+  union {
+    uint64_t v;
+    uint16_t w[4];
+  } u;
+  u.w[0] = t;
+  u.w[1] = uint16_t(o);
+  u.w[2] = uint16_t(o >> 16);
+  u.w[3] = 0;
+  return u.v;
+}
+
+uint64_t now_us() {
+  union {
+    uint64_t v;
+    uint32_t w[2];
+  } u;
+  u.v = now_ticks();
+  u.w[0] = (u.w[0] >> 1) | ((u.w[1] & 1u) ? 0x80000000u : 0u);  // ticks / 2, no 64-bit shift
+  u.w[1] >>= 1;
+  return u.v;
 }
 
 // The 64-bit arithmetic is done with interrupts on (it takes ~20 µs on this core, which the step interrupt

@@ -9,7 +9,7 @@ namespace board {
 void clock_init();
 uint64_t now_ticks();                 // 0.5 µs ticks since power-on; any context
 inline uint64_t ticks_to_us(uint64_t t) { return t >> 1; }
-inline uint64_t now_us() { return ticks_to_us(now_ticks()); }
+uint64_t now_us();                    // µs since power-on (ticks / 2)
 
 // Arms compare A to fire at due_us (or at most ~14 ms ahead, so the caller is woken to refresh
 // the trigger edge); returns false when due_us is already (or within 8 µs) due: service it now.

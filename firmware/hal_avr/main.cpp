@@ -49,7 +49,10 @@ void work() {
     // frame read only on entry waited for the motion to end (heartbeats unseen: WATCHDOG; APPENDs unseen:
     // UNDERRUN).
     uint8_t b;
-    while (board::uart_read(b)) g_ctl.on_byte(b, board::now_us());
+    if (board::uart_rx_ready()) {  // one board time for the bytes taken in this pass (reading it costs ~20 µs)
+      const uint64_t at = board::now_us();
+      while (board::uart_read(b)) g_ctl.on_byte(b, at);
+    }
     const uint64_t due = g_ctl.next_due();
     const uint64_t now = board::now_us();
     if (due <= now) {

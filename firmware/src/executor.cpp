@@ -4,33 +4,6 @@ namespace rig {
 
 namespace {
 
-// dst += src on two 64-bit little-endian words in memory.  On the 8-bit AVR a byte-wise add-with-carry chain
-// (7 cycles a byte); avr-gcc -Os otherwise calls a function per Word64::add, three per ramp step (the ramp
-// steps of the fast step path could not keep up with 50 kHz).
-__attribute__((always_inline)) inline void add64(void* dst, const void* src) {
-#if defined(__AVR__)
-  uint8_t* z = static_cast<uint8_t*>(dst);
-  const uint8_t* x = static_cast<const uint8_t*>(src);
-  asm volatile(
-      "ld r24, X+ \n\t ld r25, Z \n\t add r25, r24 \n\t st Z+, r25 \n\t"
-      "ld r24, X+ \n\t ld r25, Z \n\t adc r25, r24 \n\t st Z+, r25 \n\t"
-      "ld r24, X+ \n\t ld r25, Z \n\t adc r25, r24 \n\t st Z+, r25 \n\t"
-      "ld r24, X+ \n\t ld r25, Z \n\t adc r25, r24 \n\t st Z+, r25 \n\t"
-      "ld r24, X+ \n\t ld r25, Z \n\t adc r25, r24 \n\t st Z+, r25 \n\t"
-      "ld r24, X+ \n\t ld r25, Z \n\t adc r25, r24 \n\t st Z+, r25 \n\t"
-      "ld r24, X+ \n\t ld r25, Z \n\t adc r25, r24 \n\t st Z+, r25 \n\t"
-      "ld r24, X+ \n\t ld r25, Z \n\t adc r25, r24 \n\t st Z+, r25 \n\t"
-      : "+z"(z), "+x"(x)
-      :
-      : "r24", "r25", "memory");
-#else
-  uint32_t* d = static_cast<uint32_t*>(dst);
-  const uint32_t* s = static_cast<const uint32_t*>(src);
-  d[0] += s[0];
-  d[1] += s[1] + (d[0] < s[0] ? 1u : 0u);
-#endif
-}
-
 constexpr uint64_t kHalf = uint64_t(1) << (Segment::kFracBits - 1);
 constexpr int64_t kVLimit = int64_t(1) << 60;  // every ramp interval is below 2^60 units (65 536 µs)
 
@@ -60,6 +33,21 @@ unsigned bit_length(uint64_t x) {
 
 namespace {
 unsigned bitlen(uint64_t x) { return bit_length(x); }
+
+// k · x modulo 2^64 by shift and add over k's 16 bits, in 32-bit halves: an 8-bit core has no 64-bit multiply
+// (the library one took most of an APPEND's check time, which starved the step ring at 50 kHz).
+uint64_t mul16(uint16_t k, uint64_t x) {
+  uint32_t xl = uint32_t(x), xh = uint32_t(x >> 32), al = 0, ah = 0;
+  for (; k; k = uint16_t(k >> 1)) {
+    if (k & 1u) {
+      al += xl;
+      ah += xh + (al < xl ? 1u : 0u);
+    }
+    xh = (xh << 1) | ((xl & 0x80000000u) ? 1u : 0u);
+    xl <<= 1;
+  }
+  return (uint64_t(ah) << 32) | al;
+}
 uint64_t mag(int64_t x) { return x < 0 ? uint64_t(0) - uint64_t(x) : uint64_t(x); }
 
 }  // namespace
@@ -124,12 +112,12 @@ Result check_segment(const Segment& s, uint32_t max_step_rate_hz, uint32_t* min_
     const int64_t d0 = int64_t(uint64_t(int64_t(s.delta24())) << (e + 12));
     const int64_t j = int64_t(uint64_t(int64_t(s.jerk24())) << (2 * e));
     if (n >= 3 && bitlen(mag(s.jerk24())) + 2 * e + bitlen(uint64_t(n - 2)) > 62) return kBadValue;
-    const int64_t last = d0 + (n - 2) * j;
+    const int64_t last = d0 + int64_t(mul16(uint16_t(n - 2), uint64_t(j)));  // n - 2 < 2^16
     if ((d0 < 0 && last > 0) || (last < 0 && d0 > 0)) return kBadValue;
     if (mag(last) >= uint64_t(kVLimit)) return kBadValue;
     const uint64_t s2 = mag(d0) + mag(last);
     if (bitlen(s2) + bitlen(uint64_t(n - 1)) > 62) return kBadValue;
-    const int64_t change = int64_t(uint64_t(n - 1) * s2 / 2);
+    const int64_t change = int64_t(mul16(uint16_t(n - 1), s2) / 2);
     vn = (d0 < 0 || last < 0) ? v0 - change : v0 + change;
     if (vn < 0 || vn >= kVLimit) return kBadValue;
   }
@@ -335,6 +323,36 @@ void Executor::fill_ring(uint64_t now_us) {
       ++n;
     }
   } else {
+#if defined(__AVR__)
+    // The same loop in assembly, up to 64 steps a call (hal_avr/ramp_fill.S: the sums stay in registers).
+    RampBatch b;
+    static_assert(sizeof(Word64) == 8, "Word64 is the 64-bit little-endian word RampBatch copies");
+    __builtin_memcpy(b.v, &v_, 8);
+    __builtin_memcpy(b.d, &d_, 8);
+    __builtin_memcpy(b.j, &j_, 8);
+    __builtin_memcpy(b.f, &frac_, 8);
+    b.t = t;
+    b.horizon = horizon;
+    b.ring = r.tick;
+    b.head = &r.head;
+    b.h = h;
+    b.dir = uint8_t(dir);
+    while (n < cap) {
+      const uint32_t chunk = cap - n < 64u ? cap - n : 64u;
+      b.n_left = uint8_t(chunk);
+      b.stop_last = n + chunk == rem;
+      rig_ramp_fill(&b);
+      n += b.written;
+      if (b.written && b.stop_last && b.n_left == 0) last = b.t;  // the segment's last step
+      if (!r.running && r.tail != r.head) hal_.start_steps();
+      if (b.written < chunk || b.stop_last) break;
+    }
+    t = b.t;
+    h = b.h;
+    __builtin_memcpy(&v_, b.v, 8);
+    __builtin_memcpy(&d_, b.d, 8);
+    __builtin_memcpy(&frac_, b.f, 8);
+#else
     constexpr unsigned kHiBits = Segment::kFracBits - 32;
     while (n < cap && int32_t(t - horizon) <= 0) {
       r.tick[h] = uint16_t(uint16_t(uint16_t(t) << 1) | dir);
@@ -347,12 +365,13 @@ void Executor::fill_ring(uint64_t now_us) {
       last = t;
       ++n;
       if (n == rem) break;  // the segment's last step: no next interval
-      add64(&v_, &d_);
-      add64(&d_, &j_);
-      add64(&frac_, &v_);
-      t += (frac_.hi >> 8) >> (kHiBits - 8);
+      v_.add(d_);
+      d_.add(j_);
+      frac_.add(v_);
+      t += frac_.hi >> kHiBits;
       frac_.hi &= (uint32_t(1) << kHiBits) - 1;
     }
+#endif
   }
   if (!r.running && r.tail != r.head) hal_.start_steps();
   remaining_ = rem - n;

@@ -18,6 +18,16 @@
 
 namespace rig {
 
+// The ramp loop's state for the Mega's assembly version (hal_avr/ramp_fill.S): layout fixed (offsets there).
+struct RampBatch {
+  uint32_t v[2], d[2], j[2], f[2];  // 0, 8, 16, 24: the fixed-point sums, little-endian 64-bit
+  uint32_t t, horizon;              // 32, 36: next step's time, last time that may be written (µs mod 2^32)
+  uint16_t* ring;                   // 40: StepRing::tick
+  volatile uint8_t* head;           // 42: StepRing::head
+  uint8_t h, dir, n_left, stop_last, written;  // 44..48
+};
+extern "C" void rig_ramp_fill(RampBatch* b);
+
 // One APPEND segment, stored as it came (13 bytes on the wire and, unpadded, on an 8-bit board).
 struct Segment {
   static constexpr uint8_t kDirBit = 0x80, kRampBit = 0x40, kReservedBit = 0x20, kScaleMask = 0x1F;
