@@ -10,14 +10,22 @@ database) under the subject :func:`run_subject` — ``run/<id>``; migration ``00
 ``archive_run_comments`` there.
 
 Run states: ``planned → recording → complete | aborted``; a run left ``recording`` by a process that is
-gone is marked ``interrupted`` by :meth:`Archive.recover` (called on open).
+gone is set from its journal by :meth:`Archive.recover` (called on open): the journal's ``stop`` line when it
+has one (the run ended but its row could not be written), else ``interrupted``.
+
+A full disk (or a read-only index) must not make the station lie about a run: an update of a run row that the
+database refuses for want of space is **held** in memory, shown by every read of this archive (``get_run``,
+``runs``), written as soon as the database accepts writes again, and listed by :attr:`Archive.held`.
 """
 
 from __future__ import annotations
 
 import datetime as dt
+import logging
 import os
 import socket
+import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -25,6 +33,7 @@ from typing import Any
 
 from sqlalchemy import JSON, ForeignKey, Integer, String, Text, create_engine, event, select
 from sqlalchemy.engine import Engine
+from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column, sessionmaker
 from tankside.sessions.archive import run_files as rf
 from tankside.sessions.errors import ArchiveError
@@ -32,6 +41,15 @@ from tankside.sessions.errors import ArchiveError
 STATES = ("planned", "recording", "complete", "aborted", "interrupted")
 MIGRATIONS = Path(__file__).resolve().parents[1] / "migrations"
 VERSION_TABLE = "archive_alembic_version"
+HELD_RETRY_S = 2.0  # how often reads retry writing held run updates
+# what SQLite and PostgreSQL say when the disk (or the database file) cannot take a write
+_STORAGE_WORDS = ("full", "disk i/o", "no space", "readonly", "read-only", "could not extend")
+log = logging.getLogger(__name__)
+
+
+def storage_refused(exc: BaseException) -> bool:
+    """Whether ``exc`` is the database refusing a write for want of space (or a read-only file)."""
+    return isinstance(exc, OperationalError) and any(w in str(exc).lower() for w in _STORAGE_WORDS)
 
 
 def utcnow() -> dt.datetime:
@@ -160,6 +178,9 @@ class Archive:
             event.listen(self.engine, "connect", _sqlite_pragmas)
         migrate(self.engine)
         self._factory = sessionmaker(self.engine, expire_on_commit=False)
+        self._held: dict[int, dict[str, Any]] = {}  # run id -> fields the database refused (disk full)
+        self._held_lock = threading.Lock()
+        self._held_tried = 0.0
         if recover:
             self.recover()
 
@@ -217,16 +238,43 @@ class Archive:
             return run
 
     def get_run(self, run_id: int) -> RunRow:
+        self._retry_held()
         with self.session() as s:
             run = s.get(RunRow, run_id)
         if run is None:
             raise ArchiveError(f"no run with id {run_id}")
-        return run
+        return self._overlay(run)
 
     def update_run(self, run_id: int, **fields: Any) -> RunRow:
+        """Set ``fields`` of run ``run_id``; when the database refuses the write for want of space the update
+        is held (see the module docstring) and the returned row shows it."""
         bad = fields.get("state")
         if bad is not None and bad not in STATES:
             raise ArchiveError(f"run state {bad!r} is not one of {', '.join(STATES)}")
+        with self._held_lock:
+            fields = {**self._held.get(run_id, {}), **fields}
+        try:
+            run = self._write_run(run_id, fields)
+        except OperationalError as exc:
+            if not storage_refused(exc):
+                raise
+            with self._held_lock:
+                first = run_id not in self._held
+                self._held[run_id] = fields
+            if first:
+                log.warning("run %d: the index refused the update (%s); held in memory until it accepts writes",
+                            run_id, str(exc).splitlines()[0])
+            with self.session() as s:
+                row = s.get(RunRow, run_id)
+            if row is None:
+                raise ArchiveError(f"no run with id {run_id}") from None
+            return self._overlay(row)
+        with self._held_lock:
+            if self._held.get(run_id) == fields:
+                del self._held[run_id]
+        return run
+
+    def _write_run(self, run_id: int, fields: dict[str, Any]) -> RunRow:
         with self.session() as s:
             run = s.get(RunRow, run_id)
             if run is None:
@@ -235,21 +283,51 @@ class Archive:
                 setattr(run, k, v)
             return run
 
+    @property
+    def held(self) -> dict[int, dict[str, Any]]:
+        """Run updates the database refused for want of space, by run id (a copy)."""
+        with self._held_lock:
+            return {k: dict(v) for k, v in self._held.items()}
+
+    def _overlay(self, run: RunRow) -> RunRow:
+        """``run`` (a detached row) with its held fields set on it (never written from here)."""
+        with self._held_lock:
+            held = self._held.get(run.id)
+        for k, v in (held or {}).items():
+            setattr(run, k, v)
+        return run
+
+    def _retry_held(self) -> None:
+        """Write held updates again, at most every :data:`HELD_RETRY_S` (reads call this)."""
+        if not self._held or time.monotonic() - self._held_tried < HELD_RETRY_S:
+            return
+        self._held_tried = time.monotonic()
+        for run_id, fields in self.held.items():
+            try:
+                self.update_run(run_id, **fields)
+            except (OperationalError, ArchiveError):
+                return
+
     def run_dir(self, run: RunRow) -> Path:
         return self.data_dir / run.directory
 
     def runs(self, session: str | None = None, state: str | None = None) -> list[tuple[RunRow, str]]:
-        """Runs (with their session name), oldest first, optionally filtered."""
+        """Runs (with their session name), oldest first, optionally filtered (held updates shown; a run whose
+        held state differs from ``state`` is left out)."""
+        self._retry_held()
         with self.session() as s:
             q = select(RunRow, SessionRow.name).join(SessionRow, RunRow.session_id == SessionRow.id)
             if session is not None:
                 q = q.where(SessionRow.name == session)
             if state is not None:
                 q = q.where(RunRow.state == state)
-            return [(r, n) for r, n in s.execute(q.order_by(RunRow.id)).all()]
+            rows = [(r, n) for r, n in s.execute(q.order_by(RunRow.id)).all()]
+        rows = [(self._overlay(r), n) for r, n in rows]  # detached first: the overlay is never written from here
+        return [(r, n) for r, n in rows if state is None or r.state == state]
 
     def recover(self) -> list[int]:
-        """Mark runs left ``recording`` by a dead process as ``interrupted``; frames from their journal."""
+        """Set runs left ``recording`` by a dead process from their journal (its stop line, else
+        ``interrupted``), frames counted from it; their space reserve is deleted."""
         from tankside.sessions.recording.journal import Journal
 
         fixed = []
@@ -258,12 +336,17 @@ class Archive:
                 if _owner_alive(run.owner):
                     continue
                 summary = Journal.summarize(self.data_dir / run.directory / rf.JOURNAL)
-                run.state = "interrupted"
                 run.frames_recorded = summary.frames
                 run.frames_dropped = max(run.frames_dropped, summary.dropped)
                 run.ended = summary.last_time or utcnow()
-                run.reason = (f"recording process {run.owner} ended without closing the run; "
-                              f"{summary.frames} frames flushed before it are kept")
+                if summary.state in STATES and summary.state not in ("planned", "recording"):
+                    run.state = summary.state  # it ended (journal stop line) but its row could not be written
+                    run.reason = summary.reason or ""
+                else:
+                    run.state = "interrupted"
+                    run.reason = (f"recording process {run.owner} ended without closing the run; "
+                                  f"{summary.frames} frames flushed before it are kept")
+                (self.data_dir / run.directory / rf.RESERVE).unlink(missing_ok=True)
                 fixed.append(run.id)
         return fixed
 

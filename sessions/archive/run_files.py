@@ -13,6 +13,7 @@
         PRODUCTS.nc        wave analysis of a regular-wave run (η, amplitude and phase maps)
         tracks.nc          marker tracks and rigid-body motion of a floating body
         live_last_xyz.npy  the last live reconstruction (the 3D view's surface after the run)
+        .space_reserve     1 MiB kept back while recording, deleted first at the end (recording/reserve.py)
 """
 
 from __future__ import annotations
@@ -27,3 +28,4 @@ MANIFEST = "products.json"
 PRODUCTS = "PRODUCTS.nc"
 TRACKS = "tracks.nc"
 LIVE_LAST = "live_last_xyz.npy"
+RESERVE = ".space_reserve"

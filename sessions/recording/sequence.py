@@ -32,6 +32,7 @@ from tankside.pipeline.stereo.reconstruction import ReconstructionConfig, Recons
 from tankside.sessions.archive import run_files as rf
 from tankside.sessions.archive.index import Archive, RunRow, owner_tag, utcnow
 from tankside.sessions.errors import RecordingError
+from tankside.sessions.recording import reserve
 from tankside.sessions.recording.journal import Journal, atomic_write_json
 from tankside.sessions.recording.rawstore import RawLayout, RawWriter, measure_codecs
 from tankside.sessions.recording.settings import LIMITS_FILE, RecordSettings, measured_limit
@@ -98,6 +99,7 @@ class Recorder:
         store = RawWriter(self.dir / rf.RAW, layout, s.codec, {"fps": s.fps, "cameras": src.names})
         write_json(self.rig, self.dir / rf.CALIBRATION)
         self.journal = Journal(self.dir / rf.JOURNAL)
+        reserve.keep(self.dir / rf.RESERVE)  # room for the run's own end if the disk fills (released in _finish)
         meta = {"settings": asdict(s), "camera_settings": src.settings(), "estimate": self.estimate,
                 "ring_frames": max(8, int(s.buffer_mb * 2**20 // sum(p.nbytes for p in first))),
                 "grid": [self.recon.rows, self.recon.cols], "rig": self.journal_extra,
@@ -177,11 +179,14 @@ class Recorder:
         self._halt_wavemaker()
         self._stop.set()
 
-    def _jw(self, kind: str, **data: Any) -> None:
+    def _jw(self, kind: str, **data: Any) -> bool:
+        """Journal one record; ``False`` (and the run fails) when the disk refuses it."""
         try:
             self.journal.write(kind, **data)
+            return True
         except OSError as exc:
             self._fail(f"disk full or not writable after {self.recorded} frames (journal): {exc}")
+            return False
 
     def _halt_wavemaker(self) -> None:
         wm = self.wavemaker
@@ -199,7 +204,8 @@ class Recorder:
             except OSError as exc:
                 self._fail(f"disk full or not writable after {self.recorded} frames: {exc}")
                 continue
-            self._jw("frame", id=i, t=i / self.s.fps)
+            if not self._jw("frame", id=i, t=i / self.s.fps):
+                continue  # stored but not journaled: not a recorded frame (reprocessing goes by the journal)
             with self._lock:
                 self.recorded += 1
             if self.s.mode == "dots":
@@ -326,6 +332,7 @@ class Recorder:
             late = (f"the camera source fell {self.max_lag_s:.1f} s behind the {self.s.fps:g} Hz trigger (it "
                     f"delivers frames slower than the trigger rate; a hardware-triggered camera would lose them)")
             reason = f"{reason}; {late}" if reason else late
+        reserve.release(self.dir / rf.RESERVE)  # first: the stop line and the index update need room
         try:
             self.journal.write("stop", state=state, reason=reason, recorded=self.recorded, dropped=self.dropped,
                                max_lag_s=round(self.max_lag_s, 4))

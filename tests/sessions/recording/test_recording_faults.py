@@ -198,3 +198,35 @@ def test_firmware_pty_closed(tmp_path: Path, long_plan: Path) -> None:
     assert rec["frames_recorded"] >= 90
     ids = _frames_readable(d)
     assert np.all(np.diff(ids) >= 1)
+
+
+def test_full_disk_holding_the_index_too(long_plan: Path, limited_disk: LimitedDisk) -> None:
+    """The station's default set-up: the index (SQLite) in the data directory on the disk that fills.  The run
+    still ends ``aborted`` naming the full disk, with exactly the frames its journal holds; after a restart the
+    row says the same as the journal (tmpfs: the space reserve let the stop line and the row be written)."""
+    limited_disk.prepare(72)
+    fs = limited_disk.data
+    proc = subprocess.Popen(record_cmd(fs, long_plan, 4.0, "S"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    d = _run_dir(fs)
+    wait_frames(d, 40)
+    limited_disk.fill(proc)
+    code, rec = _finish(proc)
+    assert code == 1, rec
+    assert rec["state"] == "aborted" and "disk full" in rec["reason"], rec
+    journaled = Journal.summarize(d / "journal.jsonl").frames
+    assert rec["frames_recorded"] == journaled and 40 <= journaled < 400, (rec, journaled)
+    limited_disk.release()
+    from tankside.sessions.archive.index import Archive
+
+    a = Archive(fs)  # a restart: recovery reads the journal where the row could not be written
+    try:
+        row = a.get_run(rec["id"])
+        assert row.frames_recorded == journaled
+        assert not (d / ".space_reserve").exists()
+        if limited_disk.kind == "tmpfs":  # a full disk: the reserve made room for the end
+            assert row.state == "aborted" and "disk full" in row.reason, (row.state, row.reason)
+        else:  # every file of the child was capped: the journal has no stop line, the row says so
+            assert row.state in ("aborted", "interrupted"), row.state
+    finally:
+        a.close()
