@@ -103,7 +103,16 @@ def start_record(body: RecordRequest, request: Request, p: Principal = Depends(r
         if planned.state != "planned":
             raise HTTPException(409, f"run {body.run_id} is {planned.state}, not planned")
         session_name = next(n for r, n in a.runs() if r.id == body.run_id)
-    spec = SimRigSpec(body=body.body)
+    genicam = any(c.driver == "aravis" for c in st.config.cameras)
+    if genicam and body.body:
+        raise HTTPException(422, f"a simulated floating body ({body.body}) needs the simulated cameras; this rig's "
+                                 "cameras are GenICam cameras")
+    if genicam:  # the rig's cameras: their size and the rig file's grid
+        cam0 = st.config.cameras[0]
+        spec = SimRigSpec(width=cam0.width_px, height=cam0.height_px, rows=st.config.grid.rows,
+                          cols=st.config.grid.cols)
+    else:
+        spec = SimRigSpec(body=body.body)
     duration_s = _duration(body, a, plan, session_name)
     settings = RecordSettings(duration_s=duration_s, fps=body.fps, preroll_s=body.preroll_s, mode=body.mode)
     try:
@@ -116,7 +125,13 @@ def start_record(body: RecordRequest, request: Request, p: Principal = Depends(r
     if need > free:
         raise HTTPException(422, f"raw recording needs about {need / 1e6:.0f} MB but only {free / 1e6:.0f} MB is free")
     try:
-        devices = board.run_devices(wavemaker=plan is not None, interlock=lambda: st.estop_reason)
+        cameras = None
+        if genicam:  # the station's own cameras, lent by the Setup page's previews for the run
+            from tankside.server.record_cameras import genicam_source
+            from tankside.server.routes.cameras import get_live
+
+            cameras = genicam_source(st.config, board, live=get_live(st))
+        devices = board.run_devices(wavemaker=plan is not None, interlock=lambda: st.estop_reason, cameras=cameras)
     except BoardUnavailable as exc:
         raise HTTPException(503, str(exc)) from None
     sess = a.get_or_create_session(session_name)
