@@ -1,53 +1,89 @@
-"""Geometry for the 3D view: the simulated rig's cameras, tank edges, surface meshes, colours.
+"""Geometry for the 3D view: the rig's frame, tank, measured region, meshes, colours.
 
-World frame mm (X along the flume, Y across, Z up, still water Z = 0).  The viser scene is in
-metres (:data:`M_PER_MM`), which suits its default camera and grid.
+World frame mm (X along the flume away from the wavemaker, Y across, Z up, still water Z = 0): the frame the
+recordings reconstruct in.  On the simulated rig that is the virtual flume's frame (:mod:`tankside.sessions.
+recording.sim_rig`): the measured patch is centred on x = 0 and the wavemaker's face is at
+:data:`~tankside.sessions.recording.sim_rig.WAVEMAKER_X_MM`, so the tank is drawn from there.  The viser scene
+is in metres (:data:`M_PER_MM`), which suits its default camera and grid.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from tankside.pipeline.stereo.camera import StereoRig, camera_from_krt, look_at
+from tankside.pipeline.stereo.camera import StereoRig
 from tankside.server.config import RigConfig
+from tankside.sessions.recording.sim_rig import PROBE_POSITIONS_MM, WAVEMAKER_X_MM, SimRigSpec
 
 M_PER_MM = 1e-3
 Array = NDArray[np.float64]
 
 
-def measurement_centre(cfg: RigConfig) -> Array:
-    """Centre of the measured patch (mm): half-way down the tank, on the centre line, at Z = 0."""
-    return np.array([cfg.tank.length_mm / 2.0, 0.0, 0.0])
+def sim_rig(cfg: RigConfig) -> StereoRig:
+    """The simulated rig's two cameras: the ones the recordings use (:class:`SimRigSpec`), named as the config's
+    cameras, so the 3D view draws them where the recorded surfaces lie (one rig)."""
+    rig = SimRigSpec().scene().rig()
+    for cam, cc in zip(rig.cameras, cfg.cameras, strict=False):
+        cam.name = cc.name
+    return rig
 
 
-def sim_rig(cfg: RigConfig, height_mm: float = 1200.0, baseline_mm: float = 500.0) -> StereoRig:
-    """Two cameras ``height_mm`` above still water, ``baseline_mm`` apart along X, aimed at the patch."""
-    c = measurement_centre(cfg)
-    cams = []
-    for i, cc in enumerate(cfg.cameras[:2]):
-        side = -0.5 if i == 0 else 0.5
-        eye = c + np.array([side * baseline_mm, -150.0, height_mm])
-        R, t = look_at(eye, c, up=np.array([1.0, 0.0, 0.0]))
-        f = 1.2 * cc.width_px
-        K = np.array([[f, 0, (cc.width_px - 1) / 2], [0, f, (cc.height_px - 1) / 2], [0, 0, 1]])
-        cams.append(camera_from_krt(K, R, t, image_size=(cc.width_px, cc.height_px), name=cc.name))
-    return StereoRig(cams)
+def measured_region(rig: StereoRig | None, z0_mm: float = 0.0) -> Array:
+    """The part of the still-water plane every camera sees: (2, 2) [[x_min, y_min], [x_max, y_max]] mm — the
+    overlap of the cameras' footprints on Z = ``z0_mm`` (image corners back-projected), as a box.  Without a
+    rig, the simulated rig's."""
+    rig = rig or SimRigSpec().scene().rig()
+    lo, hi = np.full(2, -np.inf), np.full(2, np.inf)
+    for cam in rig.cameras:
+        K = cam.decompose()[0]
+        w, h = cam.image_size or (2 * K[0, 2] + 1, 2 * K[1, 2] + 1)
+        uv = np.array([[0, 0], [w - 1, 0], [w - 1, h - 1], [0, h - 1]], dtype=np.float64)
+        xy = cam.pixels_to_plane(uv, z0_mm)
+        lo, hi = np.maximum(lo, xy.min(axis=0)), np.minimum(hi, xy.max(axis=0))
+    if np.any(hi <= lo):  # the cameras do not overlap on the plane: frame the union's centre instead
+        lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
+    return np.array([lo, hi])
 
 
-def tank_edges(cfg: RigConfig) -> Array:
-    """The tank's 12 edges as line segments (12, 2, 3) in mm; the floor is at Z = −water depth."""
+def probe_positions() -> Array:
+    """Where the (simulated) wave probes stand: (N, 2) x, y mm."""
+    return np.asarray(PROBE_POSITIONS_MM, dtype=np.float64)
+
+
+def tank_edges(cfg: RigConfig, x0_mm: float = WAVEMAKER_X_MM) -> Array:
+    """The tank's 12 edges as line segments (12, 2, 3) in mm, from the wavemaker's end at x = ``x0_mm``; the
+    floor is at Z = −water depth."""
     L, W = cfg.tank.length_mm, cfg.tank.width_mm
     z0, z1 = -cfg.tank.water_depth_mm, cfg.tank.depth_mm - cfg.tank.water_depth_mm
-    corners = np.array([[x, y, z] for z in (z0, z1) for y in (-W / 2, W / 2) for x in (0.0, L)])
+    corners = np.array([[x, y, z] for z in (z0, z1) for y in (-W / 2, W / 2) for x in (x0_mm, x0_mm + L)])
     pairs = [(0, 1), (2, 3), (0, 2), (1, 3), (4, 5), (6, 7), (4, 6), (5, 7), (0, 4), (1, 5), (2, 6), (3, 7)]
     return np.array([[corners[a], corners[b]] for a, b in pairs])
 
 
-def waterline(cfg: RigConfig) -> Array:
+def waterline(cfg: RigConfig, x0_mm: float = WAVEMAKER_X_MM) -> Array:
     """The still-water line around the tank walls (4, 2, 3) mm."""
     L, W = cfg.tank.length_mm, cfg.tank.width_mm
-    c = np.array([[0, -W / 2, 0], [L, -W / 2, 0], [L, W / 2, 0], [0, W / 2, 0]], dtype=np.float64)
+    x1 = x0_mm + L
+    c = np.array([[x0_mm, -W / 2, 0], [x1, -W / 2, 0], [x1, W / 2, 0], [x0_mm, W / 2, 0]], dtype=np.float64)
     return np.array([[c[i], c[(i + 1) % 4]] for i in range(4)])
+
+
+def box_outline(box: Array, z_mm: float = 0.0) -> Array:
+    """A rectangle [[x0, y0], [x1, y1]] mm as 4 line segments (4, 2, 3) at height ``z_mm``."""
+    (x0, y0), (x1, y1) = np.asarray(box, dtype=np.float64)
+    c = np.array([[x0, y0, z_mm], [x1, y0, z_mm], [x1, y1, z_mm], [x0, y1, z_mm]])
+    return np.array([[c[i], c[(i + 1) % 4]] for i in range(4)])
+
+
+def framing(region: Array, fov_rad: float = np.deg2rad(50.0)) -> tuple[Array, Array]:
+    """A camera pose (position, look-at) in mm that shows the whole ``region`` box from above the wavemaker's
+    side, at an angle, with a margin."""
+    (x0, y0), (x1, y1) = np.asarray(region, dtype=np.float64)
+    centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
+    span = float(max(x1 - x0, y1 - y0, 1.0))
+    dist = 1.25 * span / (2 * np.tan(fov_rad / 2)) + span / 2
+    direction = np.array([-0.35, -0.75, 0.9])
+    return centre + dist * direction / np.linalg.norm(direction), centre
 
 
 def grid_mesh(x: Array, y: Array, z: Array) -> tuple[Array, NDArray[np.uint32], NDArray[np.bool_]]:
@@ -69,12 +105,14 @@ def grid_mesh(x: Array, y: Array, z: Array) -> tuple[Array, NDArray[np.uint32], 
     return v, tris[keep].astype(np.uint32), ok
 
 
-def colours(values: Array, limit: float, cmap: str = "coolwarm") -> NDArray[np.uint8]:
-    """RGBA (N, 4) uint8 for ``values`` on a colour map spanning ``[-limit, +limit]`` (NaN grey)."""
+def colours(values: Array, limit: float, cmap: str = "coolwarm", lo: float | None = None) -> NDArray[np.uint8]:
+    """RGBA (N, 4) uint8 for ``values`` on a colour map spanning ``[-limit, +limit]`` (or ``[lo, limit]``; NaN
+    grey)."""
     import matplotlib
 
     vals = np.asarray(values, dtype=np.float64).ravel()
-    t = np.clip((vals + limit) / (2 * limit), 0.0, 1.0)
+    low = -limit if lo is None else lo
+    t = np.clip((vals - low) / max(limit - low, 1e-300), 0.0, 1.0)
     rgba = np.asarray(matplotlib.colormaps[cmap](np.nan_to_num(t, nan=0.5)) * 255, dtype=np.uint8)
     rgba[~np.isfinite(vals)] = (128, 128, 128, 255)
     return rgba
