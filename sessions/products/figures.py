@@ -44,17 +44,44 @@ def _outline(ax: Axes, outline: np.ndarray | None) -> None:
         ax.legend(loc="upper right", fontsize=8)
 
 
-def rao_figure(ds: xr.Dataset, path: str | os.PathLike[str], outline: np.ndarray | None = None) -> Path:
-    """Filled contours of ``rao`` over (x0, y0) mm with the structure outline (N, 2) mm."""
+def colour_levels(values: np.ndarray, n: int = 15) -> np.ndarray:
+    """``n`` contour levels spanning the finite ``values``; a (near-)uniform map gets levels ±5 % around its value.
+
+    matplotlib spreads its levels over whatever range the data has: for a uniform RAO of 1 that is ~1e-14 wide, and
+    the colour bar reads ``1e-14+1``.  Eleven levels from 0.95 to 1.05 show one colour; :func:`rao_plot` labels the
+    bar 0.95, 1, 1.05."""
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return np.linspace(0.0, 1.0, n)
+    lo, hi = float(v.min()), float(v.max())
+    if hi - lo <= 1e-9 * max(abs(hi), abs(lo), 1.0):
+        d = 0.05 * max(abs(hi), 1e-3)
+        return np.linspace(lo - d, hi + d, 11)  # the value itself is the middle level: the bar reads it
+    return np.linspace(lo, hi, n)
+
+
+def rao_plot(ds: xr.Dataset, outline: np.ndarray | None = None) -> Figure:
+    """The RAO figure (see :func:`rao_figure`), not yet saved."""
     fig = Figure(figsize=(9, 3.5))
     ax = fig.subplots()
     rao = np.ma.masked_invalid(ds["rao"].values)
-    cs = ax.contourf(ds["x0"].values, ds["y0"].values, rao, levels=15, cmap="RdBu_r")
-    fig.colorbar(cs, ax=ax, label="Wave-Surface RAO")
+    levels = colour_levels(ds["rao"].values)
+    cs = ax.contourf(ds["x0"].values, ds["y0"].values, rao, levels=levels, cmap="RdBu_r")
+    bar = fig.colorbar(cs, ax=ax, label="Wave-Surface RAO", format="%.3g")  # plain numbers: no offset ("1e-14+1")
     _outline(ax, outline)
+    uniform = rao.count() > 0 and np.ptp(rao.compressed()) <= 1e-9 * max(1.0, float(np.abs(rao).max()))
+    if uniform:  # the value itself on the bar, between the ±5 % ends
+        bar.set_ticks([levels[0], float(rao.mean()), levels[-1]])
     ax.set(xlabel="X along flume (mm)", ylabel="Y across (mm)", aspect="equal",
-           title=f"Wave-Surface RAO at {ds.attrs.get('freq_hz', '?')} Hz")
-    return save_figure(fig, path)
+           title=f"Wave-Surface RAO at {ds.attrs.get('freq_hz', '?')} Hz"
+           + (f" (uniform: {float(rao.mean()):.3g} everywhere)" if uniform else ""))
+    return fig
+
+
+def rao_figure(ds: xr.Dataset, path: str | os.PathLike[str], outline: np.ndarray | None = None) -> Path:
+    """Filled contours of ``rao`` over (x0, y0) mm with the structure outline (N, 2) mm."""
+    return save_figure(rao_plot(ds, outline), path)
 
 
 def amplitude_map(x0: np.ndarray, y0: np.ndarray, amplitude_mm: np.ndarray, path: str | os.PathLike[str],
