@@ -7,8 +7,11 @@ Sections (all optional; the defaults describe the simulated rig that ``make run`
     [tank]      length_mm, width_mm, depth_mm, water_depth_mm
     [grid]      rows, cols, spacing_mm           # projected dot grid
     calibration = "file"                 # top level: stereo calibration (DLT CSV, OpenCV YAML, JSON)
-    [[cameras]] name, driver ("sim" | "aravis"), device_id, width_px, height_px  (camera i = calibration i)
-    [serial]    port ("sim" or a device path such as /dev/ttyACM0), baud
+    [[cameras]] name, driver ("sim" | "aravis"), device_id (Aravis id or serial), width_px, height_px,
+                trigger_source (the camera's input wired to the board's trigger, default "Line0"),
+                packet_size (GigE Vision bytes, default the camera's)   (camera i = calibration i)
+    [serial]    port ("sim" or a device path such as /dev/ttyACM0), baud, sim_trigger_out (the simulated
+                board's trigger line to simulated cameras: ["HOST:PORT", …] from `tankside sim gige`)
     [wavemaker] the fields of pipeline.wavemaker_rig.WavemakerRig: lead_mm_per_rev, microstepping,
                 max_speed_mm_s, max_frequency_hz, max_accel_mm_s2, travel_min_mm, travel_max_mm, …
 
@@ -122,11 +125,28 @@ class CameraConfig(_Section):
     device_id: str | None = None
     width_px: int = Field(default=1280, ge=16, le=20000)
     height_px: int = Field(default=1024, ge=16, le=20000)
+    trigger_source: str = Field(default="Line0", pattern=r"^[A-Za-z][A-Za-z0-9_]{0,31}$")
+    packet_size: int | None = Field(default=None, ge=576, le=65000)
 
 
 class SerialConfig(_Section):
     port: str = "sim"
     baud: int = Field(default=115200, ge=300, le=4_000_000)
+    sim_trigger_out: list[str] = Field(default_factory=list, max_length=4)
+
+    @field_validator("sim_trigger_out")
+    @classmethod
+    def _host_ports(cls, v: list[str]) -> list[str]:
+        for a in v:
+            host, _, port = a.rpartition(":")
+            try:
+                ipaddress.IPv4Address(host)
+                ok = 0 < int(port) < 65536
+            except ValueError:
+                ok = False
+            if not ok:
+                raise ValueError(f"{a!r} is not an IPv4 HOST:PORT such as 127.0.0.1:40000")
+        return v
 
 
 class _WavemakerBase(_Section):

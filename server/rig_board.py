@@ -17,6 +17,7 @@ run`` build one from the same rig TOML (:meth:`Board.for_config`).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import threading
@@ -166,8 +167,11 @@ class Board:
             rig = config_rig(cfg)
             port = cfg.serial.port
             usb = port[4:] if port.startswith("usb:") else None  # "usb:VID:PID[:SERIAL]": find it by identity
+            sim = self.sim
+            if cfg.serial.sim_trigger_out:  # the simulated board's trigger line wired to simulated cameras
+                sim = dataclasses.replace(sim, trigger_out=tuple(cfg.serial.sim_trigger_out))
             link = GuardedLink(None if usb else port, usb=usb, baudrate=cfg.serial.baud,
-                               watchdog_ms=rig.watchdog_ms, sim=self.sim)
+                               watchdog_ms=rig.watchdog_ms, sim=sim)
             try:
                 link.open()
             except DriverError as exc:

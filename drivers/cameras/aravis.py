@@ -34,7 +34,10 @@ from .discovery import CameraEntry
 
 _Aravis: Any = None
 _why: str = ""
-N_BUFFERS = 8
+N_BUFFERS = 8  # stream buffers at least; more for small frames, up to BUFFER_BUDGET_BYTES
+BUFFER_BUDGET_BYTES = 128 * 2**20
+MAX_BUFFERS = 64
+SOCKET_BUFFER_BYTES = 8 * 2**20  # GigE Vision receive socket (the kernel caps it at net.core.rmem_max)
 
 
 def _load() -> Any:
@@ -214,7 +217,14 @@ class AravisCamera(Camera):
         if stream is None:
             raise CameraError(f"{self.name}: could not create a stream")
         payload = self.cam.get_payload()
-        for _ in range(N_BUFFERS):
+        if self.cam.is_gv_device():  # a host busy for a moment must not overflow the socket: frames lost whole
+            try:
+                stream.set_property("socket-buffer", A.GvStreamSocketBuffer.FIXED)
+                stream.set_property("socket-buffer-size", SOCKET_BUFFER_BYTES)
+            except (TypeError, AttributeError):
+                pass
+        n = max(N_BUFFERS, min(MAX_BUFFERS, BUFFER_BUDGET_BYTES // max(payload, 1)))
+        for _ in range(n):
             stream.push_buffer(A.Buffer.new_allocate(payload))
         self._stream = stream
         self._last_id = None

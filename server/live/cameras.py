@@ -8,6 +8,10 @@ metadata; WebSocket clients wait on :meth:`Preview.wait_newer`.  Simulated camer
 configured rate.  A configured camera that cannot be opened is shown *lost* in the device bar with the
 reason, and the other camera still previews.
 
+A recording borrows the cameras (:meth:`LiveCameras.lend` / :meth:`LiveCameras.give_back`): every preview
+worker parks (it stops grabbing and never restarts its camera) until they come back, so a GenICam camera — one
+controller, one stream — serves the run alone.
+
 Previews work only while somebody watches: a preview that nobody has asked for a frame for
 :data:`IDLE_AFTER_S` (a live socket asks at least once a second; reading :attr:`Preview.last`, as the sync
 check does, asks too) stops analysing and encoding, and stops its camera's acquisition when the preview
@@ -137,7 +141,7 @@ class LiveCameras:
             cam: Camera
             if not isinstance(c, str) and c.driver == "aravis":
                 try:
-                    cam = AravisCamera(name, c.device_id)
+                    cam = AravisCamera(name, c.device_id, packet_size=c.packet_size)
                     cam.configure(trigger_mode="off")  # the preview free-runs; runs arm the hardware trigger
                 except CameraError as exc:
                     self.errors[name] = str(exc)
@@ -153,6 +157,8 @@ class LiveCameras:
                 registry.replace(cam)  # the real twin takes over from the placeholder in the device bar
         self.previews = {n: Preview(c) for n, c in self.cameras.items()}
         self._stop = threading.Event()
+        self._lent = threading.Event()  # set while a recording has the cameras
+        self._parked = {n: threading.Event() for n in self.previews}  # worker n is not using its camera
         self._threads = [threading.Thread(target=self._work, args=(p,), name=f"preview-{n}", daemon=True)
                          for n, p in self.previews.items()]
         self._threads.append(threading.Thread(target=self.source.warm, args=(2, self._stop), name="flume-warm",
@@ -167,14 +173,40 @@ class LiveCameras:
         if started:
             with self._switch, contextlib.suppress(Exception):
                 p.camera.stop_acquisition()
+        self._parked[p.camera.name].set()  # idle: not using the camera (a recording may borrow it)
         while not self._stop.is_set() and not p.watched():
             p.wake.wait(0.5)
         p.idle = False
 
+    def lend(self, timeout_s: float = 3.0) -> list[Camera]:
+        """The cameras for a recording, in configuration order: each preview worker parks first (its current grab
+        ends, at most ~0.5 s) and the cameras' acquisition is stopped; :meth:`give_back` resumes the previews."""
+        self._lent.set()
+        for n, ev in self._parked.items():
+            if not ev.wait(timeout_s):
+                raise CameraError(f"camera {n}: its preview did not let go within {timeout_s:g} s")
+        for cam in self.cameras.values():
+            with contextlib.suppress(Exception):
+                cam.stop_acquisition()
+        return list(self.cameras.values())
+
+    def give_back(self) -> None:
+        """The recording is over: previews may use the cameras again."""
+        self._lent.clear()
+
     def _work(self, p: Preview) -> None:
         cam = p.camera
         started = False  # this worker started the camera's acquisition (so it may stop it when idle)
+        parked = self._parked[cam.name]
         while not self._stop.is_set() and cam.state != DeviceState.CLOSED:
+            if self._lent.is_set():  # a recording has the camera: hands off until it comes back
+                parked.set()
+                started = False
+                self._stop.wait(0.1)
+                continue
+            parked.clear()
+            if self._lent.is_set():
+                continue
             if not p.watched():
                 self._idle(p, started and cam.acquiring)
                 started = False
