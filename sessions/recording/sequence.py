@@ -12,10 +12,20 @@ or board failing — stops the wavemaker first, then acquisition; what was recor
 A source that delivers frames slower than the trigger (acquisition more than the ring's duration behind its
 ticks, ``max_lag_s``) is named in the reason of a complete run: a hardware-triggered camera would lose those.
 Times in the journal are seconds since ``t0``.
+
+A **hardware-triggered** source (one with ``start_trigger``: GenICam cameras on the board's trigger line,
+``server/record_cameras.py``) is sized from ``preview()`` instead of frame 0, and ``start_trigger(t0)`` starts
+the board's pulse train on the tick ``t0`` (the wavemaker still starts at ``t0 + preroll_s``, one clock);
+``frame(i)`` then returns the pair of trigger ``i + 1`` or ``None`` when a camera lost it (incomplete or never
+delivered: ``last_missing`` names the camera and how).  A lost pair is journaled as a ``drop`` with the cameras'
+reasons and counted in ``frames_dropped``; the per-camera counters (``stats()``: delivered, incomplete,
+dropped, pairs lost) go into the journal's ``stop`` entry and run.json (``camera_stats``), and the event
+``trigger_board_time`` gives trigger 1's board time (frame ``i`` is at it + ``i`` / rate, the board's timer).
 """
 
 from __future__ import annotations
 
+import json
 import queue
 import shutil
 import threading
@@ -63,6 +73,8 @@ class Recorder:
         self.journal_extra: dict[str, Any] = {}  # stored in run.json (e.g. the simulator's pids)
         self.buffers = 0  # ring size in frames, set from buffer_mb once the frame size is known
         self.max_lag_s = 0.0  # how far acquisition fell behind the trigger ticks (a slow source), s
+        self.pairs_lost = 0  # pairs a hardware-triggered camera lost (counted in ``dropped`` too)
+        self.camera_stats: dict[str, Any] = {}  # per camera at the end (hardware-triggered sources)
         self._live_thread: threading.Thread | None = None
 
     # --- checks before anything moves ----------------------------------------------------------------
@@ -90,7 +102,8 @@ class Recorder:
         s, src = self.s, self.source
         self.dir.mkdir(parents=True, exist_ok=True)
         src.arm(s.fps, s.frames)
-        first = src.frame(0)
+        triggered = callable(getattr(src, "start_trigger", None))
+        first = src.preview() if triggered else src.frame(0)
         self.precheck(first)
         h, w = first[0].shape
         layout = RawLayout(len(first), h, w, str(first[0].dtype), s.frames,
@@ -120,7 +133,7 @@ class Recorder:
                    for _ in range(max(1, s.writers))]
         threads.append(threading.Thread(target=self._live, args=(live, store), daemon=True))
         self._live_thread = threads[-1]
-        self._t0 = time.monotonic() + 0.2
+        self._t0 = time.monotonic() + (0.5 if triggered else 0.2)  # cameras start acquiring before the tick
         self._jw("start", t0_monotonic=self._t0, fps=s.fps, frames=s.frames, preroll_s=s.preroll_s)
         aux = [threading.Thread(target=self._probes, daemon=True)]
         if self.wavemaker is not None and self.plan is not None:
@@ -129,6 +142,13 @@ class Recorder:
             t.start()
         last = 0.0
         try:
+            if triggered:
+                try:
+                    src.start_trigger(self._t0)
+                except RecordingError as exc:
+                    self._fail(f"trigger could not start: {exc}")
+                self._jw("event", name="trigger_start", t=round(time.monotonic() - self._t0, 6),
+                         detail={"rate_hz": getattr(src, "train_hz", s.fps)})
             for i in range(s.frames):
                 if self._stop.is_set():
                     break
@@ -139,20 +159,30 @@ class Recorder:
                 delay = self._t0 + i / s.fps - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
-                if i == 0:
+                if i == 0 and not triggered:
                     self._jw("event", name="trigger_start", t=0.0)
                 try:
-                    images = first if i == 0 else src.frame(i)
+                    images = first if i == 0 and not triggered else src.frame(i)
                 except RecordingError as exc:
                     self._fail(f"camera lost at frame {i}: {exc}")
                     break
                 self.max_lag_s = max(self.max_lag_s, time.monotonic() - self._t0 - i / s.fps)
-                try:
-                    ring.put_nowait((i, images))
-                except queue.Full:
+                if images is None:  # a camera lost this trigger's frame: nothing to store, counted and named
                     with self._lock:
                         self.dropped += 1
-                    self._jw("drop", id=i, n=1)
+                        self.pairs_lost += 1
+                    self._jw("drop", id=i, n=1, cameras=dict(getattr(src, "last_missing", {}) or {}))
+                else:
+                    if triggered and i == 0:  # the board time of trigger 1: frame i is at it + i / rate
+                        self._jw("event", name="trigger_board_time", t=0.0,
+                                 detail={"board_s": getattr(src, "last_board_s", None),
+                                         "rate_hz": getattr(src, "train_hz", s.fps)})
+                    try:
+                        ring.put_nowait((i, images))
+                    except queue.Full:
+                        with self._lock:
+                            self.dropped += 1
+                        self._jw("drop", id=i, n=1)
                 if time.monotonic() - last > 0.25:
                     last = time.monotonic()
                     self._progress()
@@ -325,9 +355,22 @@ class Recorder:
     def _finish(self) -> RunRow:
         state = "complete" if self.fault is None else "aborted"
         reason = self.fault or ""
-        if state == "complete" and self.dropped:
-            reason = (f"{self.dropped} of {self.s.frames} frames dropped (ring of {self.buffers} frames, "
+        stats = getattr(self.source, "stats", None)
+        if callable(stats):
+            try:
+                self.camera_stats = dict(stats())
+            except Exception as exc:  # statistics must never cost the run
+                self.camera_stats = {"error": f"{type(exc).__name__}: {exc}"}
+        ring_drops = self.dropped - self.pairs_lost
+        if state == "complete" and ring_drops:
+            reason = (f"{ring_drops} of {self.s.frames} frames dropped (ring of {self.buffers} frames, "
                       f"{self.s.buffer_mb:g} MB, full)")
+        if state == "complete" and self.pairs_lost:
+            per = "; ".join(f"{n}: " + ", ".join(f"{k} {v}" for k, v in (c.get("pairs_lost") or {}).items() if v)
+                            for n, c in self.camera_stats.items() if isinstance(c, dict) and any(
+                                (c.get("pairs_lost") or {}).values()))
+            lost = f"{self.pairs_lost} of {self.s.frames} pairs lost by the cameras ({per or 'see the journal'})"
+            reason = f"{reason}; {lost}" if reason else lost
         if state == "complete" and self.max_lag_s > max(0.5, self.buffers / self.s.fps):
             late = (f"the camera source fell {self.max_lag_s:.1f} s behind the {self.s.fps:g} Hz trigger (it "
                     f"delivers frames slower than the trigger rate; a hardware-triggered camera would lose them)")
@@ -335,11 +378,19 @@ class Recorder:
         reserve.release(self.dir / rf.RESERVE)  # first: the stop line and the index update need room
         try:
             self.journal.write("stop", state=state, reason=reason, recorded=self.recorded, dropped=self.dropped,
-                               max_lag_s=round(self.max_lag_s, 4))
+                               max_lag_s=round(self.max_lag_s, 4), pairs_lost=self.pairs_lost,
+                               cameras=self.camera_stats)
             self.journal.close()
         except OSError:
             pass
         self._progress()
+        if self.camera_stats:
+            try:
+                meta = json.loads((self.dir / rf.RUN_JSON).read_text())
+                atomic_write_json(self.dir / rf.RUN_JSON, {**meta, "camera_stats": self.camera_stats,
+                                                           "pairs_lost": self.pairs_lost})
+            except (OSError, ValueError):
+                pass
         products = {"raw": rf.RAW, "journal": rf.JOURNAL, "calibration": rf.CALIBRATION}
         row = self.archive.update_run(self.run_id, state=state, reason=reason, ended=utcnow(),
                                       frames_recorded=self.recorded, frames_dropped=self.dropped, products=products)
