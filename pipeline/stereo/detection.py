@@ -50,6 +50,10 @@ class DetectorConfig:
         max_misfit: a window whose residual after fitting a Gaussian spot exceeds this many times the
             frame's median (and 3× pure noise), or whose background ring is this many times noisier
             than the frame's median, is rejected: a dot half under dust, or next to a speck.
+        max_gradient: a window whose background still slopes after the fitted spot (opposite sides' mean
+            difference) by more than this many times that difference's noise (σ √(2/window), σ the frame's
+            median ring noise) is rejected as a misfit: a dot on the edge of a dust shadow, glare or a bubble's
+            halo, whose centroid the slope pulls by up to a few tenths of a pixel (0 = off).
         max_sigma_px: largest spot σ the centroid iteration may settle on (px); raise it, with
             ``window`` (≈ 8 σ) and ``max_candidate_area_px``, for larger spots such as sticker markers.
     """
@@ -66,6 +70,7 @@ class DetectorConfig:
     max_candidate_area_px: int = 120
     max_misfit: float = 1.7
     max_sigma_px: float = 3.0
+    max_gradient: float = 4.0
 
 
 @dataclass
@@ -132,7 +137,7 @@ def refine_dots(
     from tankside.pipeline.stereo.kernels import refine_windows
 
     prm, ref, cons = _detector_arrays(image, cfg, reference)
-    uv, s, flux, snr, elong, reason, _, _ = refine_windows(
+    uv, s, flux, snr, elong, reason, _, _, _ = refine_windows(
         np.ascontiguousarray(image), c, int(cfg.window), int(cfg.iterations), prm, consistency, ref, cons
     )
     return DotMeasurements(uv=uv, sigma=s, flux=flux, peak_snr=snr, elongation=elong, reason=reason)
@@ -154,7 +159,7 @@ def _detector_arrays(
     )
     ref = np.array(reference if reference is not None else (np.nan, np.nan), dtype=np.float64)
     lo, hi = cfg.flux_range
-    return prm, ref, np.array([cfg.max_misfit, cfg.size_tolerance, lo, hi], dtype=np.float64)
+    return prm, ref, np.array([cfg.max_misfit, cfg.size_tolerance, lo, hi, cfg.max_gradient], dtype=np.float64)
 
 
 def _refine_numpy(
@@ -169,17 +174,18 @@ def _refine_numpy(
     c = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
     if len(c) == 0:
         return _empty()
-    m, noise, resid = _measure_numpy(image, c, cfg)
+    m, noise, resid, grad = _measure_numpy(image, c, cfg)
     shift = np.abs(m.uv - np.rint(np.where(np.isfinite(c), c, 0))).max(axis=1)
     again = np.flatnonzero((shift > 0.75) & np.isin(m.reason, (OK, SHAPE)))
     if len(again):
-        m2, noise2, resid2 = _measure_numpy(image, m.uv[again], cfg)
+        m2, noise2, resid2, grad2 = _measure_numpy(image, m.uv[again], cfg)
         for name in ("uv", "sigma", "flux", "peak_snr", "elongation", "reason"):
             getattr(m, name)[again] = getattr(m2, name)
         noise[again] = noise2
         resid[again] = resid2
+        grad[again] = grad2
     if consistency:
-        _consistency(m, noise, resid, cfg, reference)
+        _consistency(m, noise, resid, grad, cfg, reference)
     return m
 
 
@@ -187,10 +193,12 @@ def _consistency(
     m: DotMeasurements,
     noise: NDArray[np.float32],
     resid: NDArray[np.float32],
+    grad: NDArray[np.float32],
     cfg: DetectorConfig,
     reference: tuple[float, float] | None,
 ) -> None:
-    """Reject windows inconsistent with the frame's dots: misfit, size (±20 %) and flux (in place)."""
+    """Reject windows inconsistent with the frame's dots: misfit (fit residual, ring noise, background gradient),
+    size (±20 %) and flux (in place)."""
     reason, s, flux = m.reason, m.sigma, m.flux
     good = reason == OK
     if good.sum() >= 5:
@@ -198,6 +206,8 @@ def _consistency(
         chi = resid / (cfg.window**2 * noise_ref**2)
         chi_ref = max(3.0, cfg.max_misfit * float(np.median(chi[good])))
         misfit = (chi > chi_ref) | (noise > cfg.max_misfit * noise_ref)
+        if cfg.max_gradient > 0:  # side-mean difference in units of its noise (σ √(2 / W))
+            misfit |= grad > cfg.max_gradient * noise_ref * np.sqrt(2.0 / cfg.window)
         reason[good & misfit] = MISFIT
         good = reason == OK
     if reference is not None:
@@ -213,8 +223,9 @@ def _consistency(
 
 def _measure_numpy(
     image: Image, c: Array, cfg: DetectorConfig
-) -> tuple[DotMeasurements, NDArray[np.float32], NDArray[np.float32]]:
-    """Measure one window per centre; returns the measurements, each ring's noise σ and fit residual.
+) -> tuple[DotMeasurements, NDArray[np.float32], NDArray[np.float32], NDArray[np.float32]]:
+    """Measure one window per centre; returns the measurements, each ring's noise σ, fit residual and background
+    gradient left after the fit (DN).
 
     The reference, in vectorised numpy (float32 window arithmetic), of the compiled per-window step
     (:func:`tankside.pipeline.stereo.kernels.refine_windows`, one pass per window with the GIL released)."""
@@ -279,6 +290,12 @@ def _measure_numpy(
     fg = np.matmul(gys[:, None, :], np.matmul(f, gxs[:, :, None]))[:, 0, 0]
     gg = (gxs**2).sum(axis=1) * (gys**2).sum(axis=1)
     resid = np.clip((f * f).reshape(n, -1).sum(axis=1) - fg * fg / gg, 0, None)
+    # Background gradient left after the fitted spot (opposite sides' mean residual difference).
+    amp = fg / gg
+    sxw, syw = gxs.sum(axis=1), gys.sum(axis=1)
+    dx = (f[:, :, -1].sum(axis=1) - f[:, :, 0].sum(axis=1) - amp * (gxs[:, -1] - gxs[:, 0]) * syw) / win
+    dy = (f[:, -1, :].sum(axis=1) - f[:, 0, :].sum(axis=1) - amp * (gys[:, -1] - gys[:, 0]) * sxw) / win
+    grad = np.maximum(np.abs(dx), np.abs(dy)).astype(np.float32)
     # Elongation from the weighted covariance (last iteration's weights).
     tr, det = vxx + vyy, vxx * vyy - vxy**2
     disc = np.sqrt(np.clip(tr**2 / 4 - det, 0, None))
@@ -290,7 +307,7 @@ def _measure_numpy(
 
     uv = np.column_stack([xi + cx.astype(np.float64), yi + cy.astype(np.float64)]).astype(np.float64)
     m = DotMeasurements(uv=uv, sigma=s, flux=flux, peak_snr=snr.astype(np.float64), elongation=elong, reason=reason)
-    return m, noise, resid
+    return m, noise, resid, grad
 
 
 def _moments(

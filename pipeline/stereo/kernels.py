@@ -97,7 +97,7 @@ def _gauss(g, c, k, out):
 
 
 @_jit
-def _measure_into(image, c, slots, win, iterations, prm, uv, sig, flux, snr, elong, reason, noise, resid):
+def _measure_into(image, c, slots, win, iterations, prm, uv, sig, flux, snr, elong, reason, noise, resid, grad):
     """Measure the windows centred on c (M, 2) px into row slots[j] of the output arrays (see refine_windows).
 
     prm = (weight_sigma (≤ 0: the spot's own width), min_snr, saturation, max_sigma, max_elongation)."""
@@ -243,6 +243,26 @@ def _measure_into(image, c, slots, win, iterations, prm, uv, sig, flux, snr, elo
                 r += f[y, x] * wx[x]
             fg += wy[y] * r
         resid[i] = max(energy - fg * fg / (gxx * gyy), 0.0)
+        # Background gradient left after the fitted spot: the difference of opposite sides' mean residuals (a
+        # dot on the slope of a dust shadow, glare or a bubble's halo, whose centroid the slope pulls).
+        amp = fg / (gxx * gyy)
+        sx = 0.0
+        sy = 0.0
+        for j in range(win):
+            sx += wx[j]
+            sy += wy[j]
+        top = 0.0
+        bot = 0.0
+        lef = 0.0
+        rig = 0.0
+        for j in range(win):
+            top += f[0, j]
+            bot += f[win - 1, j]
+            lef += f[j, 0]
+            rig += f[j, win - 1]
+        dx = (rig - lef - amp * (wx[win - 1] - wx[0]) * sy) / win
+        dy = (bot - top - amp * (wy[win - 1] - wy[0]) * sx) / win
+        grad[i] = max(abs(dx), abs(dy))
         tr = vxx + vyy
         det = vxx * vyy - vxy * vxy
         disc = math.sqrt(max(tr * tr / 4 - det, 0.0))
@@ -269,6 +289,7 @@ def _alloc(n):
         np.zeros(n, dtype=np.int8),
         np.empty(n, dtype=np.float32),
         np.empty(n, dtype=np.float32),
+        np.empty(n, dtype=np.float32),
     )
 
 
@@ -290,13 +311,14 @@ def refine_windows(image, c, win, iterations, prm, consistency, ref, cons):
     misfit, size and flux tests against the frame's medians or ``ref`` = (σ px, flux) when finite.
 
     prm = (weight_sigma (≤ 0: the spot's own width), min_snr, saturation, max_sigma, max_elongation);
-    cons = (max_misfit, size_tolerance, flux_low, flux_high).  Returns uv (N, 2), sigma, flux, peak_snr,
-    elongation (N,) float64, reason (N,) int8 and each window's ring noise σ and Gaussian-fit residual energy
-    (N,) float32.
+    cons = (max_misfit, size_tolerance, flux_low, flux_high, max_gradient).  Returns uv (N, 2), sigma, flux,
+    peak_snr, elongation (N,) float64, reason (N,) int8 and each window's ring noise σ, Gaussian-fit residual
+    energy and background gradient left after the fit (DN: the larger opposite sides' mean difference) (N,)
+    float32.
     """
     n = c.shape[0]
     out = _alloc(n)
-    uv, sig, flux, _, _, reason, noise, resid = out
+    uv, sig, flux, _, _, reason, noise, resid, grad = out
     _measure_into(image, c, np.arange(n), win, iterations, prm, *out)
     again = np.empty(n, dtype=np.int64)
     m = 0
@@ -316,7 +338,7 @@ def refine_windows(image, c, win, iterations, prm, consistency, ref, cons):
         _measure_into(image, c2, slots, win, iterations, prm, *out)
     if not consistency:
         return out
-    max_misfit, size_tol, flux_lo, flux_hi = cons[0], cons[1], cons[2], cons[3]
+    max_misfit, size_tol, flux_lo, flux_hi, max_grad = cons[0], cons[1], cons[2], cons[3], cons[4]
     good = reason == _OK
     n_good = int(good.sum())
     if n_good >= 5:
@@ -326,8 +348,9 @@ def refine_windows(image, c, win, iterations, prm, consistency, ref, cons):
         for i in range(n):
             chi[i] = resid[i] * scale
         chi_ref = max(3.0, max_misfit * _median_of(chi, good, n_good))
+        grad_ref = max_grad * noise_ref * math.sqrt(2.0 / win) if max_grad > 0 else np.inf
         for i in range(n):
-            if good[i] and (chi[i] > chi_ref or noise[i] > max_misfit * noise_ref):
+            if good[i] and (chi[i] > chi_ref or noise[i] > max_misfit * noise_ref or grad[i] > grad_ref):
                 reason[i] = _MISFIT
         good = reason == _OK
         n_good = int(good.sum())
@@ -462,6 +485,13 @@ def verify_nodes(sel, uv, reason, Hpix_inv, Hlat_inv, cols, tol, n, reject):
     Returns node positions (n, 2) (NaN where not verified), the accepted count and the rejected count
     (quality rejections by the lookup table ``reject`` of reason codes, plus failed index checks)."""
     out = np.full((n, 2), np.nan)
+    n_ok, rejected = verify_nodes_into(sel, uv, reason, Hpix_inv, Hlat_inv, cols, tol, reject, out)
+    return out, n_ok, rejected
+
+
+@_jit
+def verify_nodes_into(sel, uv, reason, Hpix_inv, Hlat_inv, cols, tol, reject, out):
+    """:func:`verify_nodes` into ``out`` (n, 2), which the caller has filled with NaN; returns (n_ok, rejected)."""
     n_ok = 0
     rejected = 0
     for j in range(sel.shape[0]):
@@ -486,7 +516,259 @@ def verify_nodes(sel, uv, reason, Hpix_inv, Hlat_inv, cols, tol, n, reject):
             out[node, 1] = v
         else:
             rejected += 1
-    return out, n_ok, rejected
+    return n_ok, rejected
+
+
+@_jit
+def track_camera(image, last_uv, model_uv, w, h, win, iterations, prm, ref, cons, Hpix_inv, Hlat_inv, cols, tol,
+                 reject, out):
+    """A camera's whole tracking step without lens distortion in one call: :func:`track_windows` then
+    :func:`verify_nodes_into` into ``out`` (n, 2) (filled with NaN by the caller).
+
+    Returns (dots accepted, candidates rejected, nodes verified, nodes that had a last position)."""
+    n_prev = 0
+    for i in range(last_uv.shape[0]):
+        if math.isfinite(last_uv[i, 0]):
+            n_prev += 1
+    sel, m = track_windows(image, last_uv, model_uv, w, h, win, iterations, prm, ref, cons)
+    n_ok, rejected = verify_nodes_into(sel, m[0], m[5], Hpix_inv, Hlat_inv, cols, tol, reject, out)
+    n_found = 0
+    for i in range(out.shape[0]):
+        if math.isfinite(out[i, 0]):
+            n_found += 1
+    return n_ok, rejected, n_found, n_prev
+
+
+@_jit
+def finish_pair(uv0, uv1, last0, last1, miss0, miss1, lost_after, P0, P1, max_res, xyz, resid):
+    """End of a tracked pair (:meth:`.reconstruction.Reconstructor.process`), in place: each camera's last
+    positions and missing counts (a node missing for ``lost_after`` frames forgets its last position), then the
+    nodes seen by both cameras triangulated by :func:`triangulate2` (uv = ideal pixels, no distortion) into
+    xyz (n, 3) mm and resid (n,) px, NaN where not seen by both or the residual exceeds ``max_res``.
+
+    Returns (nodes kept, nodes rejected by the residual gate)."""
+    n = uv0.shape[0]
+    both = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        f0 = math.isfinite(uv0[i, 0])
+        f1 = math.isfinite(uv1[i, 0])
+        for k in range(2):
+            uv = uv0 if k == 0 else uv1
+            last = last0 if k == 0 else last1
+            miss = miss0 if k == 0 else miss1
+            if f0 if k == 0 else f1:
+                miss[i] = 0
+                last[i, 0] = uv[i, 0]
+                last[i, 1] = uv[i, 1]
+            else:
+                miss[i] += 1
+                if miss[i] >= lost_after:
+                    last[i, 0] = np.nan
+                    last[i, 1] = np.nan
+        xyz[i, 0] = xyz[i, 1] = xyz[i, 2] = np.nan
+        resid[i] = np.nan
+        if f0 and f1:
+            both[m] = i
+            m += 1
+    U0 = np.empty((m, 2))
+    U1 = np.empty((m, 2))
+    for j in range(m):
+        i = both[j]
+        U0[j, 0] = uv0[i, 0]
+        U0[j, 1] = uv0[i, 1]
+        U1[j, 0] = uv1[i, 0]
+        U1[j, 1] = uv1[i, 1]
+    X, res = triangulate2(P0, P1, U0, U1)
+    kept = 0
+    for j in range(m):
+        if res[j] <= max_res:
+            i = both[j]
+            xyz[i, 0] = X[j, 0]
+            xyz[i, 1] = X[j, 1]
+            xyz[i, 2] = X[j, 2]
+            resid[i] = res[j]
+            kept += 1
+    return kept, m - kept
+
+
+@_jit
+def _loo_quadratic(z, use, r, c, R, full_h, full_var):
+    """Leave-one-out prediction of z[r, c] from the usable nodes within ±R rows and columns by a quadratic in
+    (row, col) offsets (a plane with 5–8 neighbours, as at a grid corner), and its variance factor
+    1 + e0ᵀ(XᵀX)⁻¹e0; NaN with fewer than 5 neighbours.  A node with
+    the whole neighbourhood usable takes the precomputed filter full_h ((2R+1)², its own weight 0)."""
+    rows, cols = z.shape
+    W = 2 * R + 1
+    if R <= r < rows - R and R <= c < cols - R:
+        complete = True
+        for i in range(-R, R + 1):
+            for j in range(-R, R + 1):
+                if (i != 0 or j != 0) and not use[r + i, c + j]:
+                    complete = False
+        if complete:
+            p = 0.0
+            for i in range(-R, R + 1):
+                for j in range(-R, R + 1):
+                    if i != 0 or j != 0:
+                        p += full_h[(i + R) * W + (j + R)] * z[r + i, c + j]
+            return p, full_var
+    A = np.zeros((6, 6))
+    b = np.zeros(6)
+    x = np.empty(6)
+    m = 0
+    for i in range(max(-R, -r), min(R, rows - 1 - r) + 1):
+        for j in range(max(-R, -c), min(R, cols - 1 - c) + 1):
+            if (i == 0 and j == 0) or not use[r + i, c + j]:
+                continue
+            m += 1
+            x[0] = 1.0
+            x[1] = i
+            x[2] = j
+            x[3] = i * i
+            x[4] = i * j
+            x[5] = j * j
+            zz = z[r + i, c + j]
+            for a in range(6):
+                b[a] += x[a] * zz
+                for q in range(6):
+                    A[a, q] += x[a] * x[q]
+    k = 6 if m >= 9 else 3  # a grid corner has 8 neighbours: a plane there
+    if m < 5:
+        return np.nan, np.nan
+    e = _solve6(A, 0, k)
+    if not math.isfinite(e[0]) or e[0] <= 0:
+        return np.nan, np.nan
+    p = 0.0
+    for a in range(k):
+        p += e[a] * b[a]
+    return p, 1.0 + e[0]
+
+
+@_jit
+def _solve6(A, k, n):
+    """(B⁻¹)[:, k] of the leading n × n block B of A (n ≤ 6) by Gaussian elimination with partial pivoting (NaN if
+    singular)."""
+    M = A[:n, :n].copy()
+    y = np.zeros(n)
+    y[k] = 1.0
+    for col in range(n):
+        piv = col
+        for r in range(col + 1, n):
+            if abs(M[r, col]) > abs(M[piv, col]):
+                piv = r
+        if abs(M[piv, col]) < 1e-12:
+            y[:] = np.nan
+            return y
+        if piv != col:
+            for q in range(n):
+                M[col, q], M[piv, q] = M[piv, q], M[col, q]
+            y[col], y[piv] = y[piv], y[col]
+        for r in range(col + 1, n):
+            f = M[r, col] / M[col, col]
+            for q in range(col, n):
+                M[r, q] -= f * M[col, q]
+            y[r] -= f * y[col]
+    for col in range(n - 1, -1, -1):
+        acc = y[col]
+        for q in range(col + 1, n):
+            acc -= M[col, q] * y[q]
+        y[col] = acc / M[col, col]
+    return y
+
+
+@_jit
+def full_neighbourhood_filter(R):
+    """Weights ((2R+1)²,) of the leave-one-out quadratic prediction for a node whose whole neighbourhood is
+    measured (own weight 0), and its variance factor."""
+    W = 2 * R + 1
+    A = np.zeros((6, 6))
+    x = np.empty(6)
+    for i in range(-R, R + 1):
+        for j in range(-R, R + 1):
+            if i == 0 and j == 0:
+                continue
+            x[0] = 1.0
+            x[1] = i
+            x[2] = j
+            x[3] = i * i
+            x[4] = i * j
+            x[5] = j * j
+            for a in range(6):
+                for q in range(6):
+                    A[a, q] += x[a] * x[q]
+    e = _solve6(A, 0, 6)
+    h = np.zeros(W * W)
+    for i in range(-R, R + 1):
+        for j in range(-R, R + 1):
+            if i == 0 and j == 0:
+                continue
+            h[(i + R) * W + (j + R)] = e[0] + e[1] * i + e[2] * j + e[3] * i * i + e[4] * i * j + e[5] * j * j
+    return h, 1.0 + e[0]
+
+
+@_jit
+def neighbour_outliers(z, R, k_sigma, k_grow, floor, full_h, full_var):
+    """Nodes (rows, cols) whose measured z departs from the quadratic surface through their neighbours (±R
+    nodes, leave-one-out) by more than k_sigma robust σ of the frame's standardised departures (and by more than
+    ``floor``, z's units), in two passes (the second without the first's outliers), plus the nodes next to one
+    that depart by more than k_grow σ (a dust shadow or glare biases a few neighbouring dots alike).
+
+    Returns the boolean mask and the robust σ (z's units)."""
+    rows, cols = z.shape
+    ok = np.empty((rows, cols), dtype=np.bool_)
+    for r in range(rows):
+        for c in range(cols):
+            ok[r, c] = math.isfinite(z[r, c])
+    bad = np.zeros((rows, cols), dtype=np.bool_)
+    u = np.full((rows, cols), np.nan)
+    dev = np.full((rows, cols), np.nan)
+    sigma = np.nan
+    for p in range(2):
+        use = ok & ~bad
+        n = 0
+        buf = np.empty(rows * cols)
+        for r in range(rows):
+            for c in range(cols):
+                if not ok[r, c]:
+                    continue
+                if p == 1:  # only where a first-pass outlier was in the neighbourhood
+                    near = False
+                    for i in range(max(-R, -r), min(R, rows - 1 - r) + 1):
+                        for j in range(max(-R, -c), min(R, cols - 1 - c) + 1):
+                            if bad[r + i, c + j] and (i != 0 or j != 0):
+                                near = True
+                    if not near:
+                        continue
+                pred, var = _loo_quadratic(z, use, r, c, R, full_h, full_var)
+                if math.isfinite(pred):
+                    dev[r, c] = z[r, c] - pred
+                    u[r, c] = dev[r, c] / math.sqrt(var)
+                else:
+                    dev[r, c] = np.nan
+                    u[r, c] = np.nan
+        if p == 0:
+            for r in range(rows):
+                for c in range(cols):
+                    if math.isfinite(u[r, c]):
+                        buf[n] = abs(u[r, c])
+                        n += 1
+            if n < 20:
+                return bad, sigma
+            sigma = np.median(buf[:n]) / 0.6745
+        for r in range(rows):
+            for c in range(cols):
+                bad[r, c] = math.isfinite(u[r, c]) and abs(u[r, c]) > k_sigma * sigma and abs(dev[r, c]) > floor
+    grown = bad.copy()
+    for r in range(rows):
+        for c in range(cols):
+            if bad[r, c] or not math.isfinite(u[r, c]) or abs(u[r, c]) <= k_grow * sigma or abs(dev[r, c]) <= floor:
+                continue
+            if (r > 0 and bad[r - 1, c]) or (r < rows - 1 and bad[r + 1, c]) or (c > 0 and bad[r, c - 1]) or (
+                c < cols - 1 and bad[r, c + 1]
+            ):
+                grown[r, c] = True
+    return grown, sigma
 
 
 @_jit
@@ -517,7 +799,7 @@ def warm_up() -> None:
     prm = np.array([0.0, 8.0, 254.0, 3.0, 0.35])
     for dt in (np.uint8, np.uint16):
         img = np.zeros((21, 21), dtype=dt)
-        refine_windows(img, c, 9, 2, prm, True, np.array([np.nan, np.nan]), np.array([1.7, 0.2, 0.4, 2.5]))
+        refine_windows(img, c, 9, 2, prm, True, np.array([np.nan, np.nan]), np.array([1.7, 0.2, 0.4, 2.5, 4.0]))
     P = np.eye(3, 4)
     U = np.ones((1, 2))
     triangulate2(P, P, U, U)
@@ -535,18 +817,30 @@ def warm_up() -> None:
             2,
             prm,
             np.array([np.nan, np.nan]),
-            np.array([1.7, 0.2, 0.4, 2.5]),
+            np.array([1.7, 0.2, 0.4, 2.5, 4.0]),
         )
         verify_nodes(sel, out[0], out[5], np.eye(3), np.eye(3), 50, 0.3, 1, lut)
+        track_camera(np.zeros((21, 21), dtype=dt), c, c, 21, 21, 9, 2, prm, np.array([np.nan, np.nan]),
+                     np.array([1.7, 0.2, 0.4, 2.5, 4.0]), np.eye(3), np.eye(3), 50, 0.3, lut, np.full((1, 2), np.nan))
+    h, v = full_neighbourhood_filter(2)
+    neighbour_outliers(np.zeros((5, 5)), 2, 3.5, 2.5, 0.05, h, v)
+    uv = np.ones((1, 2))
+    finish_pair(uv, uv, uv.copy(), uv.copy(), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), 3,
+                P, P, 1.0, np.empty((1, 3)), np.empty(1))
 
 
 FloatArray = NDArray[np.float64]
 __all__ = [
+    "finish_pair",
+    "full_neighbourhood_filter",
     "later_of_close_pairs",
+    "neighbour_outliers",
     "plane_lattice",
     "refine_windows",
+    "track_camera",
     "track_windows",
     "triangulate2",
     "verify_nodes",
+    "verify_nodes_into",
     "warm_up",
 ]

@@ -53,6 +53,10 @@ class ReconstructionConfig:
             solution.  Off by default: on the default rig it moves points by < 0.001 mm at the noise level
             of the measurement (and by 0.01 mm at 0.5 px noise, measured), for 1.8 ms a pair; turn it on for
             strongly unequal or wide-angle views.
+        max_neighbour_sigma: a point whose Z departs from the quadratic surface through its neighbours (±2 nodes,
+            itself left out) by more than this many robust σ of the frame's departures, and by more than
+            ``neighbour_floor_mm``, is not kept as measured (a dot biased by a dust shadow, a bubble's halo or
+            glare that the detector's own tests let through); 0 = off.
     """
 
     rows: int = 27
@@ -66,6 +70,8 @@ class ReconstructionConfig:
     lost_after_frames: int = 3
     threads: int = 2
     refine_triangulation: bool = False
+    max_neighbour_sigma: float = 3.5
+    neighbour_floor_mm: float = 0.05
 
 
 @dataclass
@@ -75,7 +81,9 @@ class FrameResult:
     xyz (rows, cols, 3) mm world, NaN = not measured; residual_px (rows, cols) RMS reprojection error;
     uv (n_cams, rows, cols, 2) measured pixel positions (NaN where not indexed);
     n_detected (n_cams,) dots accepted by the detector; n_indexed nodes triangulated and kept;
-    n_rejected candidates rejected (quality tests, index conflicts, triangulation residual);
+    n_rejected candidates rejected (quality tests, index conflicts, triangulation residual, neighbour
+    consistency); n_inconsistent of them triangulated but unlike their neighbours (see
+    ``ReconstructionConfig.max_neighbour_sigma``);
     timings seconds per stage.
     """
 
@@ -87,6 +95,7 @@ class FrameResult:
     n_rejected: int
     timings: dict[str, float]
     acquired: bool = False
+    n_inconsistent: int = 0
 
 
 class Reconstructor:
@@ -105,6 +114,8 @@ class Reconstructor:
         # Ideal pixels → still-water plane of each camera, and plane → lattice (set by acquire).
         self._plane_inv = [np.linalg.inv(rig[k].plane_homography(config.z0_mm)) for k in range(2)]
         self._lattice_inv = np.eye(3)
+        self._P = [np.ascontiguousarray(rig[k].P, dtype=np.float64) for k in range(2)]
+        self._loo_filter: tuple[Array, float] | None = None
         #: track with the fused kernels where a camera has no distortion (False: the step-by-step reference path)
         self.compiled_tracking = True
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="camera1") if config.threads > 1 else None
@@ -228,6 +239,97 @@ class Reconstructor:
         )  # fmt: skip
         return out, out, int(n_ok), int(rejected), time.perf_counter() - t_index
 
+    def _drop_inconsistent(self, xyz: Array, resid: Array) -> int:
+        """NaN the points (n, 3) that depart from their neighbours' surface (in place); returns how many."""
+        if self.cfg.max_neighbour_sigma <= 0:
+            return 0
+        from tankside.pipeline.stereo.kernels import full_neighbourhood_filter, neighbour_outliers
+
+        if self._loo_filter is None:
+            h, v = full_neighbourhood_filter(2)
+            self._loo_filter = (np.asarray(h), float(v))
+        z = xyz[:, 2].reshape(self.cfg.rows, self.cfg.cols)
+        bad, _ = neighbour_outliers(
+            np.ascontiguousarray(z), 2, float(self.cfg.max_neighbour_sigma), 2.5, float(self.cfg.neighbour_floor_mm),
+            *self._loo_filter,
+        )  # fmt: skip
+        flat = np.asarray(bad).reshape(-1)
+        xyz[flat] = np.nan
+        resid[flat] = np.nan
+        return int(flat.sum())
+
+    def _fused_pair(self) -> bool:
+        """Whether a tracked pair can take :meth:`_process_fused`: both cameras without lens distortion (ideal
+        pixels = measured), compiled tracking, linear triangulation."""
+        return (
+            self.cfg.tracking
+            and self.compiled_tracking
+            and not self.cfg.refine_triangulation
+            and self.rig[0].dist is None
+            and self.rig[1].dist is None
+        )
+
+    def _process_fused(self, images: Sequence[Image]) -> FrameResult:
+        """A tracked pair in three compiled calls: :func:`.kernels.track_camera` per camera (windows, consistency,
+        index check; camera 1 on the worker thread) and :func:`.kernels.finish_pair` (last positions, missing
+        counts, triangulation, residual gate) — the same arithmetic as the step-by-step path of :meth:`process`.
+        The index check is inside the tracking call, so its time is counted in ``detect`` (``index`` = 0)."""
+        from tankside.pipeline.stereo.detection import _check_image, _detector_arrays
+        from tankside.pipeline.stereo.kernels import finish_pair, track_camera
+
+        cfg = self.cfg
+        det = cfg.detector
+        n = cfg.rows * cfg.cols
+        uv = np.full((2, n, 2), np.nan)
+
+        def camera(k: int) -> tuple[int, int, int, int]:
+            image = images[k]
+            _check_image(image)
+            cam = self.rig[k]
+            w, h = cam.image_size if cam.image_size is not None else (image.shape[1], image.shape[0])
+            prm, ref, cons = _detector_arrays(image, det, self.reference[k])
+            r = track_camera(
+                np.ascontiguousarray(image), self.last_uv[k], self.model_uv[k], int(w), int(h), int(det.window),
+                int(det.iterations), prm, ref, cons, self._plane_inv[k], self._lattice_inv, int(cfg.cols),
+                float(cfg.index_tolerance), _REJECT, uv[k],
+            )  # fmt: skip
+            return int(r[0]), int(r[1]), int(r[2]), int(r[3])
+
+        timings = {"detect": 0.0, "index": 0.0, "triangulate": 0.0, "acquire": 0.0}
+        t1 = time.perf_counter()
+        counts = self._map(camera)
+        timings["detect"] = time.perf_counter() - t1
+        detected = np.array([c[0] for c in counts], dtype=np.int64)
+        rejected = counts[0][1] + counts[1][1]
+        for k, (_, _, found, prev) in enumerate(counts):
+            if prev >= 12 and found < 0.5 * prev:
+                t3 = time.perf_counter()  # lost most dots: re-detect this camera in the whole frame
+                m = detect_dots(images[k], det)
+                uv[k], _, _ = self._index_full(k, m)  # (the tracking's rejections stay counted, as in process)
+                detected[k] = int(m.ok.sum())
+                timings["acquire"] += time.perf_counter() - t3
+        t4 = time.perf_counter()
+        xyz = np.empty((n, 3))
+        resid = np.empty(n)
+        kept, bad = finish_pair(
+            uv[0], uv[1], self.last_uv[0], self.last_uv[1], self.missing[0], self.missing[1],
+            int(cfg.lost_after_frames), self._P[0], self._P[1], float(cfg.max_reprojection_px), xyz, resid,
+        )  # fmt: skip
+        inconsistent = self._drop_inconsistent(xyz, resid)
+        timings["triangulate"] = time.perf_counter() - t4
+        shape = (cfg.rows, cfg.cols)
+        return FrameResult(
+            xyz=xyz.reshape(*shape, 3),
+            residual_px=resid.reshape(shape),
+            uv=uv.reshape(2, *shape, 2),
+            n_detected=detected,
+            n_indexed=int(kept) - inconsistent,
+            n_rejected=int(rejected + bad) + inconsistent,
+            timings=timings,
+            acquired=False,
+            n_inconsistent=inconsistent,
+        )
+
     def process(self, images: Sequence[Image]) -> FrameResult:
         """Reconstruct one frame pair (images[0] = left/camera 0, images[1] = right/camera 1)."""
         if len(images) != 2:
@@ -238,6 +340,8 @@ class Reconstructor:
                 raise PipelineError(
                     f"camera {k} image is {img.shape[1]}x{img.shape[0]} px, calibration says {size[0]}x{size[1]}"
                 )
+        if self.model is not None and self._fused_pair():
+            return self._process_fused(images)
         timings = {"detect": 0.0, "index": 0.0, "triangulate": 0.0, "acquire": 0.0}
         acquired = False
         t0 = time.perf_counter()
@@ -293,6 +397,8 @@ class Reconstructor:
         resid = np.full(n, np.nan)
         xyz[idx[~bad]] = X[~bad]
         resid[idx[~bad]] = res[~bad]
+        inconsistent = self._drop_inconsistent(xyz, resid)
+        rejected += inconsistent
         timings["triangulate"] = time.perf_counter() - t4
         shape = (self.cfg.rows, self.cfg.cols)
         uv = np.stack([u.reshape(*shape, 2) for u in node_uv])
@@ -301,10 +407,11 @@ class Reconstructor:
             residual_px=resid.reshape(shape),
             uv=uv,
             n_detected=detected,
-            n_indexed=int((~bad).sum()),
+            n_indexed=int((~bad).sum()) - inconsistent,
             n_rejected=rejected,
             timings=timings,
             acquired=acquired,
+            n_inconsistent=inconsistent,
         )
 
 

@@ -138,3 +138,24 @@ def test_compiled_detector_equals_the_numpy_reference(scene):
         np.testing.assert_array_equal(new.reason, old.reason)
         assert np.abs(new.uv[new.ok] - old.uv[old.ok]).max() < 1e-3
     assert checked > 1000
+
+
+def test_a_dot_on_a_sloping_background_is_rejected_as_a_misfit():
+    """A dot on the edge of a dust shadow or a bubble's halo: its background slopes across the window and pulls
+    the centroid.  The gradient left after the fitted spot rejects it; the same dots on a flat background pass."""
+    from tankside.pipeline.stereo.detection import MISFIT, DetectorConfig
+
+    rng = np.random.default_rng(4)
+    yy, xx = np.mgrid[0:200, 0:400].astype(np.float64)
+    centres = np.array([[30.0 + 20 * i + 0.3 * (i % 3), 100.0 - 0.2 * (i % 4)] for i in range(18)])
+    spots = sum(150 * np.exp(-((xx - u) ** 2 + (yy - v) ** 2) / (2 * 1.2**2)) for u, v in centres)
+    flat = 30 + spots + rng.normal(0, 3, xx.shape)
+    slope = flat + np.where(xx > 200, 4.0 * (yy - 100), 0.0)  # 4 DN/px across the right half's dots
+    for image, expect_misfit in ((flat, False), (slope, True)):
+        img = np.clip(np.rint(image), 0, 255).astype(np.uint8)
+        m = refine_dots(img, centres, DetectorConfig())
+        right = centres[:, 0] > 200
+        assert (m.reason[~right] == 0).all()
+        assert ((m.reason[right] == MISFIT).all() if expect_misfit else (m.reason[right] == 0).all()), m.reason
+    off = refine_dots(np.clip(np.rint(slope), 0, 255).astype(np.uint8), centres, DetectorConfig(max_gradient=0.0))
+    assert (off.reason[~right] == 0).all() and (off.reason[right] == 0).sum() >= 7  # 0 turns the test off

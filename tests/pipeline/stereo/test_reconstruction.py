@@ -119,6 +119,7 @@ def test_fused_tracking_equals_the_step_by_step_path():
     frames = [r.render(i / 100.0) for i in range(6)]
     recs = [Reconstructor(r.rig, ReconstructionConfig(rows=27, cols=50, threads=1)) for _ in range(2)]
     recs[1].compiled_tracking = False
+    assert recs[0]._fused_pair() and not recs[1]._fused_pair()  # whole pair compiled vs step by step
     try:
         for f in frames:
             a, b = (rec.process(f.images) for rec in recs)
@@ -131,3 +132,41 @@ def test_fused_tracking_equals_the_step_by_step_path():
     finally:
         for rec in recs:
             rec.close()
+
+
+def test_points_unlike_their_neighbours_are_flagged():
+    """neighbour_outliers: a smooth wave with noise keeps every node; single biased nodes and a small cluster
+    biased alike (a dust shadow over two dots) are flagged, at the grid's edge too; NaNs are skipped."""
+    from tankside.pipeline.stereo.kernels import full_neighbourhood_filter, neighbour_outliers
+
+    rng = np.random.default_rng(2)
+    r, c = np.mgrid[0:27, 0:50].astype(np.float64)
+    z = 2.0 * np.sin(2 * np.pi * c / 24 + 0.3 * r) + rng.normal(0, 0.05, r.shape)
+    h, v = full_neighbourhood_filter(2)
+    bad, sigma = neighbour_outliers(z, 2, 3.5, 2.5, 0.05, h, v)
+    assert bad.sum() <= 3 and 0.04 < sigma < 0.07  # pure noise: at most a 3.5 σ tail
+    biased = z.copy()
+    hits = [(10, 20), (0, 7), (26, 30), (15, 0)]  # inside and on three edges
+    cluster = [(5, 30), (5, 31)]
+    for rc in hits:
+        biased[rc] += 0.4
+    for rc in cluster:
+        biased[rc] += 0.3
+    biased[20, 40] = np.nan
+    bad2, _ = neighbour_outliers(biased, 2, 3.5, 2.5, 0.05, h, v)
+    for rc in hits + cluster:
+        assert bad2[rc], rc
+    assert not bad2[20, 40]
+    assert (bad2 & ~bad).sum() <= len(hits) + len(cluster) + 2
+
+
+def test_hardest_scene_keeps_no_biased_point_as_measured():
+    """Issue 19 item 6: dust, bubbles and glare at σ = 3 DN — no measured point more than 0.25 mm off, ≥ 98 %
+    coverage (before the gradient and neighbour tests the worst was 0.82 mm on this scene)."""
+    optics = Optics(spot_mm=0.9, blur_px=0.8, dust=15, bubbles=20, glare=1, noise_dn=3.0)
+    r = renderer(surface=RegularWave(amplitude_mm=2.0, freq_hz=2.5), optics=optics, seed=3)
+    acc, _ = run(r, 12)
+    assert acc.wrong_index == 0 and acc.spurious == 0, acc
+    assert acc.max_abs_z_mm <= 0.25, acc
+    assert acc.coverage >= 0.98, acc
+    assert acc.z_rmse_mm <= 0.06, acc
