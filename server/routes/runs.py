@@ -146,20 +146,32 @@ MAP_FIGURES = ("amplitude", "phase", "xtz", "rao")
 
 @router.get("/runs/{run_id}/maps/{kind}.png", response_class=Response,
             responses={200: {"content": {"image/png": {}}}})
-def run_map_figure(run_id: int, kind: str, _: Principal = Depends(current_user),
+def run_map_figure(run_id: int, kind: str, request: Request, _: Principal = Depends(current_user),
                    a: Archive = Depends(get_archive)) -> Response:
     """One of the run's maps (``kind`` in :data:`MAP_FIGURES`) as a PNG drawn by matplotlib
     (:mod:`tankside.sessions.products.figures`) from ``PRODUCTS.nc``: amplitude (mm) and unwrapped phase contours (rad)
     over the node positions, the XTZ slice η(x, t) along the centre row, and the RAO against the reference run.
-    ``kind`` is checked against the fixed list and the run id is an integer: no path is built from user text."""
+    ``kind`` is checked against the fixed list and the run id is an integer: no path is built from user text.
+    Drawn once per analysis (and reference), then served from the run's ``maps/`` cache
+    (:mod:`tankside.sessions.products.map_cache`) with an ``ETag`` the browser revalidates (304)."""
     import tempfile
 
     import xarray as xr
-    from tankside.sessions.products import figures
+    from tankside.sessions.products import figures, map_cache
 
     if kind not in MAP_FIGURES:
         raise HTTPException(404, f"map {kind!r} is not one of {', '.join(MAP_FIGURES)}")
     r, p = _products(a, run_id)
+    sources = [p]
+    if kind == "rao" and r.reference_run_id:
+        sources.append(a.run_dir(a.get_run(r.reference_run_id)) / rf.PRODUCTS)
+    key = map_cache.map_key(kind, sources)
+    headers = {"ETag": f'"{key}"', "Cache-Control": "private, no-cache"}
+    if request.headers.get("if-none-match") == f'"{key}"':
+        return Response(status_code=304, headers=headers)
+    png = map_cache.cached_map(a.run_dir(r), kind, key)
+    if png is not None:
+        return Response(png, media_type="image/png", headers=headers)
     with NC_LOCK, xr.open_dataset(p) as ds:
         amp, phase = ds["amplitude"].values, ds["phase"].values
         x0, y0, freq = ds["x0"].values, ds["y0"].values, float(ds.attrs.get("freq_hz", 0.0))
@@ -184,7 +196,9 @@ def run_map_figure(run_id: int, kind: str, _: Principal = Depends(current_user),
             rds = xr.Dataset({"rao": (("row", "col"), rao), "x0": (("row", "col"), gx),
                               "y0": (("row", "col"), gy)}, attrs={"freq_hz": freq})
             figures.rao_figure(rds, out)
-        return Response(out.read_bytes(), media_type="image/png", headers={"Cache-Control": "no-store"})
+        png = out.read_bytes()
+    map_cache.store_map(a.run_dir(r), kind, key, png)
+    return Response(png, media_type="image/png", headers=headers)
 
 
 def _axis(v: np.ndarray, axis: int) -> np.ndarray:

@@ -146,7 +146,17 @@ def _rrd(d: Path, s: dict[str, Any], meta: dict[str, Any], tmp: Path, max_frames
         rows, cols = s["z"].shape[1:]
         faces = _faces(rows, cols)
         step = max(1, len(s["t"]) // max_frames)
-        for n in range(0, len(s["t"]), step):
+        shown = np.arange(0, len(s["t"]), step)
+        # Time series in one columnar send each (one call per frame or sample cost ~40 µs of Python apiece).
+        ts = s["t"][shown].astype(np.float64)
+        index = [
+            rr.TimeColumn("frame", sequence=np.rint(ts * fps).astype(np.int64)),
+            rr.TimeColumn("time", duration=ts),
+        ]
+        for name in ("centre", "mean"):
+            values = np.nan_to_num(np.asarray(s[f"eta_{name}"], dtype=np.float64)[shown])
+            rec.send_columns(f"series/elevation/{name}", indexes=index, columns=rr.Scalars.columns(scalars=values))
+        for n in shown:
             t = float(s["t"][n])
             i = round(t * fps)
             rec.set_time("frame", sequence=i)
@@ -156,8 +166,6 @@ def _rrd(d: Path, s: dict[str, Any], meta: dict[str, Any], tmp: Path, max_frames
             keep = faces[ok[faces].all(axis=1)]
             rec.log("world/surface", rr.Mesh3D(vertex_positions=np.nan_to_num(xyz), triangle_indices=keep))
             rec.log("world/points", rr.Points3D(xyz[ok], radii=0.5))
-            rec.log("series/elevation/centre", rr.Scalars(float(np.nan_to_num(s["eta_centre"][n]))))
-            rec.log("series/elevation/mean", rr.Scalars(float(np.nan_to_num(s["eta_mean"][n]))))
             if raw is not None and i % raw.decimate == 0 and i // raw.decimate < raw.shape[0]:
                 for k, img in enumerate(raw.frame(i)):
                     rec.log(f"tank/cam{k}/image", rr.Image(img))
@@ -169,9 +177,10 @@ def _rrd(d: Path, s: dict[str, Any], meta: dict[str, Any], tmp: Path, max_frames
                 else:
                     continue
                 rec.log(f"tank/cam{k}/dots", rr.Points2D(uv[np.isfinite(uv).all(axis=1)], radii=1.5))
-    for k, name in enumerate(s["probe_names"]):
-        for t, v in zip(s["probe_t"], s["probe_mm"][:, k], strict=True):
-            rec.set_time("time", duration=float(t))
-            rec.log(f"series/probe/{name}", rr.Scalars(float(v)))
+    if len(s["probe_names"]) and len(s["probe_t"]):
+        pt = [rr.TimeColumn("time", duration=np.asarray(s["probe_t"], dtype=np.float64))]
+        for k, name in enumerate(s["probe_names"]):
+            values = np.asarray(s["probe_mm"][:, k], dtype=np.float64)
+            rec.send_columns(f"series/probe/{name}", indexes=pt, columns=rr.Scalars.columns(scalars=values))
     rec.flush()
     rec.disconnect()
