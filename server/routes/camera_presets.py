@@ -34,7 +34,7 @@ router = APIRouter(prefix="/api")
 
 class PresetRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    session: str = Field(min_length=1, max_length=128)
+    session: str = Field(min_length=1, max_length=128, pattern=r"^[^/]+$")
 
 
 def _session_presets(a: Archive, name: str) -> dict[str, Any]:
@@ -56,7 +56,7 @@ def save_preset(body: PresetRequest, request: Request, p: Principal = Depends(re
                 live: LiveCameras = Depends(cameras_dep)) -> dict[str, Any]:
     if not live.cameras:
         raise HTTPException(409, "no camera to save a preset from")
-    _session_presets(a, body.session)  # 404 before anything is written
+    a.get_or_create_session(body.session)  # a new session from the Setup page: presets come before any run
     doc = preset_from_settings({n: c.settings().as_dict() for n, c in live.cameras.items()}, p.name)
     save_camera_presets(a, body.session, doc)
     st.db.audit(p.name, "camera.preset.save", target=body.session, client=client_of(request))

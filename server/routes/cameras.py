@@ -229,6 +229,9 @@ def focus_roi(name: str, body: FocusRoiRequest, _: Principal = Depends(current_u
     return {"camera": name, "focus_roi": None if pv.focus_roi is None else list(pv.focus_roi)}
 
 
+SYNC_TOLERANCE_MS = 1.0  # one tick of the LED binary clock
+
+
 @router.get("/cameras/sync")
 def sync_check(_: Principal = Depends(current_user), live: LiveCameras = Depends(cameras_dep)) -> dict[str, Any]:
     """Decode the LED clock in the newest frames of both cameras (same trigger count when triggered)."""
@@ -248,9 +251,13 @@ def sync_check(_: Principal = Depends(current_user), live: LiveCameras = Depends
         except LedClockError as exc:
             raise HTTPException(422, f"{cam.name}: {exc}") from None
     (fa, ra), (fb, rb) = readings
+    offset_ms = 1000 * inter_camera_offset(ra, rb)
+    same = fa.trigger_count is not None and fa.trigger_count == fb.trigger_count
     return {"cameras": [fa.camera, fb.camera], "trigger_counts": [fa.trigger_count, fb.trigger_count],
-            "times_s": [ra.time_s, rb.time_s], "offset_ms": 1000 * inter_camera_offset(ra, rb),
-            "same_trigger": fa.trigger_count is not None and fa.trigger_count == fb.trigger_count,
+            "times_s": [ra.time_s, rb.time_s], "offset_ms": offset_ms,
+            # pass: both frames of one trigger, and their LED clocks within one tick (1 ms) of each other
+            "tolerance_ms": SYNC_TOLERANCE_MS, "passed": bool(same and abs(offset_ms) <= SYNC_TOLERANCE_MS),
+            "same_trigger": same,
             "exposures_us": [fa.settings.exposure_us, fb.settings.exposure_us],
             "note": "" if max(fa.settings.exposure_us, fb.settings.exposure_us) <= 1000 else
             "the LEDs count during the exposure: use exposures ≤ 1000 µs for millisecond resolution"}

@@ -24,12 +24,13 @@ from fastapi import APIRouter, Depends, HTTPException, Path, Request
 from pydantic import BaseModel, Field
 from tankside.pipeline.errors import PipelineError
 from tankside.server.archive_access import find_run, get_archive
+from tankside.server.db import Comment
 from tankside.server.rig_board import Board, BoardUnavailable, get_board
 from tankside.server.routes.control import require_control
 from tankside.server.security.auth import Principal, current_user, require_role
 from tankside.server.security.paths import PathEscape, safe_join
 from tankside.server.station import Station, get_station
-from tankside.sessions.archive.index import Archive, run_record
+from tankside.sessions.archive.index import Archive, run_record, run_subject
 from tankside.sessions.errors import SessionsError
 
 router = APIRouter()  # paths under /api: api_runs includes it under its prefix
@@ -55,6 +56,9 @@ class RecordRequest(BaseModel):
     # simulated cameras: cache still water and one wave period before the run, so rendering (≈6 ms of CPU a
     # pair at 320×240) takes nothing from the station while it records (as `tankside record --prerender`)
     prerender: bool | None = None
+    tags: list[str] = Field(default_factory=list, max_length=20)  # each 1–64 characters, no comma
+    note: str = Field(default="", max_length=2000)  # kept as the run's first comment, by the operator
+    reference_run_id: int | None = Field(default=None, ge=1, le=ID_MAX)  # the run this one's RAO is taken against
 
 
 class NewCampaign(BaseModel):
@@ -103,6 +107,20 @@ def start_record(body: RecordRequest, request: Request, p: Principal = Depends(r
         if planned.state != "planned":
             raise HTTPException(409, f"run {body.run_id} is {planned.state}, not planned")
         session_name = next(n for r, n in a.runs() if r.id == body.run_id)
+    tags = [t.strip() for t in body.tags]
+    bad = next((t for t in tags if not 0 < len(t) <= 64 or "," in t), None)
+    if bad is not None:
+        raise HTTPException(422, f"tag {bad!r} must be 1 to 64 characters without a comma")
+    if body.reference_run_id is not None:
+        if body.run_id is not None:
+            raise HTTPException(422, f"run {body.run_id} is a campaign run: its reference comes from the campaign")
+        try:
+            ref = a.get_run(body.reference_run_id)
+        except SessionsError:
+            raise HTTPException(404, f"reference run {body.reference_run_id} does not exist") from None
+        if ref.state != "complete":
+            raise HTTPException(409, f"reference run {body.reference_run_id} is {ref.state}, not complete: "
+                                     "record the reference again or pick another")
     genicam = any(c.driver == "aravis" for c in st.config.cameras)
     if genicam and body.body:
         raise HTTPException(422, f"a simulated floating body ({body.body}) needs the simulated cameras; this rig's "
@@ -135,9 +153,16 @@ def start_record(body: RecordRequest, request: Request, p: Principal = Depends(r
     except BoardUnavailable as exc:
         raise HTTPException(503, str(exc)) from None
     sess = a.get_or_create_session(session_name)
-    run_id = body.run_id or a.add_run(sess.id, operator=p.name, mode=body.mode).id
+    run_id = body.run_id or a.add_run(sess.id, operator=p.name, mode=body.mode, tags=tags).id
+    if body.run_id is not None and tags:
+        a.update_run(run_id, tags=sorted({*(a.get_run(run_id).tags or []), *tags}))
+    if body.reference_run_id is not None:
+        a.update_run(run_id, reference_run_id=body.reference_run_id)
+    if body.note.strip():
+        with st.db.session() as db_session:
+            db_session.add(Comment(user=p.name, subject=run_subject(run_id), text=body.note.strip()))
     req = SimRunRequest(session_name, plan, settings, spec, operator=p.name, wavemaker=plan is not None,
-                        stop=body.stop, prerender=body.prerender)
+                        stop=body.stop, prerender=body.prerender, tags=tags)
     last = [0.0]
     live = LiveFigures(settings.fps)
 
@@ -305,7 +330,20 @@ class LiveFigures:
             self._surface = {"eta_min_mm": round(float(zs.min()), 3), "eta_max_mm": round(float(zs.max()), 3),
                              "eta_rms_mm": round(float(np.sqrt(np.mean(zs**2))), 3),
                              "eta_centre_mm": None if centre is None else round(centre, 3),
-                             "measured_points": int(ok.sum()), "points": int(z.size), "surfaces": self._surfaces}
+                             "measured_points": int(ok.sum()), "points": int(z.size), "surfaces": self._surfaces,
+                             "eta_grid_mm": self.grid(z)}
+
+    GRID_MAX = (30, 60)  # the live map's rows × cols at most (a 27 × 50 grid goes whole)
+
+    @classmethod
+    def grid(cls, z: Any) -> list[list[float | None]]:
+        """η (rows, cols) mm for the Record page's live map: every k-th node so it fits :data:`GRID_MAX`, 0.01 mm,
+        None where the node was not measured."""
+        z = np.asarray(z, dtype=np.float64)
+        if z.ndim != 2:
+            return []
+        sr, sc = (max(1, math.ceil(n / m)) for n, m in zip(z.shape, cls.GRID_MAX, strict=True))
+        return [[round(float(v), 2) if np.isfinite(v) else None for v in row] for row in z[::sr, ::sc]]
 
     def take(self, ev: dict[str, Any]) -> dict[str, Any]:
         """Fields added to a ``record.progress`` event: ``time_left_s`` (frames still to record / fps),

@@ -15,8 +15,10 @@ def test_save_and_apply_preset(client: TestClient, as_role: Callable[[str], Test
     assert tech.post("/api/cameras/presets/save", json={"session": "S1"}).status_code == 409  # no lease yet
     tech.post("/api/control/take", json={})
     assert sup.post("/api/cameras/presets/save", json={"session": "S1"}).status_code == 403
-    missing = tech.post("/api/cameras/presets/save", json={"session": "nope"})
-    assert missing.status_code == 404 and "no session named 'nope'" in missing.json()["detail"]
+    fresh = tech.post("/api/cameras/presets/save", json={"session": "new-on-setup"})  # a session made here
+    assert fresh.status_code == 200 and fresh.json()["session"] == "new-on-setup", fresh.text
+    assert "new-on-setup" in {x["name"] for x in tech.get("/api/sessions").json()["sessions"]}
+    assert tech.post("/api/cameras/presets/save", json={"session": "a/b"}).status_code == 422
     r = tech.post("/api/cameras/cam0/settings", json={"exposure_us": 2500, "gain_db": 7.5, "pixel_format": "Mono12",
                                                        "focus_mm": 2600})
     assert r.status_code == 200, r.text

@@ -73,6 +73,7 @@ def test_live_preview_follows_exposure_and_sync_check(as_role: Callable[[str], T
         assert time.monotonic() < end, r.text
         time.sleep(0.1)
     assert abs(r.json()["offset_ms"]) <= 1.0
+    assert r.json()["passed"] is True and r.json()["tolerance_ms"] == 1.0  # the page's PASS
 
 
 def test_live_socket_refuses_anonymous(client: TestClient) -> None:
