@@ -13,6 +13,9 @@ Every message is a JSON object with a ``type``:
 * ``alarm_ack`` – ``{"id", "by", "at"}`` once someone acknowledged alarm ``id`` (:meth:`EventHub.ack`);
 * ``heartbeat`` – every :data:`HEARTBEAT_S` seconds, so a page notices a dead link.
 
+Every event's fields are typed once, in :mod:`.event_schema` (the pages are checked against it too); each event
+is checked against it on its way out (:func:`~.event_schema.check_event`).
+
 ``EventHub.publish`` may be called from any thread.
 """
 
@@ -27,6 +30,8 @@ import time
 from collections import deque
 from collections.abc import Callable
 from typing import Any
+
+from tankside.server.live.event_schema import check_event
 
 HEARTBEAT_S = 2.0
 POLL_S = 0.25
@@ -136,6 +141,7 @@ class EventHub:
         return sum(1 for a in self.alarms if a["acked_by"] is None and a.get("level") != "info")
 
     def _fanout(self, event: dict[str, Any]) -> None:
+        check_event(event)
         for q, loop in list(self._queues.items()):
             _deliver(q, loop, event)
 

@@ -7,6 +7,7 @@ import contextlib
 from urllib.parse import urlsplit
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+from tankside.server.live.event_schema import check_event
 from tankside.server.security.auth import SESSION_COOKIE, Principal, lookup_session
 from tankside.server.station import Station
 
@@ -40,17 +41,17 @@ async def events(ws: WebSocket) -> None:
     hub = st.hub
     q = hub.subscribe()
     try:
-        await ws.send_json(
-            {
-                "type": "hello",
-                "user": p.name,
-                "role": p.role,
-                "health": st.registry.health(),
-                "lease": st.lease.snapshot(),
-                "run": hub.run,
-                "alarms": list(hub.alarms),
-            }
-        )
+        hello = {
+            "type": "hello",
+            "user": p.name,
+            "role": p.role,
+            "health": st.registry.health(),
+            "lease": st.lease.snapshot(),
+            "run": hub.run,
+            "alarms": list(hub.alarms),
+        }
+        check_event(hello)  # the schema the pages are checked against (server/live/event_schema.py)
+        await ws.send_json(hello)
         recv = asyncio.create_task(_drain(ws))
         while True:
             get = asyncio.create_task(q.get())

@@ -1,7 +1,8 @@
 """The web shell's pages and assets from ``web/`` (plain HTML, JS and CSS), and the third-party browser
 code they load from the npm install (``/vendor/<package>/…``, e.g. uPlot from ``node_modules/uplot/dist``).
 
-Only the sign-in page and the assets it needs are public; the shell and the vendor files need a session.
+Only the sign-in page, the assets it needs and the favicon are public; the shell and the vendor files need a
+session. The pages are ES modules (``web/lib/``, ``web/pages/``; ``docs/pages.md``).
 ``npm ci`` (``make run`` / ``make test`` do it) installs the vendor files; without them the station still
 starts, logs a warning naming the missing files, and the pages say that plots are unavailable.
 """
@@ -22,11 +23,12 @@ from tankside.server.security.paths import PathEscape, safe_join
 
 log = logging.getLogger(__name__)
 WEB_DIR = Path(__file__).resolve().parents[2] / "web"
-PUBLIC = frozenset({"login.html", "login.js", "style.css", "common.js"})
+# what the sign-in page loads before anyone has signed in
+PUBLIC = frozenset({"login.html", "style.css", "lib/api.js", "pages/login.js", "favicon.ico"})
 # node_modules of the repository (``TANKSIDE_NODE_MODULES`` overrides: an installed package has no repository)
 NODE_MODULES = Path(os.environ.get("TANKSIDE_NODE_MODULES") or WEB_DIR.parent / "node_modules")
 # /vendor/<name>/ → folder under node_modules, and the files the pages load from it
-VENDOR = {"uplot": ("uplot/dist", ("uPlot.iife.min.js", "uPlot.min.css"))}
+VENDOR = {"uplot": ("uplot/dist", ("uPlot.esm.js", "uPlot.min.css"))}  # web/lib/plot.js imports the ES module
 
 
 def missing_vendor_files(node_modules: Path | None = None) -> list[Path]:
@@ -67,6 +69,12 @@ def index(request: Request) -> Response:
 @router.get("/login")
 def login_page() -> Response:
     return _file("login.html")
+
+
+@router.get("/favicon.ico")
+def favicon() -> Response:
+    """The station's icon (browsers ask for it on every page, the sign-in page included)."""
+    return _file("favicon.ico")
 
 
 @router.get("/static/{name:path}")

@@ -17,7 +17,7 @@ from test_browser import SHOTS, running_station, sign_in, take_control, wait_run
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sessions"))
 from rec_helpers import write_plan
 
-TRACES = ("(() => { const u = plotChart(document.getElementById('rv-plot')); return !!u &&"
+TRACES = ("(() => { const u = tankside.plotChart(document.getElementById('rv-plot')); return !!u &&"
           " document.querySelectorAll('#rv-plot .uplot').length === 1 && u.series.length === 5 &&"
           " u.data.slice(1).filter(c => c.filter(v => v !== null).length > 20).length === 4 })()")
 MAPS_LOADED = ("['rv-amp', 'rv-phase', 'rv-xtz'].every(i => { const m = document.getElementById(i);"
@@ -70,7 +70,8 @@ def test_record_find_review_comment(browser: Browser, station: tuple[Any, str]) 
     run_id = int(page.eval("document.querySelector('#runs-table tbody tr').dataset.run"))
     page.click("#runs-table tbody tr")
     page.wait_for(TRACES, what="η + 3 probe traces in a uPlot chart")
-    labels = page.eval("plotChart(document.getElementById('rv-plot')).series.slice(1).map(s => s.label).join()")
+    labels = page.eval("tankside.plotChart(document.getElementById('rv-plot')).series.slice(1).map(s =>"
+                       " s.label).join()")
     assert labels == "η centre node (mm),probe0 (mm),probe1 (mm),probe2 (mm)", labels
     meta = page.eval("document.getElementById('rv-meta').textContent")
     assert '"state": "complete"' in meta and '"frames_recorded": 150' in meta

@@ -89,8 +89,10 @@ def test_record_the_armed_plan_with_live_figures(page: Page, station: tuple[Any,
         time.sleep(1.0)
     assert lefts[1] < lefts[0] <= 4.0, lefts
     page.wait_for("(u => !!u && u.series.length === 4 && u.data[0].length > 20)"
-                  "(plotChart(document.getElementById('rec-probe-plot')))", timeout=30, what="3 live probe traces")
-    labels = page.eval("plotChart(document.getElementById('rec-probe-plot')).series.slice(1).map(s => s.label).join()")
+                  "(tankside.plotChart(document.getElementById('rec-probe-plot')))", timeout=30,
+                  what="3 live probe traces")
+    labels = page.eval("tankside.plotChart(document.getElementById('rec-probe-plot')).series.slice(1)"
+                       ".map(s => s.label).join()")
     assert labels == "probe0 (mm),probe1 (mm),probe2 (mm)", labels
     page.wait_for("document.getElementById('rec-surface').textContent.includes('η centre')", timeout=30,
                   what="live surface figures")
@@ -141,7 +143,7 @@ def test_review_clears_when_a_run_does_not_exist(page: Page) -> None:
     page.eval("document.getElementById('rv-run').value = '1'; performance.clearResourceTimings()")
     page.click("#rv-open")
     page.wait_for("document.getElementById('rv-plot').dataset.run === '1' &&"
-                  " plotChart(document.getElementById('rv-plot')).data[0].length > 10", timeout=30,
+                  " tankside.plotChart(document.getElementById('rv-plot')).data[0].length > 10", timeout=30,
                   what="run 1 plotted")
     page.wait_for("document.querySelectorAll('#rv-downloads a').length === 4", what="downloads")
     page.wait_for("document.getElementById('rv-rao-cap').textContent.includes('no reference run')", timeout=30,
@@ -154,7 +156,7 @@ def test_review_clears_when_a_run_does_not_exist(page: Page) -> None:
     page.eval("document.getElementById('rv-run').value = '987654'")
     page.click("#rv-open")
     page.wait_for("document.getElementById('rv-meta').textContent.includes('987654')", what="not-found message")
-    left = page.eval("({ points: plotChart(document.getElementById('rv-plot')).data[0].length, maps:"
+    left = page.eval("({ points: tankside.plotChart(document.getElementById('rv-plot')).data[0].length, maps:"
                      " ['rv-amp', 'rv-phase', 'rv-xtz', 'rv-rao'].filter(i => !document.getElementById(i).hidden),"
                      " downloads: document.querySelectorAll('#rv-downloads a').length })")
     assert left == {"points": 0, "maps": [], "downloads": 0}, left

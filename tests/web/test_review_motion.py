@@ -91,10 +91,12 @@ def test_click_pairs_track_decay_power(browser: Browser, station: tuple[Any, str
     page.wait_for("document.getElementById('mc-track-status').textContent.startsWith('Tracked 150 frame pairs')",
                   timeout=60, what="tracking finished")
     assert "4 markers, 100.0 % measured" in page.eval("document.getElementById('mc-track-status').textContent")
-    page.wait_for("(() => { const u = plotChart(document.getElementById('mc-plot-z')); return !!u && u.series.length"
-                  " === 5 && u.data.slice(1).every(c => c.filter(v => v !== null).length > 100) })()",
+    page.wait_for("(() => { const u = tankside.plotChart(document.getElementById('mc-plot-z'));"
+                  " return !!u && u.series.length === 5"
+                  " && u.data.slice(1).every(c => c.filter(v => v !== null).length > 100) })()",
                   what="z of 4 markers plotted")
-    n_pitch = page.eval("plotChart(document.getElementById('mc-plot-body')).data[1].filter(v => v !== null).length")
+    n_pitch = page.eval("tankside.plotChart(document.getElementById('mc-plot-body')).data[1]"
+                        ".filter(v => v !== null).length")
     assert n_pitch > 100
     assert page.eval("document.getElementById('mc-start').value") == "0.5"  # the release time, from run.json
     page.eval("document.getElementById('mc-inertia').value = '1.4533';"
@@ -105,7 +107,8 @@ def test_click_pairs_track_decay_power(browser: Browser, station: tuple[Any, str
     zeta = float(re.search(r"ζ \(damping ratio\)([0-9.]+)", text).group(1))  # type: ignore[union-attr]
     assert zeta == pytest.approx(0.06, rel=0.01), text
     assert "critical damping" in text and "N·m·s/rad" in text
-    peaks = page.eval("plotChart(document.getElementById('mc-plot-decay')).data[2].filter(v => v !== null).length")
+    peaks = page.eval("tankside.plotChart(document.getElementById('mc-plot-decay')).data[2]"
+                      ".filter(v => v !== null).length")
     assert peaks >= 6
     page.eval("document.getElementById('mc-window').value = '0.5:5'")
     page.click("#mc-power-run")
@@ -147,7 +150,7 @@ def _record_and_track(page: Page, scene: str, duration: str, fps: str) -> int:
     """Record a float run from the Record page and track it through the API (automatic first-pair match)."""
     take_control(page)
     rid = _record(page, scene, "raw", duration, fps)
-    st = page.eval(f"api('POST', '/api/runs/{rid}/tracks', {{}}).then(r => r.status)")
+    st = page.eval(f"tankside.api('POST', '/api/runs/{rid}/tracks', {{}}).then(r => r.status)")
     assert st == 202, st
     page.wait_for(f"fetch('/api/runs/{rid}/tracks/status').then(r => r.json()).then(s => s.state === 'done')",
                   timeout=60, what="tracked")
@@ -196,10 +199,10 @@ def test_compare_with_a_qtm_6d_export(browser: Browser, station: tuple[Any, str]
     page.click("#mc-compare-run")
     page.wait_for("document.getElementById('mc-compare-status').textContent.includes('against FLOAT pitch')",
                   timeout=30, what="comparison shown")
-    page.wait_for("(() => { const u = plotChart(document.getElementById('mc-plot-cmp'));"
+    page.wait_for("(() => { const u = tankside.plotChart(document.getElementById('mc-plot-cmp'));"
                   " return !!u && u.series.length === 3 && u.data.slice(1).every(c => c.filter(v => v !== null).length"
                   " > 100) })()", what="both traces plotted")
-    diff = page.eval("plotChart(document.getElementById('mc-plot-diff')).data[1].filter(v => v !== null)")
+    diff = page.eval("tankside.plotChart(document.getElementById('mc-plot-diff')).data[1].filter(v => v !== null)")
     assert len(diff) > 100 and max(abs(v) for v in diff) < 0.3  # degrees: S − Q after the offset
     text = page.eval("document.getElementById('mc-compare-result').textContent")
     lag = float(re.search(r"lag \(S behind Q\)(-?[0-9.]+) s", text).group(1))  # type: ignore[union-attr]
@@ -248,7 +251,7 @@ def test_rao_panel(browser: Browser, station: tuple[Any, str]) -> None:
     assert "(from the probe)" in text and "deg/m" in text, text
     value = float(re.search(r"RAO, model([0-9.]+) deg/m", text).group(1))  # type: ignore[union-attr]
     assert value == pytest.approx(2000.0, rel=0.01), text  # SimRigSpec.BODY_RAO_DEG_PER_MM × 1000
-    page.wait_for("(() => { const u = plotChart(document.getElementById('mc-plot-rao'));"
+    page.wait_for("(() => { const u = tankside.plotChart(document.getElementById('mc-plot-rao'));"
                   " return !!u && u.series.length === 3 && u.data.slice(1).every(c => c.filter(v => v !== null).length"
                   " > 50) })()", what="motion and probe plotted")
     page.eval("document.getElementById('mc-rao').scrollIntoView({block: 'center'})")

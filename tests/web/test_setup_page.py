@@ -42,16 +42,16 @@ def test_setup_page_streams_both_cameras_and_applies_exposure(setup_station: tup
         page.click("#control-button")
         page.wait_for("document.getElementById('control-state').textContent === 'Control: technician'")
         for name in ("cam0", "cam1"):
-            page.wait_for(f"(window.tanksideCameras['{name}']||{{}}).frames > 5 && "
+            page.wait_for(f"(window.tankside.cameras['{name}']||{{}}).frames > 5 && "
                           f"document.getElementById('live-{name}').naturalWidth === 1024",
                           timeout=40, what=f"{name} live stream")
-        before = page.eval("window.tanksideCameras['cam0'].meta.mean_dn")
+        before = page.eval("window.tankside.cameras['cam0'].meta.mean_dn")
         page.eval("document.getElementById('cam0-exposure_us').value = '2000'")
         page.click("#apply-cam0")
         page.wait_for("document.getElementById('msg-cam0').textContent === 'applied'", what="applied")
-        page.wait_for("window.tanksideCameras['cam0'].meta.settings.exposure_us === 2000", what="new frames")
+        page.wait_for("window.tankside.cameras['cam0'].meta.settings.exposure_us === 2000", what="new frames")
         time.sleep(0.5)
-        after = page.eval("window.tanksideCameras['cam0'].meta.mean_dn")
+        after = page.eval("window.tankside.cameras['cam0'].meta.mean_dn")
         assert after < 0.6 * before
         assert "exposure 2000 µs" in page.eval("document.getElementById('readback-cam0').textContent")
         assert app.state.station._live_cameras.cameras["cam0"].settings().exposure_us == 2000
@@ -63,19 +63,21 @@ def test_setup_page_streams_both_cameras_and_applies_exposure(setup_station: tup
                             "document.getElementById('msg-cam1').textContent", what="refusal")
         assert "maximum 24 dB" in msg
         assert app.state.station._live_cameras.cameras["cam1"].settings().gain_db == 10
-        fps = [page.eval(f"window.tanksideCameras['{n}'].fps") for n in ("cam0", "cam1")]
+        fps = [page.eval(f"window.tankside.cameras['{n}'].fps") for n in ("cam0", "cam1")]
         assert all(f > 2 for f in fps), fps
         page.wait_for("document.querySelectorAll('#camera-setup .plot .uplot').length === 4", what="uPlot charts")
         for name in ("cam0", "cam1"):  # histogram bars and focus history, updated in place from the live metadata
-            hist = page.eval(f"Array.from(plotChart(document.getElementById('hist-{name}')).data[1])")
-            live = page.eval(f"window.tanksideCameras['{name}'].meta.histogram")
+            hist = page.eval(f"Array.from(tankside.plotChart(document.getElementById('hist-{name}')).data[1])")
+            live = page.eval(f"window.tankside.cameras['{name}'].meta.histogram")
             assert len(hist) == 64 and sum(hist) == sum(live) > 0  # same pixel count in every frame
-            assert page.eval(f"plotChart(document.getElementById('focus-{name}')).data[1].length") > 2
-        chart = page.eval("(window._h = plotChart(document.getElementById('hist-cam0'))) && 1")
-        page.wait_for("(() => { const d = plotChart(document.getElementById('hist-cam0')).data[1];"
-                      " return JSON.stringify(d) !== JSON.stringify(window.tanksideCameras['cam0']._seen ||"
-                      " (window.tanksideCameras['cam0']._seen = d.slice())) })()", timeout=10, what="histogram updates")
-        assert chart == 1 and page.eval("window._h === plotChart(document.getElementById('hist-cam0'))")  # same chart
+            assert page.eval(f"tankside.plotChart(document.getElementById('focus-{name}')).data[1].length") > 2
+        chart = page.eval("(window._h = tankside.plotChart(document.getElementById('hist-cam0'))) && 1")
+        page.wait_for("(() => { const d = tankside.plotChart(document.getElementById('hist-cam0')).data[1];"
+                      " return JSON.stringify(d) !== JSON.stringify(window.tankside.cameras['cam0']._seen ||"
+                      " (window.tankside.cameras['cam0']._seen = d.slice())) })()", timeout=10,
+                      what="histogram updates")
+        assert chart == 1  # the same chart, updated in place:
+        assert page.eval("window._h === tankside.plotChart(document.getElementById('hist-cam0'))")
         page.screenshot(SHOTS / "setup.png")
         page.eval("document.getElementById('hist-cam0').scrollIntoView({block: 'center'})")
         page.screenshot(SHOTS / "setup-plots.png")
@@ -92,15 +94,17 @@ def test_setup_page_presets_threshold_and_focus_roi(setup_station: tuple[Any, st
         if page.eval("document.getElementById('control-state').textContent") != "Control: technician":
             page.click("#control-button")
         page.wait_for("document.getElementById('control-state').textContent === 'Control: technician'")
-        page.wait_for("(window.tanksideCameras['cam0']||{}).frames > 2", timeout=40, what="cam0 stream")
-        assert page.eval("api('POST', '/api/sessions', {name: 'B1'}).then((r) => r.status)") == 201
-        assert page.eval("api('POST', '/api/cameras/cam0/settings', {exposure_us: 2500}).then((r) => r.status)") == 200
+        page.wait_for("(window.tankside.cameras['cam0']||{}).frames > 2", timeout=40, what="cam0 stream")
+        assert page.eval("tankside.api('POST', '/api/sessions', {name: 'B1'}).then((r) => r.status)") == 201
+        assert page.eval("tankside.api('POST', '/api/cameras/cam0/settings', {exposure_us: 2500})"
+                         ".then((r) => r.status)") == 200
         page.eval("document.getElementById('preset-session').value = 'B1'")
         page.click("#preset-save")
         saved = page.wait_for("document.getElementById('preset-result').textContent.startsWith('saved to B1') && "
                               "document.getElementById('preset-result').textContent", what="preset saved")
         assert "cam0: exposure 2500 µs" in saved
-        assert page.eval("api('POST', '/api/cameras/cam0/settings', {exposure_us: 4000}).then((r) => r.status)") == 200
+        assert page.eval("tankside.api('POST', '/api/cameras/cam0/settings', {exposure_us: 4000})"
+                         ".then((r) => r.status)") == 200
         page.click("#preset-apply")
         applied = page.wait_for("document.getElementById('preset-result').textContent.startsWith('cameras accepted') "
                                 "&& document.getElementById('preset-result').textContent", what="preset applied")
@@ -121,8 +125,8 @@ def test_setup_page_presets_threshold_and_focus_roi(setup_station: tuple[Any, st
         page.click("#focusapply-cam0")
         page.wait_for("document.getElementById('focusmsg-cam0').textContent === "
                       "'threshold 200 DN/px · focus ROI 100, 120, 300, 200'", what="ROI set")
-        page.wait_for("JSON.stringify(window.tanksideCameras['cam0'].meta.focus_roi) === '[100,120,300,200]' && "
-                      "window.tanksideCameras['cam0'].meta.peaking_threshold === 200", what="frames with the ROI")
+        page.wait_for("JSON.stringify(window.tankside.cameras['cam0'].meta.focus_roi) === '[100,120,300,200]' && "
+                      "window.tankside.cameras['cam0'].meta.peaking_threshold === 200", what="frames with the ROI")
         page.screenshot(SHOTS / "setup-presets.png")
     finally:
         b.close()

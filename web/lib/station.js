@@ -31,7 +31,7 @@ const linkListeners = [];
 const leaseListeners = [];
 
 export function on(type, fields, handler) {
-  if (!Array.isArray(fields)) throw new TypeError(`on(${type}): give the fields the handler reads as an array`);
+  if (!Array.isArray(fields)) throw new TypeError(`listener of ${type}: give the fields the handler reads as an array`);
   if (!listeners.has(type)) listeners.set(type, []);
   listeners.get(type).push({ fields, handler });
 }

@@ -14,7 +14,7 @@ from tankside.server.app import create_app
 from tankside.server.routes import pages
 from tankside.server.security.accounts import add_user
 
-UPLOT = "/vendor/uplot/uPlot.iife.min.js"
+UPLOT = "/vendor/uplot/uPlot.esm.js"  # imported by web/lib/plot.js
 
 
 def _need_npm_install() -> None:
@@ -31,7 +31,7 @@ def test_vendor_files_need_a_session_and_stay_in_their_folder(client: TestClient
     assert client.get(UPLOT).status_code == 401
     assert client.get("/vendor/uplot/uPlot.min.css").status_code == 401
     assert client.get("/login").status_code == 200  # the sign-in page needs none of them
-    assert client.get("/static/login.js").status_code == 200
+    assert client.get("/static/pages/login.js").status_code == 200
     login(client, "technician")
     r = client.get(UPLOT)
     assert r.status_code == 200 and "javascript" in r.headers["content-type"]
@@ -42,8 +42,9 @@ def test_vendor_files_need_a_session_and_stay_in_their_folder(client: TestClient
     assert client.get("/vendor/uplot/..%2F..%2Fpackage.json").status_code == 404
     assert client.get("/vendor/uplot/nothing.js").status_code == 404
     assert client.get("/vendor/left-pad/index.js").status_code == 404
-    page = client.get("/")
-    assert UPLOT in page.text and "/vendor/uplot/uPlot.min.css" in page.text
+    page = client.get("/")  # uPlot is preloaded by the shell and imported by lib/plot.js
+    assert f'<link rel="modulepreload" href="{UPLOT}">' in page.text and "/vendor/uplot/uPlot.min.css" in page.text
+    assert f'import("{UPLOT}")' in client.get("/static/lib/plot.js").text
 
 
 def test_missing_vendor_files_are_logged_and_named(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
@@ -53,7 +54,7 @@ def test_missing_vendor_files_are_logged_and_named(tmp_path: Path, monkeypatch: 
     add_user(app.state.station.db, "technician", "technician", PASSWORD)
     with caplog.at_level(logging.WARNING, logger="tankside.server.routes.pages"), TestClient(app) as c:
         warned = [r.getMessage() for r in caplog.records if r.name == "tankside.server.routes.pages"]
-        assert len(warned) == 1 and "npm ci" in warned[0] and "uPlot.iife.min.js" in warned[0]
+        assert len(warned) == 1 and "npm ci" in warned[0] and "uPlot.esm.js" in warned[0]
         login(c, "technician")
         r = c.get(UPLOT)
         assert r.status_code == 404 and "npm ci" in r.json()["detail"]

@@ -56,7 +56,9 @@ def test_every_other_route_needs_a_session(client: TestClient) -> None:
     assert client.get("/", follow_redirects=False).status_code == 303
     assert client.get("/static/app.js").status_code == 401
     assert client.get("/viser/").status_code == 401
-    assert client.get("/static/login.js").status_code in (200, 404)  # public asset of the login page
+    for public in ("/static/pages/login.js", "/static/lib/api.js", "/static/style.css", "/favicon.ico"):
+        assert client.get(public).status_code == 200, public  # what the sign-in page loads
+    assert client.get("/static/pages/shell.js").status_code == 401
 
 
 def test_login_sets_httponly_samesite_cookie_and_me_works(client: TestClient) -> None:

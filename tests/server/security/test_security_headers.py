@@ -32,7 +32,7 @@ def test_every_answer_carries_the_security_headers(tmp_path: Path) -> None:
             "/login": anon.get(f"{live.base}/login"),
             "/api/health": anon.get(f"{live.base}/api/health"),
             "/api/me (401)": anon.get(f"{live.base}/api/me"),
-            "/static/login.js": anon.get(f"{live.base}/static/login.js"),
+            "/static/pages/login.js": anon.get(f"{live.base}/static/pages/login.js"),
             "/nowhere (404)": anon.get(f"{live.base}/nowhere"),
         }
         assert answers["/"].status_code == 303 and answers["/api/me (401)"].status_code == 401
