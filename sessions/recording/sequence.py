@@ -164,7 +164,7 @@ class Recorder:
                 try:
                     images = first if i == 0 and not triggered else src.frame(i)
                 except RecordingError as exc:
-                    self._fail(f"camera lost at frame {i}: {exc}")
+                    self._fail(self.interlock() or f"camera lost at frame {i}: {exc}")  # an e-stop halts cameras too
                     break
                 self.max_lag_s = max(self.max_lag_s, time.monotonic() - self._t0 - i / s.fps)
                 if images is None:  # a camera lost this trigger's frame: nothing to store, counted and named
