@@ -68,6 +68,26 @@ class Preview:
     idle: bool = False  # True while the preview does no work (nobody watching)
 
     listeners: set[tuple[asyncio.AbstractEventLoop, asyncio.Event]] = field(default_factory=set)
+    # peaking per viewer: how many live sockets want the overlay (True) or the plain image (False); each frame
+    # is encoded in the variants someone watches (``jpeg`` is the one ``peaking`` says, for readers of latest())
+    watching: dict[bool, int] = field(default_factory=lambda: {True: 0, False: 0})
+    jpegs: dict[bool, bytes] = field(default_factory=dict)
+
+    def watch(self, peaking: bool, delta: int) -> None:
+        """A live socket starts (+1) or stops (−1) watching the ``peaking`` variant."""
+        with self.cond:
+            self.watching[peaking] = max(0, self.watching[peaking] + delta)
+
+    def variants(self) -> tuple[bool, ...]:
+        """The variants to encode: those watched, else the default one."""
+        with self.cond:
+            watched = tuple(v for v in (True, False) if self.watching[v] > 0)
+        return watched or (self.peaking,)
+
+    def jpeg_for(self, peaking: bool) -> bytes:
+        """The newest frame as one viewer asked for it (the other variant until its first encode)."""
+        with self.cond:
+            return self.jpegs.get(peaking) or self.jpeg
 
     def want(self) -> None:
         """Somebody needs frames: keep (or get) the preview working."""
@@ -256,12 +276,16 @@ class LiveCameras:
                 roi_error = str(exc)
                 fm = focus_metric(small, downsample=2)
         p.history.add(f.timestamp_s, fm)
-        bgr = peaking_overlay(small, p.peaking_threshold) if p.peaking else to_display8(small)
+        images = {v: peaking_overlay(small, p.peaking_threshold) if v else to_display8(small) for v in p.variants()}
         if not last_chance and (newer := p.camera.grab(0.0)) is not None:
             return newer
-        ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
-        if not ok:
-            return None
+        jpegs: dict[bool, bytes] = {}
+        for v, img8 in images.items():
+            ok, enc = cv2.imencode(".jpg", img8, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+            if not ok:
+                return None
+            jpegs[v] = enc.tobytes()
+        bgr = next(iter(images.values()))
         s = f.settings
         advice = suggest_exposure(img[::4, ::4], s.exposure_us, min_us=20.0, max_us=1e6)
         meta = {
@@ -278,7 +302,8 @@ class LiveCameras:
         }
         with p.cond:
             p.seq += 1
-            p.jpeg, p.meta, p.last = buf.tobytes(), meta, f
+            p.jpegs = jpegs
+            p.jpeg, p.meta, p.last = jpegs.get(p.peaking) or next(iter(jpegs.values())), meta, f
             p._notify()
         return None
 

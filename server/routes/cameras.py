@@ -4,7 +4,8 @@
 * ``POST /api/cameras/{name}/settings`` — change exposure_us / gain_db / frame_rate_hz / focus_mm /
   … (technician holding the control lease); out of bounds → 400 naming the bound, nothing changes;
   answers with the settings **read back from the camera**.
-* ``POST /api/cameras/{name}/peaking`` — ``{"on": bool, "threshold": DN/px}`` (any signed-in user); threshold
+* ``POST /api/cameras/{name}/peaking`` — ``{"on": bool, "threshold": DN/px}`` (any signed-in user: the default for
+  live sockets that do not say; each socket's ``?peaking=1|0`` is its viewer's own); threshold
   in (0, 4·√2·full scale] (1442 DN/px for Mono8, 23166 for Mono12), else 400 naming value and limit.
 * ``POST /api/cameras/{name}/focus`` — ``{"roi": [x, y, w, h] | null}`` px of the camera's image (≥ 16 px a
   side, inside the image, else 400 naming value and limit): where the focus metric is computed.
@@ -274,18 +275,24 @@ async def live_preview(ws: WebSocket, name: str) -> None:
     if p is None:
         await ws.close(POLICY_VIOLATION, f"no camera {name}")
         return
+    # peaking is this viewer's (``?peaking=1|0``; the camera's default without it): a supervisor who unticks it
+    # does not take it off the technician's stream
+    asked = ws.query_params.get("peaking")
+    mine = p.peaking if asked is None else asked.lower() in ("1", "true", "on")
     await ws.accept()
+    p.watch(mine, +1)
     seq = 0
     try:
         while True:
-            new_seq, jpeg, meta = await p.next_frame(seq, 1.0)
+            new_seq, _jpeg, meta = await p.next_frame(seq, 1.0)
             if new_seq == seq:
                 continue
             seq = new_seq
-            await ws.send_json(meta)
-            await ws.send_bytes(jpeg)
+            await ws.send_json({**meta, "peaking": mine})
+            await ws.send_bytes(p.jpeg_for(mine))
     except (WebSocketDisconnect, RuntimeError):
         pass
     finally:
+        p.watch(mine, -1)
         with contextlib.suppress(Exception):
             await ws.close()

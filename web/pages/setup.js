@@ -76,7 +76,8 @@ function panel(c) {
   root.append(applied);
   const peak = el("label", {}, " Focus peaking");
   const box = el("input", { type: "checkbox", id: `peaking-${c.name}`, checked: c.peaking });
-  box.addEventListener("change", () => api("POST", `/api/cameras/${c.name}/peaking`, { on: box.checked }));
+  // peaking is this browser's own: the stream is reopened asking for it (nobody else's view changes)
+  box.addEventListener("change", () => { const k = cams[c.name]; if (k && k.ws) { k.ws.onclose = null; k.ws.close(); } stream(c.name); });
   peak.prepend(box); root.append(peak);
   root.append(focusControls(c));
   const hist = el("div", { className: "plot small", id: `hist-${c.name}`, title: "histogram" });
@@ -112,7 +113,7 @@ function focusControls(c) {
   const report = (r, ok) => { msg.textContent = r.ok ? ok : (r.data && r.data.detail) || `refused (${r.status})`; msg.className = r.ok ? "msg" : "msg alarm-error"; return r.ok; };
   form.addEventListener("submit", async (ev) => {
     ev.preventDefault();
-    const t = await api("POST", `/api/cameras/${c.name}/peaking`, { on: document.getElementById(`peaking-${c.name}`).checked, threshold: Number(thr.value) });
+    const t = await api("POST", `/api/cameras/${c.name}/peaking`, { on: c.peaking, threshold: Number(thr.value) });  // threshold only: the default on/off stays
     if (!report(t, "")) return;
     const r = await api("POST", `/api/cameras/${c.name}/focus`, { roi: boxes.map((b) => Number(b.value)) });
     report(r, r.ok ? `threshold ${t.data.threshold} DN/px · focus ROI ${r.data.focus_roi.join(", ")}` : "");
@@ -189,7 +190,9 @@ function dragRoi(name) {
 
 function stream(name) {
   const c = cams[name];
-  const ws = new WebSocket(wsUrl(`/api/cameras/${name}/live`));
+  const box = document.getElementById(`peaking-${name}`);
+  const ws = new WebSocket(wsUrl(`/api/cameras/${name}/live?peaking=${box && !box.checked ? 0 : 1}`));
+  c.ws = ws;
   ws.binaryType = "blob";
   let pending = null;
   ws.onmessage = (m) => {
@@ -219,6 +222,7 @@ function stream(name) {
     if (meta.settings.exposure_us !== c.settings.exposure_us || meta.settings.gain_db !== c.settings.gain_db) showSettings(name, meta.settings);
   };
   ws.onclose = () => {  // the figures shown are no longer current: say so until frames come again
+    if (c.ws !== ws) return;  // replaced (peaking toggled): the new socket carries on
     c.stats.textContent = "no preview from the station — reconnecting…";
     c.times = [];
     setTimeout(() => stream(name), 1000);
