@@ -128,6 +128,7 @@ class TriggeredCameraSource:
 
     FIRST_FRAME_S = 3.0  # the first pair: the cameras' first frame after AcquisitionStart, the train's start
     NEXT_FRAME_S = 2.0  # a camera silent this long after that has stopped delivering
+    PREVIEW_S = 5.0  # a good free-running frame before the run (a lossy link may lose many)
 
     def __init__(self, cameras: list[Any], link: Any, rig: StereoRig, trigger_sources: dict[str, str],
                  pulse_width_us: int = 1000, owned: bool = True, on_close: Any = None) -> None:
@@ -188,14 +189,15 @@ class TriggeredCameraSource:
             try:
                 c.configure(trigger_mode="off")
                 c.start()
-                f = c.grab(2.0)
+                f = c.grab(self.PREVIEW_S)
             except DriverError as exc:
                 raise CameraLost(f"camera {c.name}: no preview frame: {exc}") from None
             finally:
                 c.stop_acquisition()
                 c.configure(trigger_mode=armed.trigger_mode, trigger_source=armed.trigger_source)
             if f is None:
-                raise CameraLost(f"camera {c.name} delivered no frame within 2 s ({c.statistics().as_dict()})")
+                raise CameraLost(f"camera {c.name} delivered no good frame within {self.PREVIEW_S:g} s "
+                                 f"({c.statistics().as_dict()})")
             out.append(f.image)
         return out
 
