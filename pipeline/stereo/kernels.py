@@ -593,46 +593,69 @@ def finish_pair(uv0, uv1, last0, last1, miss0, miss1, lost_after, P0, P1, max_re
 
 
 @_jit
-def _loo_quadratic(z, use, r, c, R, full_h, full_var):
+def _edge_class(r, n, R):
+    """Where node r of n sits against the grid's edges: 0…R−1 (that far from the first edge), R (±R nodes on both
+    sides), R+1…2R (2R − q from the last edge); −1 when the grid is too small for the classes to be distinct."""
+    if n < 2 * R + 1:
+        return -1
+    if r < R:
+        return r
+    if r > n - 1 - R:
+        return 2 * R - (n - 1 - r)
+    return R
+
+
+@_jit
+def _loo_quadratic(z, use, r, c, R, filters, variances):
     """Leave-one-out prediction of z[r, c] from the usable nodes within ±R rows and columns by a quadratic in
     (row, col) offsets (a plane with 5–8 neighbours, as at a grid corner), and its variance factor
-    1 + e0ᵀ(XᵀX)⁻¹e0; NaN with fewer than 5 neighbours.  A node with
-    the whole neighbourhood usable takes the precomputed filter full_h ((2R+1)², its own weight 0)."""
+    1 + e0ᵀ(XᵀX)⁻¹e0; NaN with fewer than 5 neighbours.  A node whose whole (edge-clipped) neighbourhood is usable
+    takes the precomputed filter of its edge class (see :func:`full_neighbourhood_filter`)."""
     rows, cols = z.shape
     W = 2 * R + 1
-    if R <= r < rows - R and R <= c < cols - R:
+    i0, i1 = max(-R, -r), min(R, rows - 1 - r)
+    j0, j1 = max(-R, -c), min(R, cols - 1 - c)
+    qa = _edge_class(r, rows, R)
+    qb = _edge_class(c, cols, R)
+    if qa >= 0 and qb >= 0:
         complete = True
-        for i in range(-R, R + 1):
-            for j in range(-R, R + 1):
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
                 if (i != 0 or j != 0) and not use[r + i, c + j]:
                     complete = False
         if complete:
+            q = qa * W + qb
             p = 0.0
-            for i in range(-R, R + 1):
-                for j in range(-R, R + 1):
+            for i in range(i0, i1 + 1):
+                for j in range(j0, j1 + 1):
                     if i != 0 or j != 0:
-                        p += full_h[(i + R) * W + (j + R)] * z[r + i, c + j]
-            return p, full_var
+                        p += filters[q, (i + R) * W + (j + R)] * z[r + i, c + j]
+            return p, variances[q]
     A = np.zeros((6, 6))
     b = np.zeros(6)
-    x = np.empty(6)
     m = 0
-    for i in range(max(-R, -r), min(R, rows - 1 - r) + 1):
-        for j in range(max(-R, -c), min(R, cols - 1 - c) + 1):
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
             if (i == 0 and j == 0) or not use[r + i, c + j]:
                 continue
             m += 1
-            x[0] = 1.0
-            x[1] = i
-            x[2] = j
-            x[3] = i * i
-            x[4] = i * j
-            x[5] = j * j
-            zz = z[r + i, c + j]
-            for a in range(6):
-                b[a] += x[a] * zz
-                for q in range(6):
-                    A[a, q] += x[a] * x[q]
+            _accumulate(A, b, i, j, z[r + i, c + j])
+    return _predict(A, b, m)
+
+
+@_jit
+def _accumulate(A, b, i, j, zz):
+    x0, x1, x2, x3, x4, x5 = 1.0, float(i), float(j), float(i * i), float(i * j), float(j * j)
+    xs = (x0, x1, x2, x3, x4, x5)
+    for a in range(6):
+        b[a] += xs[a] * zz
+        for q in range(6):
+            A[a, q] += xs[a] * xs[q]
+
+
+@_jit
+def _predict(A, b, m):
+    """(prediction at offset 0, variance factor) of the fit whose normal equations A, b hold m points."""
     k = 6 if m >= 9 else 3  # a grid corner has 8 neighbours: a plane there
     if m < 5:
         return np.nan, np.nan
@@ -679,36 +702,70 @@ def _solve6(A, k, n):
 
 @_jit
 def full_neighbourhood_filter(R):
-    """Weights ((2R+1)²,) of the leave-one-out quadratic prediction for a node whose whole neighbourhood is
-    measured (own weight 0), and its variance factor."""
+    """The leave-one-out predictions of :func:`_loo_quadratic` for a node whose whole neighbourhood is usable, as
+    filters: weights ((2R+1)², (2R+1)²) per edge class pair qa·(2R+1) + qb (see :func:`_edge_class`), own weight 0,
+    and their variance factors ((2R+1)²,)."""
     W = 2 * R + 1
-    A = np.zeros((6, 6))
-    x = np.empty(6)
-    for i in range(-R, R + 1):
-        for j in range(-R, R + 1):
-            if i == 0 and j == 0:
-                continue
-            x[0] = 1.0
-            x[1] = i
-            x[2] = j
-            x[3] = i * i
-            x[4] = i * j
-            x[5] = j * j
-            for a in range(6):
-                for q in range(6):
-                    A[a, q] += x[a] * x[q]
-    e = _solve6(A, 0, 6)
-    h = np.zeros(W * W)
-    for i in range(-R, R + 1):
-        for j in range(-R, R + 1):
-            if i == 0 and j == 0:
-                continue
-            h[(i + R) * W + (j + R)] = e[0] + e[1] * i + e[2] * j + e[3] * i * i + e[4] * i * j + e[5] * j * j
-    return h, 1.0 + e[0]
+    filters = np.zeros((W * W, W * W))
+    variances = np.zeros(W * W)
+    for qa in range(W):
+        for qb in range(W):
+            i0, i1 = -min(R, qa), min(R, 2 * R - qa)
+            j0, j1 = -min(R, qb), min(R, 2 * R - qb)
+            A = np.zeros((6, 6))
+            b = np.zeros(6)
+            m = 0
+            for i in range(i0, i1 + 1):
+                for j in range(j0, j1 + 1):
+                    if i != 0 or j != 0:
+                        m += 1
+                        _accumulate(A, b, i, j, 0.0)
+            k = 6 if m >= 9 else 3
+            e = _solve6(A, 0, k)
+            q = qa * W + qb
+            variances[q] = 1.0 + e[0]
+            for i in range(i0, i1 + 1):
+                for j in range(j0, j1 + 1):
+                    if i != 0 or j != 0:
+                        x = (1.0, float(i), float(j), float(i * i), float(i * j), float(j * j))
+                        h = 0.0
+                        for a in range(k):
+                            h += e[a] * x[a]
+                        filters[q, (i + R) * W + (j + R)] = h
+    return filters, variances
 
 
 @_jit
-def neighbour_outliers(z, R, k_sigma, k_grow, floor, full_h, full_var):
+def _interior_predictions(z, use, R, filters):
+    """The interior filter (edge classes R, R) applied to every node ±R inside the grid as one convolution over
+    the usable nodes (column loops innermost: vectorised), and each such node's count of unusable neighbours."""
+    rows, cols = z.shape
+    W = 2 * R + 1
+    q = R * W + R
+    acc = np.zeros((rows, cols))
+    cnt = np.zeros((rows, cols), dtype=np.int64)
+    zu = np.zeros((rows, cols))
+    miss = np.zeros((rows, cols), dtype=np.int64)
+    for r in range(rows):
+        for c in range(cols):
+            if use[r, c]:
+                zu[r, c] = z[r, c]
+            else:
+                miss[r, c] = 1
+    for r in range(R, rows - R):
+        for i in range(-R, R + 1):
+            for j in range(-R, R + 1):
+                if i == 0 and j == 0:
+                    continue
+                wgt = filters[q, (i + R) * W + (j + R)]
+                for c in range(R, cols - R):
+                    acc[r, c] += wgt * zu[r + i, c + j]
+                    cnt[r, c] += miss[r + i, c + j]
+    return acc, cnt
+
+
+@_jit
+def neighbour_outliers(z, R, k_sigma, k_grow, floor, filters, variances):
     """Nodes (rows, cols) whose measured z departs from the quadratic surface through their neighbours (±R
     nodes, leave-one-out) by more than k_sigma robust σ of the frame's standardised departures (and by more than
     ``floor``, z's units), in two passes (the second without the first's outliers), plus the nodes next to one
@@ -725,7 +782,11 @@ def neighbour_outliers(z, R, k_sigma, k_grow, floor, full_h, full_var):
     dev = np.full((rows, cols), np.nan)
     sigma = np.nan
     for p in range(2):
+        if p == 1 and not bad.any():
+            break
         use = ok & ~bad
+        acc, cnt = _interior_predictions(z, use, R, filters)
+        v_in = variances[R * (2 * R + 1) + R]
         n = 0
         buf = np.empty(rows * cols)
         for r in range(rows):
@@ -740,7 +801,10 @@ def neighbour_outliers(z, R, k_sigma, k_grow, floor, full_h, full_var):
                                 near = True
                     if not near:
                         continue
-                pred, var = _loo_quadratic(z, use, r, c, R, full_h, full_var)
+                if R <= r < rows - R and R <= c < cols - R and cnt[r, c] == 0:
+                    pred, var = acc[r, c], v_in
+                else:
+                    pred, var = _loo_quadratic(z, use, r, c, R, filters, variances)
                 if math.isfinite(pred):
                     dev[r, c] = z[r, c] - pred
                     u[r, c] = dev[r, c] / math.sqrt(var)

@@ -115,7 +115,7 @@ class Reconstructor:
         self._plane_inv = [np.linalg.inv(rig[k].plane_homography(config.z0_mm)) for k in range(2)]
         self._lattice_inv = np.eye(3)
         self._P = [np.ascontiguousarray(rig[k].P, dtype=np.float64) for k in range(2)]
-        self._loo_filter: tuple[Array, float] | None = None
+        self._loo_filter: tuple[Array, Array] | None = None
         #: track with the fused kernels where a camera has no distortion (False: the step-by-step reference path)
         self.compiled_tracking = True
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="camera1") if config.threads > 1 else None
@@ -247,7 +247,7 @@ class Reconstructor:
 
         if self._loo_filter is None:
             h, v = full_neighbourhood_filter(2)
-            self._loo_filter = (np.asarray(h), float(v))
+            self._loo_filter = (np.asarray(h), np.asarray(v))
         z = xyz[:, 2].reshape(self.cfg.rows, self.cfg.cols)
         bad, _ = neighbour_outliers(
             np.ascontiguousarray(z), 2, float(self.cfg.max_neighbour_sigma), 2.5, float(self.cfg.neighbour_floor_mm),
