@@ -170,3 +170,28 @@ def test_hardest_scene_keeps_no_biased_point_as_measured():
     assert acc.max_abs_z_mm <= 0.25, acc
     assert acc.coverage >= 0.98, acc
     assert acc.z_rmse_mm <= 0.06, acc
+
+
+def test_neighbour_filters_equal_the_node_by_node_fit():
+    """The precomputed edge-class filters (and the interior convolution) give the same leave-one-out prediction
+    and variance as solving each node's normal equations."""
+    from tankside.pipeline.stereo import kernels as k
+
+    rng = np.random.default_rng(7)
+    z = rng.normal(size=(9, 12))
+    use = np.ones(z.shape, dtype=bool)
+    filters, variances = k.full_neighbourhood_filter(2)
+    acc, cnt = k._interior_predictions(z, use, 2, filters)
+    for r in range(9):
+        for c in range(12):
+            A, b, m = np.zeros((6, 6)), np.zeros(6), 0
+            for i in range(max(-2, -r), min(2, 8 - r) + 1):
+                for j in range(max(-2, -c), min(2, 11 - c) + 1):
+                    if i or j:
+                        m += 1
+                        k._accumulate(A, b, i, j, z[r + i, c + j])
+            want = k._predict(A, b, m)
+            got = k._loo_quadratic(z, use, r, c, 2, filters, variances)
+            assert abs(got[0] - want[0]) < 1e-12 and abs(got[1] - want[1]) < 1e-12, (r, c)
+            if 2 <= r < 7 and 2 <= c < 10:
+                assert cnt[r, c] == 0 and abs(acc[r, c] - want[0]) < 1e-12
