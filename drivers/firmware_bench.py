@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import json
 import re
-import struct
 import subprocess
 from dataclasses import asdict, dataclass
 from pathlib import Path

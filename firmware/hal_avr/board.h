@@ -27,14 +27,15 @@ constexpr uint8_t kDirBit = PA1;     // D23, high = positive direction
 constexpr uint8_t kEnableBit = PA2;  // D24, LOW = driver enabled (ENA active low)
 constexpr uint8_t kStepHighUs = 3;   // step pulse width (DM542 needs 2.5 µs, DRV8825 1.9 µs)
 // The fastest schedule this port plays with every step within 10 µs of its planned time, measured under
-// simavr with protocol traffic during the run (drivers/firmware_bench.py; /tmp notes firmware3):
-// plain segments 55.6 kHz; ramp segments (the fitted cubic plans of real waves) 33.9 kHz: 6 Hz at 1.8 mm
-// played within 1.1 µs, 1.9 mm (35.8 kHz) fell behind.  The ceiling applies to every segment, so it is
-// the ramp figure: 33 kHz (66 mm/s at 500 steps/mm; the first port managed 15 kHz).  BOARD_MAX_STEP_RATE_HZ.
+// simavr (drivers/firmware_bench.py, `tankside firmware bench --board mega2560`): plain segments 55.6 kHz with
+// heartbeats and an APPEND checked mid-run; ramp segments (fitted cubic wave plans) 50 kHz when queued before
+// START (6 Hz at 2.65 mm = 100 mm/s: worst 2.1 µs) but 37.7 kHz while 18-segment APPENDs stream in during the
+// fastest part (6 Hz at 2.0 mm: worst 4.8 µs; 2.3 mm = 43 kHz fell 1.5 ms behind).  The ceiling holds for every
+// case: 37 kHz (74 mm/s at 500 steps/mm; the first port managed 15 kHz).  BOARD_MAX_STEP_RATE_HZ.
 #ifdef RIG_BOARD_MAX_STEP_RATE_HZ
 constexpr uint32_t kMaxStepRateHz = RIG_BOARD_MAX_STEP_RATE_HZ;  // the bench image (hal_avr/Makefile)
 #else
-constexpr uint32_t kMaxStepRateHz = 33000;
+constexpr uint32_t kMaxStepRateHz = 37000;
 #endif
 
 // Inputs on port E with pull-ups.  E-stop: normally-closed contact to GND on D2 (INT4); the input

@@ -289,42 +289,19 @@ uint64_t Executor::next_due() const {
   return next_due_ > StepRing::kLeadUs ? next_due_ - StepRing::kLeadUs : 0;
 }
 
-// The hot loop of the fast step path: per step one ring entry and the next time (plain: + the interval;
-// ramp: the three fixed-point additions), in 32 bits (times modulo 2^32 µs within one call).  The travel
-// limit and the ring's room bound the loop count once, before it.
-void Executor::fill_ring(uint64_t now_us) {
-  StepRing& r = *ring_;
-  const uint32_t horizon = uint32_t(now_us) + StepRing::kLeadUs;
-  const uint32_t t0 = uint32_t(next_due_);
-  const bool up = cur_positive_;
-  const uint16_t dir = up ? 1u : 0u;
-  const uint32_t rem = remaining_;
-  const int32_t to_limit = up ? travel_max - position_ : position_ - travel_min;
-  const uint32_t travel_cap = to_limit > 0 ? uint32_t(to_limit) : 0u;
-  const uint8_t room = r.room();
-  uint32_t cap = rem < travel_cap ? rem : travel_cap;
-  if (room < cap) cap = room;
-  uint32_t t = t0, last = t0, n = 0;
-  uint8_t h = r.head;
-  const uint32_t now32 = uint32_t(now_us);
-  constexpr int32_t kStartAheadUs = 200;
-  if (!ramp_) {
-    const uint32_t iv = cur_.interval;
-    while (n < cap && int32_t(t - horizon) <= 0) {
-      r.tick[h] = uint16_t(uint16_t(uint16_t(t) << 1) | dir);
-      h = uint8_t((h + 1) & StepRing::kMask);
-      r.head = h;
-      // An idle ring is started at once for a step comfortably ahead; one that ran dry (this loop behind the
-      // steps) only when the batch is in, so the interrupt then plays the late steps back to back instead of
-      // stopping and being restarted for each.
-      if (!r.running && int32_t(t - now32) > kStartAheadUs) hal_.start_steps();
-      last = t;
-      t += iv;
-      ++n;
-    }
-  } else {
+// The ramp part of fill_ring(), out of line so the plain loop keeps its registers (inlined, it made the plain
+// loop spill to the stack and fall behind at 50 kHz).  Returns the steps written; t, last and h move on.
+__attribute__((noinline)) uint32_t Executor::fill_ramp(StepRing& r, uint8_t& h, uint32_t& t, uint32_t& last,
+                                                      uint32_t cap, uint32_t rem, uint32_t horizon, uint32_t now32,
+                                                      uint16_t dir) {
+  uint32_t n = 0;
 #if defined(__AVR__)
-    // The same loop in assembly, up to 64 steps a call (hal_avr/ramp_fill.S: the sums stay in registers).
+  (void)now32;
+#else
+  constexpr int32_t kStartAheadUs = 200;
+#endif
+#if defined(__AVR__)
+    // The same loop in assembly, up to 64 steps a call (the Mega port's ramp_fill.S: sums in registers).
     RampBatch b;
     static_assert(sizeof(Word64) == 8, "Word64 is the 64-bit little-endian word RampBatch copies");
     __builtin_memcpy(b.v, &v_, 8);
@@ -372,6 +349,58 @@ void Executor::fill_ring(uint64_t now_us) {
       frac_.hi &= (uint32_t(1) << kHiBits) - 1;
     }
 #endif
+  return n;
+}
+
+// The hot loop of the fast step path: per step one ring entry and the next time (plain: + the interval;
+// ramp: the three fixed-point additions), in 32 bits (times modulo 2^32 µs within one call).  The travel
+// limit and the ring's room bound the loop count once, before it.
+void Executor::fill_ring(uint64_t now_us) {
+  if (ramp_) fill_ring_as<true>(now_us);
+  else fill_ring_as<false>(now_us);
+}
+
+// One instance per segment kind: the plain loop compiled without the ramp call keeps its variables in
+// registers (with it, the same source fell behind at 50 kHz on the AVR).
+template <bool kRamp>
+void Executor::fill_ring_as(uint64_t now_us) {
+  StepRing& r = *ring_;
+  const uint32_t horizon = uint32_t(now_us) + StepRing::kLeadUs;
+  const uint32_t t0 = uint32_t(next_due_);
+  const bool up = cur_positive_;
+  const uint16_t dir = up ? 1u : 0u;
+  const uint32_t rem = remaining_;
+  const int32_t to_limit = up ? travel_max - position_ : position_ - travel_min;
+  const uint32_t travel_cap = to_limit > 0 ? uint32_t(to_limit) : 0u;
+  const uint8_t room = r.room();
+  uint32_t cap = rem < travel_cap ? rem : travel_cap;
+  if (room < cap) cap = room;
+  uint32_t t = t0, last = t0, n = 0;
+  uint8_t h = r.head;
+  const uint32_t now32 = uint32_t(now_us);
+  constexpr int32_t kStartAheadUs = 200;
+  if (!kRamp) {  // a constant: each instance keeps one branch
+    const uint32_t iv = cur_.interval;
+    while (n < cap && int32_t(t - horizon) <= 0) {
+      r.tick[h] = uint16_t(uint16_t(uint16_t(t) << 1) | dir);
+      h = uint8_t((h + 1) & StepRing::kMask);
+      r.head = h;
+      // An idle ring is started at once for a step comfortably ahead; one that ran dry (this loop behind the
+      // steps) only when the batch is in, so the interrupt then plays the late steps back to back instead of
+      // stopping and being restarted for each.
+      if (!r.running && int32_t(t - now32) > kStartAheadUs) hal_.start_steps();
+      last = t;
+      t += iv;
+      ++n;
+    }
+  } else {
+    // Copies: the plain loop's h, t and last must not have their address taken (they would live on the stack).
+    uint8_t rh = h;
+    uint32_t rt = t, rl = last;
+    n = fill_ramp(r, rh, rt, rl, cap, rem, horizon, now32, dir);
+    h = rh;
+    t = rt;
+    last = rl;
   }
   if (!r.running && r.tail != r.head) hal_.start_steps();
   remaining_ = rem - n;

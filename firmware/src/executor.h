@@ -18,7 +18,7 @@
 
 namespace rig {
 
-// The ramp loop's state for the Mega's assembly version (hal_avr/ramp_fill.S): layout fixed (offsets there).
+// The ramp loop's state for the Mega's assembly version (ramp_fill.S of the Mega port): layout fixed (offsets there).
 struct RampBatch {
   uint32_t v[2], d[2], j[2], f[2];  // 0, 8, 16, 24: the fixed-point sums, little-endian 64-bit
   uint32_t t, horizon;              // 32, 36: next step's time, last time that may be written (µs mod 2^32)
@@ -140,6 +140,10 @@ class Executor {
   void do_step(uint64_t t);
   void finish(ExecEvent e, uint64_t at_us);  // the run or jog is over at at_us (its last step's time)
   void fill_ring(uint64_t now_us);  // the current segment's steps into ring_, 32-bit arithmetic only
+  template <bool kRamp>
+  void fill_ring_as(uint64_t now_us);
+  uint32_t fill_ramp(StepRing& r, uint8_t& h, uint32_t& t, uint32_t& last, uint32_t cap, uint32_t rem,
+                     uint32_t horizon, uint32_t now32, uint16_t dir);
 
   Hal& hal_;
   StepRing* ring_;

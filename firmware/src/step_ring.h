@@ -9,7 +9,7 @@ namespace rig {
 
 struct StepRing {
   static constexpr uint8_t kSize = 128, kMask = kSize - 1;  // 256 B; 2.5 ms of steps at 50 kHz
-  static constexpr uint8_t kBatch = 64;       // the executor refills once this many entries are free
+  static constexpr uint8_t kBatch = 32;       // the executor refills once this many entries are free
   static constexpr uint32_t kLeadUs = 12000;  // < 16.4 ms: a 16-bit tick (0.5 µs) is never ambiguous
   // Entry: (2 · t_us) mod 2^16 — the step's tick of a 2 MHz timer, always even — with the direction in bit 0.
   static uint16_t entry(uint32_t t_us, bool positive) { return uint16_t(uint16_t(t_us << 1) | (positive ? 1u : 0u)); }

@@ -107,7 +107,8 @@ def test_shared_vectors_hello_heartbeat_and_bad_frames(runner: Path) -> None:
     status = Status.unpack(run.response(st, Cmd.STATUS)[1].payload[1:])
     assert status.bad_frames == len(bad) and status.executed_steps == 0 and not run.steps
     assert not any(isinstance(f, BadFrame) for _, f in run.frames)  # the board's own frames are all valid
-    assert run.stack_free is not None and run.stack_free >= 512, f"stack high-water leaves {run.stack_free} B"
+    assert run.stack_free is not None and _stack_bytes() - run.stack_free + 256 <= _make_var("STACK_RESERVE"), \
+        f"stack high-water leaves {run.stack_free} B"
 
 
 SEGMENTS = [(20, 1, 1000), (0, 1, 5000), (10, 0, 400), (5, 1, 2500)]
@@ -155,8 +156,9 @@ def _cfg_value(run: object, seq: int) -> tuple[int, int]:
 
 
 def test_the_board_reports_its_step_ceiling_and_keeps_up_at_it(runner: Path) -> None:
-    """BOARD_MAX_STEP_RATE_HZ is 15 kHz on this port and caps MAX_STEP_RATE_HZ; a 2 000-step schedule at that rate
-    (67 µs apart) is stepped without falling behind (simulated CPU cycles, not wall-clock time)."""
+    """BOARD_MAX_STEP_RATE_HZ is 37 kHz on this port (the fast step path, hal_avr/board.h) and caps
+    MAX_STEP_RATE_HZ; a 2 000-step schedule at the shortest interval it allows (28 µs) is stepped with every
+    step within 10 µs of its time (simulated CPU cycles, not wall-clock time; the first port: 15 kHz, 300 µs)."""
     s = AvrScript()
     _boot(s)
     ceiling = s.cmd(Cmd.GET_CONFIG, bytes([ConfigKey.BOARD_MAX_STEP_RATE_HZ]))
@@ -165,16 +167,16 @@ def test_the_board_reports_its_step_ceiling_and_keeps_up_at_it(runner: Path) -> 
     after = s.cmd(Cmd.GET_CONFIG, bytes([ConfigKey.MAX_STEP_RATE_HZ]))
     readonly = s.cmd(Cmd.SET_CONFIG, pack_config(ConfigKey.BOARD_MAX_STEP_RATE_HZ, 50_000))
     s.cmd(Cmd.ARM)
-    fast = s.cmd(Cmd.APPEND, pack_segments([(10, 1, 66)]))  # 15.15 kHz: over the ceiling
-    segments = [(500, 1, 67)] * 4
+    fast = s.cmd(Cmd.APPEND, pack_segments([(10, 1, 27)]))  # 37.04 kHz: over the ceiling
+    segments = [(500, 1, 28)] * 4
     ap = s.cmd(Cmd.APPEND, pack_segments(segments))
     s.cmd(Cmd.END)
     s.cmd(Cmd.START, wait_us=200_000)
     run = s.execute()
-    assert _cfg_value(run, ceiling) == (Result.OK, 15_000)
-    assert _cfg_value(run, default) == (Result.OK, 15_000)  # the protocol's 50 kHz default, lowered
+    assert _cfg_value(run, ceiling) == (Result.OK, 37_000)
+    assert _cfg_value(run, default) == (Result.OK, 37_000)  # the protocol's 50 kHz default, lowered
     assert run.response(over, Cmd.SET_CONFIG)[1].payload[0] == Result.RATE_LIMIT
-    assert _cfg_value(run, after) == (Result.OK, 15_000)
+    assert _cfg_value(run, after) == (Result.OK, 37_000)
     assert run.response(readonly, Cmd.SET_CONFIG)[1].payload[0] == Result.BAD_VALUE
     assert run.response(fast, Cmd.APPEND)[1].payload[0] == Result.RATE_LIMIT
     assert run.response(ap, Cmd.APPEND)[1].payload[0] == Result.OK
@@ -183,10 +185,8 @@ def test_the_board_reports_its_step_ceiling_and_keeps_up_at_it(runner: Path) -> 
     c0 = run.steps[0][0]
     rel = [(c - c0) / CYCLES_PER_US - (p - plan[0]) for (c, _), p in zip(run.steps, plan, strict=True)]
     late = [e - min(rel) for e in rel]  # no step comes before its due time: the earliest one was on time
-    before, last = sum(late[1000:1500]) / 500, sum(late[1500:]) / 500
-    print(f"\n2000 steps at 67 µs: worst {max(late):.1f} µs late; mean lateness over steps 1000-1499 {before:.1f} µs, "
-          f"over 1500-1999 {last:.1f} µs")
-    assert max(late) < 300 and abs(last - before) < 20, (max(late), before, last)  # it keeps up: no growing lag
+    print(f"\n2000 steps at 28 µs: worst {max(late):.2f} µs late, mean {sum(late) / len(late):.3f} µs")
+    assert max(late) <= 10, max(late)
 
 
 def test_estop_pin_cuts_the_driver_at_once_and_latches(runner: Path) -> None:
@@ -298,7 +298,8 @@ def test_ramp_segments_play_on_the_board_as_expanded(runner: Path) -> None:
     # Interrupt latency and ramp arithmetic: 0.3 ms median, 0.7 ms worst measured; a missed wake-up (the
     # race fixed in hal_avr/clock.cpp) was a whole timer period, 32.8 ms.
     assert late.max() < 1500 and np.median(late) < 600
-    assert run.stack_free is not None and run.stack_free >= 512, f"stack high-water leaves {run.stack_free} B"
+    assert run.stack_free is not None and _stack_bytes() - run.stack_free + 256 <= _make_var("STACK_RESERVE"), \
+        f"stack high-water leaves {run.stack_free} B"
 
 
 def _stack_bytes() -> int:
