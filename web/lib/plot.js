@@ -15,8 +15,16 @@ export const PLOT_MISSING = "Plots unavailable: the plotting library uPlot is no
   "(run `npm ci` in the Tankside folder — `make run` does it — then reload the page).";
 const plotCharts = new WeakMap();  // element -> { u, key, spec, observer }
 
-// null when the library is not installed on the station (the import fails: 404)
-const uPlot = await import("/vendor/uplot/uPlot.esm.js").then((m) => m.default, () => null);
+// undefined while it loads (the pages start meanwhile: nothing waits for 145 kB of plotting code), null when it
+// is not installed on the station (the import fails: 404). A plot asked for meanwhile is drawn once it is there.
+let uPlot;
+const waiting = new Map();  // element -> the latest spec asked for before uPlot was there
+export const plotsReady = import("/vendor/uplot/uPlot.esm.js").then((m) => m.default, () => null).then((u) => {
+  uPlot = u;
+  if (u === null) sayMissing();
+  for (const [el, spec] of waiting) drawPlot(el, spec);
+  waiting.clear();
+});
 
 export function plotLibraryMissing() { return uPlot === null; }
 
@@ -87,6 +95,7 @@ function plotShowMissing(el) {
 }
 
 export function drawPlot(el, spec) {
+  if (uPlot === undefined) { waiting.set(el, spec); return null; }
   if (plotLibraryMissing()) { plotShowMissing(el); return null; }
   const series = (spec.series || []).filter((s) => s.x && s.x.length);
   const key = JSON.stringify([spec.xlabel, spec.ylabel, spec.ymin, spec.legend, spec.sync || "", series.map((s) => [s.label, s.color, s.mode, !!s.hollow, s.dash, s.width])]);
@@ -131,8 +140,7 @@ export function drawPlot(el, spec) {
 export function plotChart(el) { const c = plotCharts.get(el); return c && c.u; }
 
 // Say so at once, on every page, when the library did not load (not only when a plot is first drawn).
-// Modules run after the document is parsed, so every plot box is there.
-if (plotLibraryMissing()) {
+function sayMissing() {
   const banner = document.getElementById("vendor-banner");
   if (banner) { banner.textContent = PLOT_MISSING; banner.hidden = false; }
   document.querySelectorAll("div.plot").forEach(plotShowMissing);
