@@ -243,12 +243,13 @@ class TriggeredCameraSource:
             self._train = False
         if self.pair is not None:
             self.pair.stop()
-        for c in self.cameras:
-            with contextlib.suppress(DriverError):
+        for c in self.cameras:  # a camera that vanished must not turn the run's end into an error
+            with contextlib.suppress(Exception):
                 c.stop_acquisition()
                 c.configure(trigger_mode="off")
             if self.owned:
-                c.close()
+                with contextlib.suppress(Exception):
+                    c.close()
         if self.on_close is not None:
             self.on_close()
 

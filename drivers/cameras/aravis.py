@@ -157,7 +157,17 @@ class AravisCamera(Camera):
         return self._info
 
     def settings(self) -> CameraSettings:
+        try:
+            return self._read_settings()
+        except CameraError:
+            raise
+        except Exception as exc:  # GLib.Error: the camera does not answer (unplugged, powered off)
+            raise CameraError(f"{self.name}: cannot read the camera's settings: {exc}") from None
+
+    def _read_settings(self) -> CameraSettings:
         c = self.cam
+        if c is None:
+            raise CameraError(f"{self.name}: camera is closed")
         x, y, w, h = c.get_region()
         bx, _ = c.get_binning()
         try:
