@@ -424,6 +424,37 @@ def add_campaign(body: NewCampaign, _: Principal = Depends(staff), a: Archive = 
     return progress(a, cid)
 
 
+class CampaignEdit(BaseModel):
+    name: str = Field(min_length=1, max_length=128)
+
+
+@router.patch("/campaigns/{campaign_id}")
+def edit_campaign(body: CampaignEdit, campaign_id: int = Path(ge=1, le=ID_MAX), _: Principal = Depends(staff),
+                  a: Archive = Depends(get_archive)) -> dict[str, Any]:
+    """Rename a campaign (technicians and admins)."""
+    from tankside.sessions.archive.campaign import progress, rename
+
+    try:
+        rename(a, campaign_id, body.name)
+    except SessionsError as exc:
+        raise HTTPException(404 if "no campaign" in str(exc) else 422, str(exc)) from None
+    return progress(a, campaign_id)
+
+
+@router.post("/campaigns/{campaign_id}/runs/{run_id}/redo", status_code=201)
+def redo_campaign_run(campaign_id: int = Path(ge=1, le=ID_MAX), run_id: int = Path(ge=1, le=ID_MAX),
+                      _: Principal = Depends(staff), a: Archive = Depends(get_archive)) -> dict[str, Any]:
+    """Plan a campaign run again (an aborted reference included): the old run is kept; 409 while it is still
+    planned or recording, 404 when the campaign has no such run."""
+    from tankside.sessions.archive.campaign import progress, redo_item
+
+    try:
+        new_id = redo_item(a, campaign_id, run_id)
+    except SessionsError as exc:
+        raise HTTPException(404 if "has no run" in str(exc) else 409, str(exc)) from None
+    return {**progress(a, campaign_id), "redo_run_id": new_id}
+
+
 @router.get("/campaigns/{campaign_id}")
 def get_campaign(campaign_id: int = Path(ge=1, le=ID_MAX), _: Principal = Depends(current_user),
                  a: Archive = Depends(get_archive)) -> dict[str, Any]:

@@ -110,6 +110,46 @@ def create_campaign(archive: Archive, session: str, name: str, matrix: Matrix) -
         return camp.id
 
 
+def redo_item(archive: Archive, campaign_id: int, run_id: int) -> int:
+    """Plan campaign run ``run_id`` again (an aborted reference, a run that went wrong): a new planned run with the
+    same place in the checklist, role, factors and reference; the old run stays as recorded (tagged
+    ``redone:<new id>``).  Redoing a reference points the campaign's structure runs that named it at the new one.
+    Returns the new run's id; a run still planned or recording has nothing to redo (:class:`ArchiveError`)."""
+    with archive.session() as s:
+        old = s.get(RunRow, run_id)
+        if old is None or old.campaign_id != campaign_id:
+            raise ArchiveError(f"campaign {campaign_id} has no run {run_id}")
+        if old.state in ("planned", "recording"):
+            raise ArchiveError(f"run {run_id} is {old.state}: nothing to redo yet")
+        new = RunRow(session_id=old.session_id, campaign_id=campaign_id, campaign_index=old.campaign_index,
+                     role=old.role, factors=dict(old.factors or {}), state="planned",
+                     reference_run_id=old.reference_run_id,
+                     tags=[t for t in (old.tags or []) if not t.startswith("redone:")])
+        s.add(new)
+        s.flush()
+        new.directory = f"runs/{old.session_id:04d}/{new.id:06d}"
+        old.tags = [*(old.tags or []), f"redone:{new.id}"]
+        if old.role == "reference":
+            for r in s.scalars(select(RunRow).where(RunRow.campaign_id == campaign_id,
+                                                    RunRow.reference_run_id == run_id)).all():
+                r.reference_run_id = new.id
+        return int(new.id)
+
+
+def rename(archive: Archive, campaign_id: int, name: str) -> None:
+    """Give the campaign a new name (its runs' ``campaign:<name>`` tags follow)."""
+    if not name.strip():
+        raise ArchiveError("a campaign needs a name")
+    with archive.session() as s:
+        camp = s.get(CampaignRow, campaign_id)
+        if camp is None:
+            raise ArchiveError(f"no campaign with id {campaign_id}")
+        was = f"campaign:{camp.name}"
+        camp.name = name.strip()
+        for r in s.scalars(select(RunRow).where(RunRow.campaign_id == campaign_id)).all():
+            r.tags = [f"campaign:{camp.name}" if t == was else t for t in (r.tags or [])]
+
+
 def progress(archive: Archive, campaign_id: int) -> dict[str, Any]:
     """Counts by state and the next planned item of a campaign."""
     with archive.session() as s:
@@ -122,9 +162,11 @@ def progress(archive: Archive, campaign_id: int) -> dict[str, Any]:
         for r in runs:
             counts[r.state] = counts.get(r.state, 0) + 1
         nxt = next((r for r in runs if r.state == "planned"), None)
+        redone = {r.id for r in runs if any(t.startswith("redone:") for t in (r.tags or []))}
         return {"id": camp.id, "name": camp.name, "total": len(runs), "by_state": counts,
                 "done": counts.get("complete", 0),
                 "next": None if nxt is None else {"run_id": nxt.id, "index": nxt.campaign_index, "role": nxt.role,
                                                   "factors": nxt.factors, "reference_run_id": nxt.reference_run_id},
                 "items": [{"run_id": r.id, "index": r.campaign_index, "role": r.role, "state": r.state,
-                           "factors": r.factors, "reference_run_id": r.reference_run_id} for r in runs]}
+                           "factors": r.factors, "reference_run_id": r.reference_run_id,
+                           "redone": r.id in redone} for r in runs]}

@@ -215,9 +215,25 @@ $("camp-load").addEventListener("click", async () => {
   if (!r.ok) { $("camp-list").replaceChildren(); $("camp-progress").textContent = r.data ? r.data.detail : "not found"; return; }
   showCampaign(r.data);
 });
+// Redo a campaign run (an aborted reference, a run that went wrong): planned again, the old one kept.
+async function redo(c, runId) {
+  const r = await api("POST", `/api/campaigns/${c.id}/runs/${runId}/redo`);
+  $("camp-edit-msg").textContent = r.ok ? `run ${runId} planned again as run ${r.data.redo_run_id}` : `redo refused (${r.status}): ${r.data ? r.data.detail : ""}`;
+  if (r.ok) showCampaign(r.data);
+}
+$("camp-edit").addEventListener("submit", async (e) => {
+  e.preventDefault();
+  const r = await api("PATCH", `/api/campaigns/${Number($("camp-id").value)}`, { name: $("camp-rename").value });
+  $("camp-edit-msg").textContent = r.ok ? `renamed: ${r.data.name}` : `not renamed (${r.status}): ${r.data ? r.data.detail : ""}`;
+  if (r.ok) showCampaign(r.data);
+});
 function showCampaign(c) {
   const list = $("camp-list");
   list.replaceChildren();
+  const staff = !!station.me && (station.me.role === "technician" || station.me.role === "admin");
+  $("camp-id").value = c.id;
+  $("camp-edit").hidden = !staff;
+  if (document.activeElement !== $("camp-rename")) $("camp-rename").value = c.name;
   nextRun = c.next ? c.next.run_id : null;
   $("camp-next").hidden = nextRun === null;
   $("camp-progress").textContent = `${c.name}: ${c.done} of ${c.total} complete` +
@@ -226,7 +242,13 @@ function showCampaign(c) {
     const li = document.createElement("li");
     li.className = "state-" + it.state;
     const ref = it.reference_run_id ? ` — reference run ${it.reference_run_id}` : "";
-    li.textContent = `run ${it.run_id} [${it.state}] ${it.role}: ${JSON.stringify(it.factors)}${ref}`;
+    li.textContent = `run ${it.run_id} [${it.state}] ${it.role}: ${JSON.stringify(it.factors)}${ref}` + (it.redone ? " — redone" : "");
+    if (staff && !it.redone && (it.state === "aborted" || it.state === "complete")) {
+      const b = document.createElement("button");
+      b.type = "button"; b.className = "redo"; b.textContent = "Redo"; b.dataset.run = it.run_id;
+      b.addEventListener("click", () => redo(c, it.run_id));
+      li.append(" ", b);
+    }
     list.appendChild(li);
   }
 }
