@@ -299,7 +299,10 @@ class Recorder:
         finally:
             rec.close()
             if z_last is not None:
-                np.save(self.dir / rf.LIVE_LAST, z_last)
+                try:  # the 3D view's surface after the run: a nicety, never worth a failure (disk full)
+                    np.save(self.dir / rf.LIVE_LAST, z_last)
+                except OSError:
+                    (self.dir / rf.LIVE_LAST).unlink(missing_ok=True)
 
     def _probes(self) -> None:
         if self.probes is None:

@@ -71,3 +71,56 @@ def test_an_ended_stored_session_stays_ended_when_the_database_cannot_delete_it(
         replay = requests.Session()
         replay.cookies.set("tankside_session", str(token))
         assert replay.get(f"{live.base}/api/me").status_code == 401
+
+
+def test_a_recording_on_a_disk_that_fills_ends_aborted_and_says_so(tmp_path: Path) -> None:
+    """The station's default set-up (index, run files and accounts in one data directory) on a real tmpfs that
+    fills during a recording: the run ends ``aborted`` naming the full disk, ``/api/runs/{id}`` counts exactly
+    the frames its journal holds, and sign-in and the e-stop still answer."""
+    import time
+
+    from disk_limits import try_mount, unavailable
+    from tankside.sessions.recording.journal import Journal
+
+    fs = tmp_path / "fs"
+    why = try_mount(fs, 256)
+    if why:
+        unavailable(why)
+    try:
+        with live_station(fs / "d") as live:
+            s = requests.Session()
+            r = try_login(s, live.base, "technician", PASSWORD)
+            s.headers["X-CSRF-Token"] = r.json()["csrf"]
+            assert s.post(f"{live.base}/api/control/take", json={}).status_code == 200
+            r = s.post(f"{live.base}/api/record", json={"session": "F", "duration_s": 30.0, "fps": 50.0})
+            assert r.status_code == 202, r.text
+            run_id = r.json()["run_id"]
+            run = s.get(f"{live.base}/api/runs/{run_id}").json()
+            journal = fs / "d" / run["directory"] / "journal.jsonl"
+            end = time.monotonic() + 120
+            while not (journal.exists() and Journal.summarize(journal).frames >= 20):
+                assert time.monotonic() < end, "20 frames not journaled within 120 s"
+                time.sleep(0.1)
+            with open(fs / "filler.bin", "wb") as fh:  # the disk fills up
+                try:
+                    while True:
+                        fh.write(b"\0" * (1 << 20))
+                        fh.flush()
+                except OSError:
+                    pass
+            end = time.monotonic() + 120
+            while time.monotonic() < end and s.get(f"{live.base}/api/runs/{run_id}").json()["state"] == "recording":
+                time.sleep(0.2)
+            run = s.get(f"{live.base}/api/runs/{run_id}").json()
+            assert run["state"] == "aborted" and "disk full" in run["reason"], run
+            assert run["frames_recorded"] == Journal.summarize(journal).frames >= 20, run
+            assert [x["state"] for x in s.get(f"{live.base}/api/runs").json()["runs"] if x["id"] == run_id] == \
+                ["aborted"]
+            assert try_login(requests.Session(), live.base, "technician", PASSWORD).status_code == 200
+            stop = s.post(f"{live.base}/api/estop")
+            assert stop.status_code == 200 and stop.json()["stopped"], stop.text
+            (fs / "filler.bin").unlink()
+    finally:
+        import subprocess
+
+        subprocess.run(["umount", "-l", str(fs)], capture_output=True)
