@@ -10,14 +10,8 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
-from tankside.server.live import viser_proxy
-from tankside.server.live import websocket as live
-from tankside.server.routes import auth as api_auth
-from tankside.server.routes import control as api_control
-from tankside.server.routes import pages
-from tankside.server.routes import probes as api_probes
-from tankside.server.routes import records as api_records
-from tankside.server.routes import wavemaker as api_wavemaker
+from tankside.server.live import viser_proxy, websocket
+from tankside.server.routes import auth, camera_presets, cameras, control, pages, probes, records, runs, wavemaker
 from tankside.server.security.auth import MAX_BODY_BYTES, DeviceCookies, LoginLimiter, SessionCsrfMiddleware
 from tankside.server.security.body_limit import BodyLimitMiddleware
 from tankside.server.security.client_address import TrustedProxyMiddleware
@@ -26,6 +20,7 @@ from tankside.server.security.input_limits import InputLimitsMiddleware
 
 from ..drivers.registry import DeviceRegistry
 from .config import RigConfig
+from .error_handlers import add_error_handlers
 from .station import Station, version
 
 
@@ -55,6 +50,7 @@ def create_app(config: RigConfig | None = None, registry: DeviceRegistry | None 
         lifespan=lifespan,
     )
     app.state.station = station
+    add_error_handlers(app)  # domain error family → status + message (server/error_handlers.py)
     sc = cfg.station
     station.limiter = LoginLimiter(sc.login_attempts, 60.0, ceiling=sc.login_ceiling)
     app.state.devices = DeviceCookies(station.data_dir)  # signs the device cookies of the sign-in limiter
@@ -65,11 +61,7 @@ def create_app(config: RigConfig | None = None, registry: DeviceRegistry | None 
     app.add_middleware(TrustedProxyMiddleware, trusted=sc.trusted_proxies)  # X-Forwarded-* from trusted proxies only
     app.add_middleware(HostCheckMiddleware, names=[sc.host, *sc.allowed_hosts])  # DNS rebinding
     app.add_middleware(SecurityHeadersMiddleware)  # outermost: CSP, nosniff, … on every answer
-    app.include_router(__import__("tankside.server.routes.cameras", fromlist=["router"]).router)  # Setup: cameras
-    app.include_router(__import__("tankside.server.routes.camera_presets", fromlist=["router"]).router)  # presets
-    app.include_router(api_wavemaker.router)
-    app.include_router(api_probes.router)
-    app.include_router(__import__("tankside.server.routes.runs", fromlist=["router"]).router)  # Record, Archive, Review
-    for r in (api_auth, api_control, api_records, live, viser_proxy, pages):
+    # runs also holds the Record page's routes (record) and the motion-capture panel's (tracks)
+    for r in (cameras, camera_presets, wavemaker, probes, runs, auth, control, records, websocket, viser_proxy, pages):
         app.include_router(r.router)
     return app

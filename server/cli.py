@@ -1,57 +1,38 @@
 """The ``tankside`` console command.
 
-Each feature's commands live in their own module under ``tankside.server.commands``; a module
-exposes ``register(app)`` and is listed in :data:`COMMAND_MODULES`.  Modules are imported when the
-command starts, so one feature's heavy imports stay inside its own functions.
+Each feature's commands live in their own module under ``tankside.server.commands``; a module exposes
+``register(app)`` and is listed in :data:`COMMAND_MODULES`.  The modules import only typer (and numpy) at the
+top: every heavy import (scipy, xarray, OpenCV, numba, FastAPI, matplotlib) is inside the command that needs it,
+so ``tankside --help`` and every command's start-up stay well under a second.
 """
 
 from __future__ import annotations
 
-import importlib
-import sys
-
 import typer
 
-#: Modules that add commands to the ``tankside`` app (one line per feature).
-COMMAND_MODULES: list[str] = [
-    "tankside.server.commands.wavemaker",
-    "tankside.server.commands.probe",
-    "tankside.server.commands.devices",
-    "tankside.server.commands.reconstruct",
-    "tankside.server.commands.calibrate",
-    "tankside.server.commands.bench",
-    "tankside.server.commands.demo",
-    "tankside.server.commands.station",
-    "tankside.server.commands.analysis",
-    "tankside.server.commands.cameras",
-    "tankside.server.commands.wec",
-    "tankside.server.commands.wec_rao",
-    "tankside.server.commands.wec_sea",
-    "tankside.server.commands.runs",
-]
+from .commands import (
+    analysis,
+    bench,
+    calibrate,
+    cameras,
+    demo,
+    devices,
+    firmware,
+    probe,
+    reconstruct,
+    runs,
+    sim,
+    station,
+    wavemaker,
+    wec,
+    wec_rao,
+    wec_sea,
+)
 
-#: Which modules a top-level command needs, so ``tankside NAME …`` imports only those (start-up well under a
-#: second, instead of every feature's imports); names not listed fall back to every module.
-COMMAND_OWNERS: dict[str, tuple[str, ...]] = {
-    "wavemaker": ("tankside.server.commands.wavemaker",),
-    "probe": ("tankside.server.commands.probe",),
-    "devices": ("tankside.server.commands.devices",),
-    "reconstruct": ("tankside.server.commands.reconstruct",),
-    "calibrate": ("tankside.server.commands.calibrate",),
-    "bench": ("tankside.server.commands.bench",),
-    "demo": ("tankside.server.commands.demo",),
-    "serve": ("tankside.server.commands.station",),
-    "user": ("tankside.server.commands.station",),
-    "analyze": ("tankside.server.commands.analysis",),
-    "rao": ("tankside.server.commands.analysis",),
-    "spectrum": ("tankside.server.commands.analysis",),
-    "bench-analysis": ("tankside.server.commands.analysis",),
-    "cameras": ("tankside.server.commands.cameras",),
-    "wec": ("tankside.server.commands.wec", "tankside.server.commands.wec_rao", "tankside.server.commands.wec_sea"),
-    "record": ("tankside.server.commands.runs",),
-    "reprocess": ("tankside.server.commands.runs",),
-    "runs": ("tankside.server.commands.runs",),
-}
+#: Modules that add commands to the ``tankside`` app (one per feature; ``wec_rao`` and ``wec_sea`` join the
+#: ``wec`` group, so they come after :mod:`.commands.wec`).
+COMMAND_MODULES = (wavemaker, probe, devices, reconstruct, calibrate, bench, demo, station, analysis, cameras, wec,
+                   wec_rao, wec_sea, runs, firmware, sim)
 
 app = typer.Typer(
     name="tankside",
@@ -82,21 +63,15 @@ def _root(
 def build_app() -> typer.Typer:
     """Return the app with every feature's commands registered (idempotent)."""
     if not getattr(app, "_tankside_registered", False):
-        for name in COMMAND_MODULES:
-            importlib.import_module(name).register(app)
+        for module in COMMAND_MODULES:
+            module.register(app)
         app._tankside_registered = True  # type: ignore[attr-defined]
     return app
 
 
 def main() -> None:
-    """Console-script entry point: registers only the modules of the command named, when it is known."""
-    owners = COMMAND_OWNERS.get(sys.argv[1]) if len(sys.argv) > 1 else None
-    if owners is None or getattr(app, "_tankside_registered", False):
-        build_app()()
-        return
-    for name in owners:
-        importlib.import_module(name).register(app)
-    app()
+    """Console-script entry point."""
+    build_app()()
 
 
 if __name__ == "__main__":

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import shutil
 import sys
 from pathlib import Path
 
@@ -14,12 +12,16 @@ import pytest
 TESTS = Path(__file__).resolve().parent
 for _folder in ("pipeline", "sessions", "server"):
     sys.path.insert(0, str(TESTS / _folder))
+sys.path.insert(0, str(TESTS))
+
+from system_tools import require_tools  # noqa: E402  (found through the path set just above)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def simulator() -> None:
-    """The board simulator is compiled with g++: fail under CI (docker/system-deps.sh installs it), else skip."""
-    if shutil.which("g++") is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail("g++ missing: docker/system-deps.sh installs it")
-        pytest.skip("g++ not installed")
+    """The firmware simulator (``firmware/build/rig_sim``, built here with g++ and make) is ready; the one
+    "needs g++: skip here, fail under CI=true" check (:func:`system_tools.require_tools`)."""
+    require_tools("g++", "make")
+    from tankside.drivers.sim_board import ensure_simulator_built
+
+    ensure_simulator_built()

@@ -17,11 +17,10 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 from tankside.pipeline.stereo.camera import StereoRig, camera_from_krt
+from tankside.pipeline.types import Array
 
 from ..errors import CalibrationError
 from ..types import Image
-
-Array = NDArray[np.float64]
 
 
 @dataclass

@@ -11,11 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from tankside.pipeline.types import Array
 
 from ..errors import CalibrationError
-
-Array = NDArray[np.float64]
 
 
 @dataclass

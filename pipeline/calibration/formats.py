@@ -27,13 +27,12 @@ from typing import Literal
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 from tankside.pipeline.stereo.camera import Camera, StereoRig, camera_from_krt
+from tankside.pipeline.types import Array
 
 from ..errors import CalibrationError
 from .dlt import decompose_projection, dlt_coefficients, projection_from_coefficients
 
-Array = NDArray[np.float64]
 PixelOrigin = Literal["opencv", "matlab", "bottom-left"]
 Format = Literal["dlt-csv", "opencv", "json"]
 JSON_FORMAT = "tankside-calibration"

@@ -11,14 +11,12 @@ rows ≠ cols settles the 90° ambiguity.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 from tankside.pipeline.stereo.detection import DetectorConfig, detect_dots
 from tankside.pipeline.stereo.grid import assign_nodes, fit_grid
+from tankside.pipeline.types import Array
 
 from ..errors import CalibrationError, GridError
 from ..types import Image
-
-Array = NDArray[np.float64]
 
 
 def two_level_plate(rows: int, cols: int, pitch_mm: float, step_mm: float = 2.0) -> Array:

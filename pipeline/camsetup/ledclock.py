@@ -16,8 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from tankside.pipeline.errors import PipelineError
-
-Array = NDArray[np.float64]
+from tankside.pipeline.types import Array
 
 
 class LedClockError(PipelineError):

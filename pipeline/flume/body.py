@@ -22,12 +22,11 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
+from tankside.pipeline.types import Array
 from tankside.pipeline.wec.rigid_body import rotation_from_angles
 
 from ..errors import FlumeError
-
-Array = NDArray[np.float64]
 
 #: Four sticker markers on the float's deck (body frame, mm from the hinge): not collinear, ≥ 30 mm apart.
 DECK_MARKERS: tuple[tuple[float, float, float], ...] = (

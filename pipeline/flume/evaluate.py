@@ -7,8 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-
-Array = NDArray[np.float64]
+from tankside.pipeline.types import Array
 
 
 @dataclass

@@ -15,8 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from tankside.pipeline.stereo.camera import Camera
-
-Array = NDArray[np.float64]
+from tankside.pipeline.types import Array
 
 
 def led_mask(t_s: float, ms_bits: int = 10, s_bits: int = 6) -> int:

@@ -14,12 +14,11 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import erf
 from tankside.pipeline.stereo.camera import Camera
+from tankside.pipeline.types import Array
 
 from ..types import Image
 from .scene import FlumeScene
 from .surfaces import RegularWave, Surface
-
-Array = NDArray[np.float64]
 
 
 @dataclass

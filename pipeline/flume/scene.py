@@ -11,11 +11,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 from tankside.pipeline.stereo.camera import Camera, StereoRig, camera_from_krt, look_at
+from tankside.pipeline.types import Array
 
 from ..errors import FlumeError
 from .surfaces import Surface
-
-Array = NDArray[np.float64]
 
 
 @dataclass

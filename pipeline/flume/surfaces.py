@@ -9,14 +9,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
+from tankside.pipeline.types import Array
 from tankside.pipeline.waves.dispersion import G_MM_S2
 from tankside.pipeline.waves.dispersion import group_celerity as _group_celerity
 from tankside.pipeline.waves.dispersion import wavenumber as _wavenumber
 
 from ..errors import FlumeError
-
-Array = NDArray[np.float64]
 
 
 class Surface:
@@ -201,19 +200,3 @@ class SolitaryWave(Surface):
 
     def describe(self) -> dict[str, object]:
         return {"type": "solitary", "height_mm": self.height_mm, "depth_mm": self.depth_mm}
-
-
-def make_surface(kind: str, **kw: float) -> Surface:
-    """Surface by name: ``still``, ``regular``, ``oblique`` (regular at 30°), ``focused``, ``solitary``."""
-    if kind == "still":
-        return Still(**kw)
-    if kind == "regular":
-        return RegularWave(**kw)
-    if kind == "oblique":
-        kw.setdefault("direction_deg", 30.0)
-        return RegularWave(**kw)
-    if kind == "focused":
-        return FocusedWave(**kw)
-    if kind == "solitary":
-        return SolitaryWave(**kw)
-    raise FlumeError(f"unknown surface {kind!r}; use still, regular, oblique, focused or solitary")

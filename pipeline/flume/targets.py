@@ -6,8 +6,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 from tankside.pipeline.stereo.camera import Camera
-
-Array = NDArray[np.float64]
+from tankside.pipeline.types import Array
 
 
 def board_pose(

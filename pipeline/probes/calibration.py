@@ -13,7 +13,7 @@ import json
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from tankside.pipeline.errors import ProbeCalibrationError
@@ -83,6 +83,30 @@ def fit(probe: str, position_mm: np.ndarray, reading: np.ndarray, passes: list[s
     return ProbeCalibration(probe, float(gain), float(offset), r2, int(pos.size), level.tolist(), y.tolist(),
                             resid_mm.tolist(), list(passes), float(hyst), float(np.sqrt(np.mean(resid_mm**2))),
                             meta=meta or {})
+
+
+class RoutinePoint(Protocol):
+    """One point of the rail routine: where the rail stood (mm) and the probe's ADC counts there."""
+
+    @property
+    def position_mm(self) -> float: ...
+
+    @property
+    def samples(self) -> np.ndarray: ...
+
+
+class RoutineSettings(Protocol):
+    """The routine's settings: the pass label of every point (``passes()``) and its fields (``__dict__``)."""
+
+    def passes(self) -> list[str]: ...
+
+
+def fit_points(probe: str, points: list[RoutinePoint], settings: RoutineSettings, settle: float,
+               source: str) -> ProbeCalibration:
+    """Fit a routine's points (dwell means after the ``settle`` fraction of each dwell): the one fit of
+    ``tankside probe calibrate`` and the Probes page; ``source`` (the board's port) is kept in the metadata."""
+    return fit(probe, np.array([pt.position_mm for pt in points]), point_means([pt.samples for pt in points], settle),
+               settings.passes(), meta={"port": source, "settings": vars(settings), "settle_fraction": settle})
 
 
 def apply(cal: ProbeCalibration, reading: np.ndarray) -> np.ndarray:

@@ -16,10 +16,8 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 from tankside.pipeline.errors import CalibrationError
-
-Array = NDArray[np.float64]
+from tankside.pipeline.types import Array
 
 
 @dataclass

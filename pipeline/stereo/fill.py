@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-
-Array = NDArray[np.float64]
+from tankside.pipeline.types import Array
 
 
 def fill_missing(

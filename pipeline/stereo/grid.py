@@ -23,8 +23,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 from tankside.pipeline.errors import GridError
+from tankside.pipeline.types import Array
 
-Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 

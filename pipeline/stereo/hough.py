@@ -11,11 +11,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
 from tankside.pipeline.errors import DetectionError
-from tankside.pipeline.types import Image
-
-Array = NDArray[np.float64]
+from tankside.pipeline.types import Array, Image
 
 
 @dataclass(frozen=True)

@@ -10,10 +10,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from numpy.typing import NDArray
 from tankside.pipeline.errors import TriangulationError
-
-Array = NDArray[np.float64]
+from tankside.pipeline.types import Array
 
 
 def triangulate(

@@ -22,14 +22,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.optimize import minimize_scalar
 from scipy.signal import find_peaks
 from tankside.pipeline.errors import AnalysisError, WecError
+from tankside.pipeline.types import Array
 from tankside.pipeline.waves.harmonic import harmonic_fit
 from tankside.pipeline.waves.spectra import jonswap_spectrum
-
-Array = NDArray[np.float64]
 
 
 def finite_trace(t_s: Array, x: Array, name: str = "trace") -> tuple[Array, Array]:

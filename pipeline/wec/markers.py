@@ -34,9 +34,7 @@ from tankside.pipeline.errors import MarkerError
 from tankside.pipeline.stereo.camera import StereoRig
 from tankside.pipeline.stereo.detection import DetectorConfig, detect_dots, refine_dots
 from tankside.pipeline.stereo.triangulation import triangulate
-from tankside.pipeline.types import Image
-
-Array = NDArray[np.float64]
+from tankside.pipeline.types import Array, Image
 
 #: Detector settings for sticker markers (spot σ up to 5 px; windows about 8 σ wide).
 MARKER_DETECTOR = DetectorConfig(

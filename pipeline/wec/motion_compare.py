@@ -21,14 +21,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.optimize import minimize_scalar
 from scipy.signal import correlate, correlation_lags
 from tankside.pipeline.errors import WecError
+from tankside.pipeline.types import Array
 from tankside.pipeline.wec.analysis import finite_trace, noise_rms
 from tankside.pipeline.wec.rigid_body import kabsch
-
-Array = NDArray[np.float64]
 
 
 @dataclass

@@ -17,8 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from tankside.pipeline.errors import MarkerError
-
-Array = NDArray[np.float64]
+from tankside.pipeline.types import Array
 
 
 def kabsch(body: Array, world: Array, weights: Array | None = None) -> tuple[Array, Array, float]:

@@ -13,14 +13,9 @@ import numpy as np
 import typer
 from tankside.pipeline.errors import PipelineError
 from tankside.sessions.errors import SessionsError
-from tankside.sessions.products import wave_analysis as core
 
 from ..values import parse_window
-
-
-def _fail(exc: Exception) -> typer.Exit:
-    typer.echo(f"error: {exc}", err=True)
-    return typer.Exit(2)
+from .common import fail
 
 
 def _parse_window(text: str | None) -> tuple[float, float] | None:
@@ -59,6 +54,8 @@ def analyze(
     The fit window defaults to the reflection-free window when --flume-length and --depth are given
     (ROI taken from the node positions), else to the whole record after the still frames.
     """
+    from tankside.sessions.products import wave_analysis as core
+
     try:
         ds = core.analyze_file(run, freq, still_frames=still_frames, window=_parse_window(window),
                                still_tolerance_mm=still_tolerance, detrend=detrend, sigma_t=sigma_t,
@@ -66,14 +63,14 @@ def analyze(
                                t_start_s=t_start, superpose=superpose, repair_threshold_mm=repair_threshold)
         core.write(ds, out)
     except (PipelineError, SessionsError) as exc:
-        raise _fail(exc) from exc
+        raise fail(exc) from exc
     typer.echo(f"wrote {out} (window {ds.attrs['window_s']} s, median amplitude "
                f"{float(np.nanmedian(ds['amplitude'].values)):.3f} mm)")
 
 
 def rao(
-    with_run: Path = typer.Argument(..., help="Run with the structure (NetCDF)."),
-    without_run: Path = typer.Argument(..., help="Run without the structure, same waveform (NetCDF)."),
+    with_run: Path = typer.Argument(..., help="Run with the structure: run NetCDF or its PRODUCTS.nc."),
+    without_run: Path = typer.Argument(..., help="Run without the structure, same waveform (either kind)."),
     freq: float = typer.Option(..., "--freq", help="Forcing frequency, Hz."),
     out: Path = typer.Option(..., "--out", help="RAO.nc to write."),
     window: str | None = typer.Option(None, "--window", help="Fit window t0:t1 in s."),
@@ -82,6 +79,8 @@ def rao(
     outline: str | None = typer.Option(None, "--outline", help="Structure polygon 'x,y;x,y;...' in mm."),
 ) -> None:
     """Wave-Surface RAO map (thesis eq. 3.2) between two runs of the same waveform."""
+    from tankside.sessions.products import wave_analysis as core
+
     try:
         poly = core.parse_outline(outline)
         ds = core.rao_files(with_run, without_run, freq, window=_parse_window(window),
@@ -94,7 +93,7 @@ def rao(
         if png is not None:
             rao_figure(ds, png, outline=poly)
     except (PipelineError, SessionsError) as exc:
-        raise _fail(exc) from exc
+        raise fail(exc) from exc
     typer.echo(f"wrote {out} (median RAO {float(np.nanmedian(ds['rao'].values)):.3f})")
 
 
@@ -119,6 +118,7 @@ def spectrum(
     Also the wavelength at Tp and the energy flux J = ρ g Σ S c_g Δf (W/m), with the g used stated.
     """
     from tankside.pipeline.waves.spectra import check_gravity, gravity_products, series_spectrum
+    from tankside.sessions.products import wave_analysis as core
 
     try:
         check_gravity(g)
@@ -145,7 +145,7 @@ def spectrum(
             res.update(gravity_products(np.asarray(res["frequency_hz"]), np.asarray(res["density_mm2_hz"]),
                                         res["tp_s"], g, depth, rho))
     except (PipelineError, SessionsError) as exc:
-        raise _fail(exc) from exc
+        raise fail(exc) from exc
     if as_json:
         typer.echo(json.dumps(res))
     else:
@@ -160,6 +160,8 @@ def bench_analysis(
     repeats: int = typer.Option(5, "--repeats", help="Timed repetitions."),
 ) -> None:
     """Time `analyze` (read, elevation, harmonic fit, atomic write) on a 5 s, 100 fps, 27x50 run."""
+    from tankside.sessions.products import wave_analysis as core
+
     res = core.bench(repeats=max(1, repeats))
     if as_json:
         typer.echo(json.dumps(res))

@@ -4,15 +4,18 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import typer
-from tankside.pipeline.stereo.camera import StereoRig
 
-from ...pipeline.calibration.dlt import DLTResult
+if TYPE_CHECKING:
+    from tankside.pipeline.calibration.dlt import DLTResult
+    from tankside.pipeline.stereo.camera import StereoRig
+
 from ...pipeline.errors import PipelineError
 from ...sessions.errors import SessionsError
-from .reconstruct import fail
+from .common import fail
 
 cal_app = typer.Typer(help="Camera calibration: DLT, plates, checkerboards, file conversion.", no_args_is_help=True)
 

@@ -4,16 +4,10 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import typer
 
-if TYPE_CHECKING:
-    from tankside.pipeline.probes.calibration import ProbeCalibration
-
-    from ...drivers.probe import CalibrationSettings, CalPoint
-
-from .wavemaker import DATA_HELP, _fail, data_dir
+from .common import DATA_HELP, data_dir, fail
 
 probe_app = typer.Typer(help="Wave probes: auto-calibration (53 points) and calibration history.",
                         no_args_is_help=True)
@@ -21,16 +15,6 @@ probe_app = typer.Typer(help="Wave probes: auto-calibration (53 points) and cali
 
 def register(app: typer.Typer) -> None:
     app.add_typer(probe_app, name="probe")
-
-
-def fit_points(probe: str, points: list[CalPoint], settings: CalibrationSettings, settle: float,
-               source: str) -> ProbeCalibration:
-    """Fit the routine's points (dwell means after ``settle``) — the CLI's and the station's one definition."""
-    from tankside.pipeline.probes import calibration as pc
-
-    return pc.fit(probe, [pt.position_mm for pt in points],
-                  pc.point_means([pt.samples for pt in points], settle), settings.passes(),
-                  meta={"port": source, "settings": settings.__dict__, "settle_fraction": settle})
 
 
 @probe_app.command("calibrate")
@@ -66,17 +50,17 @@ def calibrate_cmd(
     try:
         cfg = load_config(config)
     except ConfigError as exc:
-        _fail(str(exc))
+        raise fail(exc) from exc
     settings = CalibrationSettings(step_mm, n_up, n_down, n_up2, move_s, dwell_s, sample_hz)
     board = Board.for_config(cfg, SimOptions(speed=sim_speed), port, usb)
     try:
         board.open()
         assert board.link is not None
         points = ProbeCalibrator(board.link, settings).run()
-        cal = fit_points(probe, points, settings, settle, board.config.serial.port)
+        cal = pc.fit_points(probe, points, settings, settle, board.config.serial.port)
         path = pc.store(cal, data_dir(data))
     except (DriverError, PipelineError) as exc:
-        _fail(str(exc), 1)
+        raise fail(exc, 1) from exc
     finally:
         board.close()
     if as_json:
@@ -102,7 +86,7 @@ def show_cmd(
     try:
         current, history = pc.load(data_dir(data), probe)
     except PipelineError as exc:
-        _fail(str(exc))
+        raise fail(exc) from exc
     rows = [{"gain": h.gain, "offset": h.offset, "r2": h.r2, "created_unix": h.created_unix} for h in history]
     if as_json:
         typer.echo(json.dumps({"probe": probe, "current": rows[-1], "history": rows}))

@@ -10,16 +10,11 @@ from tankside.sessions.products.nc_lock import NC_LOCK
 
 from ...pipeline.errors import PipelineError
 from ...sessions.errors import SessionsError
+from .common import fail
 
 
 def register(app: typer.Typer) -> None:
     app.command("reconstruct")(reconstruct)
-
-
-def fail(message: str, code: int = 2) -> typer.Exit:
-    """Print ``error: message`` to stderr and return the Exit to raise."""
-    typer.echo(f"error: {message}", err=True)
-    return typer.Exit(code)
 
 
 def reconstruct(

@@ -3,113 +3,23 @@
 from __future__ import annotations
 
 import json
-import math
-import os
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NoReturn
 
 import typer
 
-if TYPE_CHECKING:
-    from tankside.pipeline.wavemaker.plunger_transfer import TransferTable
-    from tankside.pipeline.wavemaker.rig import WavemakerRig
-    from tankside.pipeline.wavemaker.waveforms import Trajectory
+from .common import DATA_HELP, data_dir, fail
 
 wm_app = typer.Typer(help="Stepper-plunger wavemaker: plan step schedules and run them.", no_args_is_help=True)
-
-DATA_HELP = "Data directory (transfer table, probe calibrations); env TANKSIDE_DATA, default ./data."
 
 
 def register(app: typer.Typer) -> None:
     app.add_typer(wm_app, name="wavemaker")
 
 
-def _fail(msg: str, code: int = 2) -> None:
-    typer.echo(f"error: {msg}", err=True)
-    raise typer.Exit(code)
-
-
-def data_dir(value: str | None) -> Path:
-    return Path(value or os.environ.get("TANKSIDE_DATA") or "data")
-
-
-def load_transfer(data: Path) -> TransferTable:
-    """The measured H/S transfer table of ``data`` (``wavemaker/transfer.json``), or the default one."""
-    from tankside.pipeline.wavemaker.plunger_transfer import TransferTable
-
-    path = data / "wavemaker" / "transfer.json"
-    return TransferTable.load(path) if path.exists() else TransferTable()
-
-
-def make_trajectory(
-    wave_type: str, rig: WavemakerRig, table: TransferTable, *, freq: float | None = None,
-    amp: float | None = None, wave_height: float | None = None, cycles: int = 3, ramp: int = 0,
-    hs: float | None = None, tp: float | None = None, gamma: float = 3.3, duration: float | None = None,
-    seed: int = 1, csv_path: Path | None = None, transfer: str = "table",
-) -> tuple[Trajectory, dict[str, Any] | None]:
-    """The plunger trajectory of one waveform request (the CLI's and the station's single definition).
-
-    Returns the trajectory and the parameters to record in the PLAN.csv header (None: the trajectory's
-    own).  Missing or contradictory parameters raise :class:`WaveformError` naming the option.
-    """
-    from tankside.pipeline.wavemaker import plunger_transfer as pt
-    from tankside.pipeline.wavemaker import waveforms as wf
-
-    from ...pipeline.errors import WaveformError
-
-    def need(msg: str) -> NoReturn:
-        raise WaveformError(msg)
-
-    def height_per_stroke(f: float, h_mm: float) -> float:
-        if transfer == "theory":
-            s = pt.theory_stroke_mm(h_mm, f, rig.depth_mm, rig.wedge_angle_deg, rig.waterline_width_mm)
-            if not (s > 0 and math.isfinite(h_mm / s)):
-                need(f"--wave-height {h_mm:g} mm at {f:g} Hz: the theory transfer (eq. 2.17) gives no usable "
-                     f"plunger stroke ({s:g} mm); use a larger height or --transfer table")
-            return h_mm / s
-        if transfer != "table":
-            need(f"--transfer {transfer!r}: choose table or theory")
-        return float(table.ratio(f, rig.depth_mm))
-
-    params: dict[str, Any] = {}
-    if wave_type in ("regular", "stokes") and freq is None:
-        need(f"--type {wave_type} needs --freq (Hz)")
-    if wave_type == "regular":
-        assert freq is not None
-        if (amp is None) == (wave_height is None):
-            need("--type regular needs exactly one of --amp (plunger, mm) or --wave-height (mm)")
-        if amp is not None:
-            a = amp
-        else:
-            assert wave_height is not None
-            a = wave_height / height_per_stroke(freq, wave_height) / 2
-        traj = wf.regular(freq, a, cycles, ramp)
-        params = dict(traj.params)
-        if wave_height is not None:
-            params.update(wave_height_mm=wave_height, transfer=transfer)
-    elif wave_type == "stokes":
-        assert freq is not None
-        if wave_height is None:
-            need("--type stokes needs --wave-height (mm)")
-        traj = wf.stokes(freq, wave_height, rig.depth_mm, cycles, ramp, height_per_stroke(freq, wave_height))
-    elif wave_type == "solitary":
-        if wave_height is None:
-            need("--type solitary needs --wave-height (mm)")
-        traj = wf.solitary(wave_height, rig.depth_mm, rig.wedge_angle_deg, rig.waterline_width_mm)
-    elif wave_type == "jonswap":
-        if hs is None or tp is None or duration is None:
-            need("--type jonswap needs --hs (mm), --tp (s) and --duration (s)")
-        if transfer == "theory":
-            need("--type jonswap uses the measured transfer table (--transfer table)")
-        traj = wf.jonswap(hs, tp, duration, seed, table, rig.depth_mm, gamma, f_max_hz=rig.max_frequency_hz)
-    elif wave_type == "csv":
-        if csv_path is None:
-            need("--type csv needs --csv PATH (columns t_s,x_mm)")
-        traj = wf.from_csv(csv_path)
-    else:
-        need(f"--type {wave_type!r}: choose regular, stokes, solitary, jonswap or csv")
-    return traj, params or None
+#: The CLI option of each quantity a refused waveform request names (``RequestError.fields``).
+OPTION_OF = {"freq": "--freq", "amp": "--amp", "wave_height": "--wave-height", "hs": "--hs", "tp": "--tp",
+             "duration": "--duration", "csv_path": "--csv", "transfer": "--transfer", "wave_type": "--type"}
 
 
 @wm_app.command("plan")
@@ -136,10 +46,10 @@ def plan_cmd(
     bench: bool = typer.Option(False, "--bench", help="Print how long waveform synthesis and planning took."),
 ) -> None:
     """Plan a waveform into PLAN.csv; a plan over any rig limit exits 2 naming the limit."""
+    from tankside.pipeline.errors import PipelineError
     from tankside.pipeline.wavemaker import step_schedule as ss
+    from tankside.pipeline.wavemaker.request import RequestError, load_transfer, make_trajectory
     from tankside.pipeline.wavemaker.rig import WavemakerRig
-
-    from ...pipeline.errors import PipelineError
 
     t0 = time.perf_counter()
     try:
@@ -151,8 +61,10 @@ def plan_cmd(
         t1 = time.perf_counter()
         result = ss.plan(traj, rig, method=method, pieces=pieces, waveform_params=params)
         t2 = time.perf_counter()
+    except RequestError as exc:
+        raise fail(f"{exc} ({', '.join(OPTION_OF[f] for f in exc.fields)})") from exc
     except PipelineError as exc:
-        _fail(str(exc))
+        raise fail(exc) from exc
     result.write_csv(out)
     t3 = time.perf_counter()
     h = result.header
@@ -193,13 +105,13 @@ def run_cmd(
     try:
         cfg = load_config(config)
     except ConfigError as exc:
-        _fail(str(exc))
+        raise fail(exc) from exc
     try:
         rig = config_rig(cfg)
         plan = StepPlan.read_csv(plan_file)
         check_plan(plan, rig)
     except PipelineError as exc:
-        _fail(str(exc))
+        raise fail(exc) from exc
     trig = TriggerSettings(trigger_fps, trigger_width_us) if trigger_fps > 0 else None
     board = Board.for_config(cfg, SimOptions(speed=sim_speed), port, usb)
     try:
@@ -212,7 +124,7 @@ def run_cmd(
             wm.home()
         rep = wm.run(plan, trigger=trig)
     except (DriverError, PipelineError) as exc:
-        _fail(str(exc), 1)
+        raise fail(exc, 1) from exc
     finally:
         board.close()
     out = {"port": info.port, "firmware": info.firmware, "executed_steps": rep.executed_steps,
@@ -237,15 +149,15 @@ def transfer_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print the table as JSON."),
 ) -> None:
     """Show the measured transfer table (H/S), or record a run's measured wave height into it."""
+    from tankside.pipeline.errors import PipelineError
     from tankside.pipeline.wavemaker import plunger_transfer as pt
+    from tankside.pipeline.wavemaker.request import transfer_path
     from tankside.pipeline.wavemaker.rig import WavemakerRig
 
-    from ...pipeline.errors import PipelineError
-
-    path = data_dir(data) / "wavemaker" / "transfer.json"
+    path = transfer_path(data_dir(data))
     given = [v is not None for v in (freq, stroke, measured_height)]
     if any(given) and not all(given):
-        _fail("recording a run needs --freq, --stroke and --measured-height together")
+        raise fail("recording a run needs --freq, --stroke and --measured-height together")
     try:
         table = pt.TransferTable.load(path) if path.exists() else pt.TransferTable()
         if all(given):
@@ -253,7 +165,7 @@ def transfer_cmd(
             table.update(freq, d, stroke, measured_height)
             table.save(path)
     except PipelineError as exc:
-        _fail(str(exc))
+        raise fail(exc) from exc
     if as_json:
         typer.echo(json.dumps({"file": str(path), "points": table.points}))
         return

@@ -15,7 +15,7 @@ import typer
 
 from ...pipeline.errors import PipelineError
 from ...sessions.errors import SessionsError
-from ..values import parse_window
+from .common import fail, window_option
 
 if TYPE_CHECKING:
     from tankside.pipeline.wec.markers import MarkerTracks
@@ -28,24 +28,12 @@ def register(app: typer.Typer) -> None:
     app.add_typer(wec_app, name="wec")
 
 
-def _fail(message: str) -> typer.Exit:
-    typer.echo(f"error: {message}", err=True)
-    return typer.Exit(2)
-
-
-def _window(text: str | None) -> tuple[float, float] | None:
-    try:
-        return parse_window(text, "--window")
-    except ValueError as exc:
-        raise _fail(str(exc)) from None
-
-
 def _pair(text: str) -> tuple[int, int]:
     try:
         a, b = (int(v) for v in text.split(","))
         return a, b
     except ValueError:
-        raise _fail(f"--pair {text!r} must read A,B (two marker indices), e.g. 0,1") from None
+        raise fail(f"--pair {text!r} must read A,B (two marker indices), e.g. 0,1") from None
 
 
 def _first_match(text: str | None) -> np.ndarray | None:
@@ -57,7 +45,7 @@ def _first_match(text: str | None) -> np.ndarray | None:
         if arr.ndim != 2 or arr.shape[1] != 4:
             raise ValueError
     except ValueError:
-        raise _fail(f"--first-match {text!r} must read 'uL,vL,uR,vR;...' in pixels, one group per marker") from None
+        raise fail(f"--first-match {text!r} must read 'uL,vL,uR,vR;...' in pixels, one group per marker") from None
     return arr.reshape(-1, 2, 2)
 
 
@@ -84,25 +72,25 @@ def track(
 
     if run_id is not None:
         if left is not None or right is not None or calibration is not None:
-            raise _fail("give RUN_ID or --left/--right/--calibration, not both")
+            raise fail("give RUN_ID or --left/--right/--calibration, not both")
         try:
             tracks, cal_hash = _track_run(run_id, data, markers, fps_opt=None, max_residual=max_residual,
                                           init=_first_match(first_match))
             attrs: dict[str, object] = {"calibration_sha256": cal_hash, "run_id": run_id}
             out = write_tracks(out, tracks, attrs) if out is not None else _store_in_run(data, run_id, tracks, attrs)
         except (PipelineError, SessionsError, OSError, KeyError, ValueError) as exc:
-            raise _fail(f"run {run_id}: {exc}") from None
+            raise fail(f"run {run_id}: {exc}") from None
         typer.echo(f"wrote {out}: {len(tracks.t_s)} frames, {len(tracks.names)} markers, "
                    f"{100 * tracks.measured.mean():.1f} % measured")
         return
     if left is None or right is None or calibration is None:
-        raise _fail("give RUN_ID or all of --left DIR --right DIR --calibration FILE")
+        raise fail("give RUN_ID or all of --left DIR --right DIR --calibration FILE")
     if out is None:
-        raise _fail("--out TRACKS.nc is needed with --left/--right (only a RUN_ID has a place of its own)")
+        raise fail("--out TRACKS.nc is needed with --left/--right (only a RUN_ID has a place of its own)")
     if fps <= 0:
-        raise _fail(f"--fps {fps} Hz must be > 0 Hz")
+        raise fail(f"--fps {fps} Hz must be > 0 Hz")
     if max_residual <= 0:
-        raise _fail(f"--max-residual-px {max_residual} px must be > 0 px")
+        raise fail(f"--max-residual-px {max_residual} px must be > 0 px")
     init = _first_match(first_match)
     try:
         rig = read_calibration(calibration)
@@ -112,7 +100,7 @@ def track(
         write_tracks(out, tracks, {"calibration_sha256": calibration_hash(calibration), "left": str(left),
                                    "right": str(right)})
     except (PipelineError, SessionsError, OSError) as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     typer.echo(f"wrote {out}: {len(tracks.t_s)} frames, {len(tracks.names)} markers, "
                f"{100 * tracks.measured.mean():.1f} % measured, median residual "
                f"{float(np.nanmedian(tracks.residual_px)):.3f} px")
@@ -167,7 +155,7 @@ def import_qtm(
     try:
         d = read_qtm_tsv(file)
     except (SessionsError, OSError) as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     info = d.summary()
     if as_json:
         typer.echo(json.dumps(info))
@@ -221,7 +209,7 @@ def compare(
 
             comparison_figure(res, plot, s.unit, q.name, s.name)
     except (PipelineError, SessionsError, OSError) as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     d = {**res.as_dict(s.unit), **space}
     if as_json:
         typer.echo(json.dumps(d))
@@ -275,9 +263,9 @@ def decay(
     from tankside.sessions.wec.traces import load_trace
 
     if no_pto is not None and no_pto not in traces:
-        raise _fail(f"--no-pto {no_pto} must be one of the traces given")
+        raise fail(f"--no-pto {no_pto} must be one of the traces given")
     if plot is not None and len(traces) != 1:
-        raise _fail(f"--plot draws one trace; {len(traces)} given")
+        raise fail(f"--plot draws one trace; {len(traces)} given")
     try:
         results = {}
         for p in traces:
@@ -290,7 +278,7 @@ def decay(
                 decay_figure(tr.t_s, tr.values, results[str(p)], plot, f"{tr.name} ({tr.unit})")
         pto = pto_damping(results, str(no_pto)) if no_pto is not None else {}
     except (PipelineError, SessionsError, OSError) as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     rows = []
     for name, r in results.items():
         d = r.as_dict()
@@ -337,12 +325,12 @@ def power(
     from tankside.sessions.wec.power import parse_sea_state, power_grid, power_summary
     from tankside.sessions.wec.traces import load_trace
 
-    win = _window(window)
+    win = window_option(window)
     states = sea_state or []
     if states and len(states) != len(traces):
-        raise _fail(f"--sea-state given {len(states)} time(s) for {len(traces)} trace(s): once per trace")
+        raise fail(f"--sea-state given {len(states)} time(s) for {len(traces)} trace(s): once per trace")
     if plot is not None and len(traces) != 1:
-        raise _fail(f"--plot draws one trace; {len(traces)} given")
+        raise fail(f"--plot draws one trace; {len(traces)} given")
     try:
         rows = []
         for i, path in enumerate(traces):
@@ -357,7 +345,7 @@ def power(
             rows.append(d)
         tables = {k: power_grid(rows, k) for k in ("mean_power_full_w", "max_power_full_w")} if states else {}
     except (PipelineError, SessionsError, OSError) as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     if as_json:
         typer.echo(json.dumps(rows[0] if len(rows) == 1 and not states else {"tests": rows, **tables}))
         return

@@ -14,7 +14,8 @@ import typer
 
 from ...pipeline.errors import PipelineError
 from ...sessions.errors import SessionsError
-from .wec import _fail, _window, wec_app
+from .common import fail, window_option
+from .wec import wec_app
 
 if TYPE_CHECKING:
     from tankside.sessions.wec.rao import RaoTest
@@ -50,15 +51,15 @@ def rao(
     motions, probe, run, freq, config = motions or [], probe or [], run or [], freq or [], config or []
     n = len(motions) + len(run)
     if n == 0:
-        raise _fail("give MOTION files with --probe, or --run RUN_ID (one per test)")
+        raise fail("give MOTION files with --probe, or --run RUN_ID (one per test)")
     if len(probe) != len(motions):
-        raise _fail(f"{len(motions)} MOTION file(s) need as many --probe files, got {len(probe)}")
+        raise fail(f"{len(motions)} MOTION file(s) need as many --probe files, got {len(probe)}")
     for name, vals in (("--freq", freq), ("--config", config)):
         if vals and len(vals) != n:
-            raise _fail(f"{name} given {len(vals)} time(s) for {n} test(s): give it once per test or not at all")
+            raise fail(f"{name} given {len(vals)} time(s) for {n} test(s): give it once per test or not at all")
     if any(not (f > 0) for f in freq):
-        raise _fail(f"--freq {min(freq)} Hz must be > 0 Hz")
-    win = _window(window)
+        raise fail(f"--freq {min(freq)} Hz must be > 0 Hz")
+    win = window_option(window)
     tests: list[RaoTest] = []
     try:
         for i, (m, p) in enumerate(zip(motions, probe, strict=True)):
@@ -76,7 +77,7 @@ def rao(
 
             rao_curves(rows, plot)
     except (PipelineError, SessionsError, OSError) as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     if as_json:
         typer.echo(json.dumps({"tests": rows}))
         return

@@ -1,7 +1,7 @@
 """``tankside wec sea-states``: Table 4.1 — full-scale sea states at model scale, and their wavemaker plans.
 
-The plans come from the wavemaker's own JONSWAP generator (:func:`.wavemaker.make_trajectory`, the analysis
-issue's spectrum) and are checked against the rig's limits; every plan is made before any is written, so a
+The plans come from the wavemaker's own JONSWAP generator (:func:`tankside.pipeline.wavemaker.request.make_trajectory`,
+the analysis issue's spectrum) and are checked against the rig's limits; every plan is made before any is written, so a
 refused sea state leaves the folder as it was.  Hangs on the ``wec`` group of :mod:`.wec`.
 """
 
@@ -14,7 +14,8 @@ import typer
 
 from ...pipeline.errors import PipelineError
 from ...sessions.errors import SessionsError
-from .wec import _fail, wec_app
+from .common import data_dir, fail
+from .wec import wec_app
 
 
 def register(app: typer.Typer) -> None:
@@ -34,20 +35,19 @@ def sea_states(
 ) -> None:
     """Model-scale Hs = H/λ and Tp = T/√λ of each full-scale sea state; optionally their wavemaker plans."""
     from tankside.pipeline.wavemaker import step_schedule as ss
+    from tankside.pipeline.wavemaker.request import load_transfer, make_trajectory
     from tankside.pipeline.wavemaker.rig import WavemakerRig
     from tankside.sessions.wec.power import parse_sea_state, sea_state_rows
-
-    from .wavemaker import data_dir, load_transfer, make_trajectory
 
     try:
         rows = sea_state_rows([parse_sea_state(s) for s in state], scale)
     except SessionsError as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     if plans is not None:
         if not plans.is_dir():
-            raise _fail(f"--plans {plans}: folder does not exist")
+            raise fail(f"--plans {plans}: folder does not exist")
         if not 0 < duration <= 3600:
-            raise _fail(f"--duration {duration:g} s must be in (0, 3600] s")
+            raise fail(f"--duration {duration:g} s must be in (0, 3600] s")
         rig = WavemakerRig.from_toml(None)
         table = load_transfer(data_dir(data))
         made = []
@@ -57,7 +57,7 @@ def sea_states(
                                                gamma=gamma, duration=duration, seed=seed)
                 made.append(ss.plan(traj, rig, waveform_params=params))
             except PipelineError as exc:
-                raise _fail(f"sea state {k} (Hs {r['hs_full_m']:g} m, Tp {r['tp_full_s']:g} s full scale; "
+                raise fail(f"sea state {k} (Hs {r['hs_full_m']:g} m, Tp {r['tp_full_s']:g} s full scale; "
                             f"{r['hs_model_m'] * 1000:.4g} mm, {r['tp_model_s']:.4g} s model): {exc}") from None
         for k, (r, plan) in enumerate(zip(rows, made, strict=True), 1):
             r["plan"] = str(plans / f"seastate_{k:02d}.csv")

@@ -12,11 +12,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 from tankside.pipeline.stereo.camera import StereoRig
+from tankside.pipeline.types import Array
 from tankside.server.config import RigConfig
 from tankside.sessions.recording.sim_rig import PROBE_POSITIONS_MM, WAVEMAKER_X_MM, SimRigSpec
 
 M_PER_MM = 1e-3
-Array = NDArray[np.float64]
 
 
 def sim_rig(cfg: RigConfig) -> StereoRig:

@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 import trimesh
 import viser
-from numpy.typing import NDArray
 from tankside.pipeline.stereo.camera import StereoRig
+from tankside.pipeline.types import Array
 from tankside.server.config import RigConfig
 from tankside.server.errors import ServerError
 from tankside.server.live.scene_geometry import (
@@ -44,7 +44,6 @@ from tankside.server.live.scene_geometry import (
     waterline,
 )
 
-Array = NDArray[np.float64]
 PLAY_TICK_S = 0.1  # how often a playing view advances (it skips frames to keep the run's own pace)
 
 

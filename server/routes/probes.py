@@ -22,7 +22,6 @@ from tankside.drivers.errors import BoardFault, DeviceStopped, DriverError
 from tankside.drivers.probe import CalibrationSettings, CalPoint, ProbeCalibrator
 from tankside.pipeline.errors import PipelineError
 from tankside.pipeline.probes import calibration as pc
-from tankside.server.commands.probe import fit_points
 from tankside.server.rig_board import Board, get_board, public_state, publish_job, start_homing
 from tankside.server.routes.control import require_control
 from tankside.server.security.auth import Principal, client_of, current_user
@@ -80,7 +79,7 @@ def _calibrate(st: Station, board: Board, req: CalibrateRequest) -> None:
     rail.set_busy(f"calibrating probe {req.probe}")
     try:
         points = ProbeCalibrator(board.link, settings).run(on_point=on_point)
-        cal = fit_points(req.probe, points, settings, req.settle, board.link.info.port if board.link.info else "")
+        cal = pc.fit_points(req.probe, points, settings, req.settle, board.link.info.port if board.link.info else "")
         _publish(st, board, state="fitted", fit=_fit_json(cal), _cal=cal, finished_at=time.time(),
                  message=f"{len(points)} points fitted: accept or redo")
     except (BoardFault, DeviceStopped) as exc:

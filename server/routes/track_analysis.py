@@ -14,7 +14,6 @@ from tankside.pipeline.errors import PipelineError
 from tankside.pipeline.wec.markers import MarkerTracks, marker_distance
 from tankside.pipeline.wec.rigid_body import rigid_body_poses
 from tankside.server.values import parse_window
-from tankside.sessions.errors import SessionsError
 from tankside.sessions.wec.traces import QUANTITIES, Trace, from_tracks
 
 
@@ -75,10 +74,7 @@ def _trace(tr: MarkerTracks, quantity: str, marker: int) -> Trace:
         raise HTTPException(422, f"quantity distance needs 2 markers; the tracks hold {n}")
     if marker >= n:
         raise HTTPException(422, f"marker {marker} must be below {n} (the tracks hold {n} markers)")
-    try:
-        return from_tracks(tr, quantity, (marker, (marker + 1) % n) if quantity == "distance" else (marker, 0))
-    except (PipelineError, SessionsError) as exc:
-        raise HTTPException(422, str(exc)) from None
+    return from_tracks(tr, quantity, (marker, (marker + 1) % n) if quantity == "distance" else (marker, 0))
 
 
 def _finite(name: str, value: float | None, unit: str) -> None:
@@ -117,10 +113,7 @@ def power_response(tr: MarkerTracks, quantity: str, marker: int, damping: float,
 
     win = _window(window)
     trace = _trace(tr, quantity, marker)
-    try:
-        d, t, p = power_summary(trace, damping, stiffness, scale, win)
-    except SessionsError as exc:
-        raise HTTPException(422, str(exc)) from None
+    d, t, p = power_summary(trace, damping, stiffness, scale, win)  # a SessionsError answers 422 (error_handlers)
     k = decimation(len(t), max_points)
     return {"quantity": quantity, "name": trace.name, "t_s": json_list(t, k), "power_w": json_list(p, k, 7), **d}
 
@@ -135,13 +128,10 @@ def rao_response(run_dir: Any, quantity: str, probe: str | None, window: str | N
     if freq_hz is not None and not (np.isfinite(freq_hz) and freq_hz > 0):
         raise HTTPException(422, f"frequency {freq_hz} Hz must be finite and > 0 Hz")
     win = _window(window)
-    try:
-        test = run_test(run_dir, quantity, probe, name="this run", zero=zero)
-        if freq_hz is not None:
-            test.freq_hz, test.freq_from = float(freq_hz), "given"
-        row = rao_row(test, win, scale)
-    except (PipelineError, SessionsError) as exc:
-        raise HTTPException(422, str(exc)) from None
+    test = run_test(run_dir, quantity, probe, name="this run", zero=zero)  # errors answer 422 (error_handlers)
+    if freq_hz is not None:
+        test.freq_hz, test.freq_from = float(freq_hz), "given"
+    row = rao_row(test, win, scale)
     km, kp = decimation(len(test.motion.t_s), max_points), decimation(len(test.probe.t_s), max_points)
     return {**row, "window_s": list(win) if win else None,
             "motion": {"name": test.motion.name, "unit": test.motion.unit, "t_s": json_list(test.motion.t_s, km),

@@ -1,8 +1,8 @@
 """A waveform request from the Wavemaker page → trajectory → checked step plan (or the refusal).
 
-One definition of the waveforms and transfer (``server.commands.wavemaker.make_trajectory``, the
-CLI's), one planner (``pipeline.step_schedule.plan``); this module only maps the page's fields
-(named with their units) onto them and turns refusals into a JSON-able description.
+One definition of the waveforms and transfer (:func:`tankside.pipeline.wavemaker.request.make_trajectory`, the
+CLI's too), one planner (:func:`tankside.pipeline.wavemaker.step_schedule.plan`); this module only maps the page's
+fields (named with their units) onto them and turns refusals into a JSON-able description.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ from tankside.pipeline.errors import PlanLimitError, WaveformError
 from tankside.pipeline.wavemaker import plunger_transfer as pt
 from tankside.pipeline.wavemaker import step_schedule as ss
 from tankside.pipeline.wavemaker import waveforms as wf
+from tankside.pipeline.wavemaker.request import load_transfer, make_trajectory
 from tankside.pipeline.wavemaker.rig import WavemakerRig
-from tankside.server.commands.wavemaker import load_transfer, make_trajectory
 from tankside.server.routes import wave_preview
 
 CSV_MAX_BYTES = 2_000_000
@@ -114,7 +114,7 @@ def plan_request(req: WaveRequest, rig: WavemakerRig, data_dir: Path) -> Planned
             cycles=req.cycles, ramp=req.ramp_cycles, hs=req.hs_mm, tp=req.tp_s, gamma=req.gamma,
             duration=req.duration_s, seed=req.seed, csv_path=csv_path, transfer=req.transfer)
     except WaveformError as exc:
-        raise Refused({"message": _page_words(str(exc))}) from None
+        raise Refused({"message": str(exc)}) from None
     if params is None and req.type == "csv":
         params = {"file": f"wavemaker/custom/{req.csv_id}.csv"}
     ratio = _ratio(req, traj, table, rig)
@@ -130,18 +130,6 @@ def plan_request(req: WaveRequest, rig: WavemakerRig, data_dir: Path) -> Planned
     except WaveformError as exc:
         raise Refused({"message": str(exc)}) from None
     return Planned(traj, plan, ratio)
-
-
-_WORDS = {"--freq": "frequency", "--amp": "plunger amplitude", "--wave-height": "wave height", "--hs": "Hs",
-          "--tp": "Tp", "--duration": "duration", "--csv PATH": "an uploaded CSV", "--type ": "",
-          "--transfer": "transfer"}
-
-
-def _page_words(msg: str) -> str:
-    """The CLI's option names in a message, in the page's words (the rest of the text is kept)."""
-    for k, v in _WORDS.items():
-        msg = msg.replace(k, v)
-    return msg.strip()
 
 
 def summary(p: Planned, rig: WavemakerRig) -> dict[str, Any]:

@@ -25,6 +25,7 @@ from tankside.sessions.products.datasets import (
     atomic_write,
     products_dataset,
     rao_dataset,
+    read_product,
     read_run,
     run_from_dataset,
 )
@@ -116,23 +117,48 @@ def parse_outline(text: str | None) -> np.ndarray | None:
     return pts
 
 
+#: What a products file (``PRODUCTS.nc`` of :func:`analyze_run`) holds that an RAO needs.
+FIT_VARIABLES = ("amplitude", "phase", "x0", "y0")
+
+
+def _fitted(path: str | os.PathLike[str], freq_hz: float, window: tuple[float, float] | None,
+            still_frames: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, str]:
+    """(amplitude mm, phase rad, x0 mm, y0 mm, window "t0:t1" s) of one run at ``freq_hz``: taken from a
+    products file as it is (its own fit), or fitted here from a run file."""
+    try:
+        with NC_LOCK, xr.open_dataset(path) as peek:
+            is_product = all(v in peek for v in FIT_VARIABLES)
+    except (OSError, ValueError):  # not there, or not NetCDF: read_run names the problem
+        is_product = False
+    if is_product:
+        ds = read_product(path, FIT_VARIABLES)
+        got = float(ds.attrs.get("freq_hz", freq_hz))
+        if abs(got - freq_hz) > 1e-9 * max(1.0, freq_hz):
+            raise ProductError(f"products file {str(path)!r} is fitted at {got:g} Hz, not the {freq_hz:g} Hz asked")
+        return (ds["amplitude"].values, ds["phase"].values, ds["x0"].values, ds["y0"].values,
+                str(ds.attrs.get("window_s", "")))
+    run = read_run(path)
+    check_window(run.t, window, freq_hz)
+    el = elevation_of(run, still_frames)
+    w = window if window is not None else default_window(run, freq_hz, still_frames, None, None, 0.0)
+    fit = harmonic_fit(el.eta, run.t, freq_hz, w)
+    return fit.amplitude, fit.phase, el.x0, el.y0, f"{fit.window[0]:g}:{fit.window[1]:g}"
+
+
 def rao_files(with_path: str | os.PathLike[str], without_path: str | os.PathLike[str], freq_hz: float,
               window: tuple[float, float] | None = None, still_frames: int = 50,
               outline: np.ndarray | None = None) -> xr.Dataset:
-    """RAO dataset between two run files of the same waveform (eq. 3.2)."""
-    fits = []
-    for p in (with_path, without_path):
-        run = read_run(p)
-        check_window(run.t, window, freq_hz)
-        el = elevation_of(run, still_frames)
-        w = window if window is not None else default_window(run, freq_hz, still_frames, None, None, 0.0)
-        fits.append((harmonic_fit(el.eta, run.t, freq_hz, w), el))
-    (fw, ew), (fo, eo) = fits
-    arrays = rao_map(fw.amplitude, fw.phase, ew.x0, ew.y0, fo.amplitude, fo.phase, eo.x0, eo.y0)
+    """RAO dataset (eq. 3.2) between two runs of the same waveform: the one RAO of Tankside, used by
+    ``tankside rao``, the Review page's map and its figure (:func:`tankside.pipeline.waves.rao.rao_map`).
+
+    Each path is a run file (fitted here over ``window``, or the default window) or a products file
+    (``PRODUCTS.nc``, whose own fit is used; ``window`` and ``still_frames`` do not apply to it)."""
+    aw, pw, xw, yw, ww = _fitted(with_path, freq_hz, window, still_frames)
+    ao, po, xo, yo, wo = _fitted(without_path, freq_hz, window, still_frames)
+    arrays = rao_map(aw, pw, xw, yw, ao, po, xo, yo)
     attrs: dict[str, str | float | int] = {
         "with_run": str(with_path), "without_run": str(without_path), "freq_hz": freq_hz,
-        "window_with_s": f"{fw.window[0]:g}:{fw.window[1]:g}",
-        "window_without_s": f"{fo.window[0]:g}:{fo.window[1]:g}",
+        "window_with_s": ww, "window_without_s": wo,
         "definition": "amplitude with structure / amplitude without (thesis eq. 3.2)",
     }
     if outline is not None:

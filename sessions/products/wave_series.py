@@ -7,10 +7,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
+from tankside.pipeline.types import Array
 from tankside.sessions.errors import ProductError
 
-Array = NDArray[np.float64]
 _SCALE = {"mm": 1.0, "m": 1000.0}
 
 

@@ -80,15 +80,6 @@ def measure_codecs(image: NDArray[Any], repeats: int = 3) -> list[dict[str, floa
     return out
 
 
-def choose_codec(table: list[dict[str, float | str]], need_mb_s: float = 0.0) -> str:
-    """The fastest codec within 10 % of the best ratio that also meets ``need_mb_s`` (else the fastest)."""
-    best = max(float(r["ratio"]) for r in table)
-    fast = [r for r in table if float(r["encode_mb_s"]) >= need_mb_s]
-    good = [r for r in fast if float(r["ratio"]) >= 0.9 * best] or fast
-    pick = max(good or table, key=lambda r: float(r["encode_mb_s"]))
-    return str(pick["codec"])
-
-
 @dataclass
 class RawLayout:
     cameras: int

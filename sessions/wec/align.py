@@ -15,15 +15,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 from tankside.pipeline.errors import WecError
+from tankside.pipeline.types import Array
 from tankside.pipeline.wec.motion_compare import align_space, estimate_lag
 from tankside.sessions.errors import ProductError
 from tankside.sessions.wec.qtm import read_qtm_tsv
 from tankside.sessions.wec.traces import Trace
 from tankside.sessions.wec.tracks_nc import read_tracks
-
-Array = NDArray[np.float64]
 
 
 @dataclass

@@ -15,12 +15,10 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
-from numpy.typing import NDArray
+from tankside.pipeline.types import Array
 from tankside.pipeline.wec.analysis import DecayResult
 from tankside.pipeline.wec.motion_compare import Comparison
 from tankside.sessions.products.figures import save_figure
-
-Array = NDArray[np.float64]
 
 
 def comparison_figure(res: Comparison, path: str | os.PathLike[str], unit: str, reference: str,

@@ -36,10 +36,10 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
+from tankside.pipeline.types import Array
 from tankside.pipeline.wec.rigid_body import angles_from_rotation
 from tankside.sessions.errors import ProductError
 
-Array = NDArray[np.float64]
 _KEYWORD = re.compile(r"^[A-Z][A-Z0-9_]*$")
 _ROT = [f"rot[{k}]" for k in range(9)]
 _STANDARD_ANGLES = ["roll", "pitch", "yaw"]

@@ -18,14 +18,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
+from tankside.pipeline.types import Array
 from tankside.pipeline.wec.markers import MarkerTracks, marker_distance
 from tankside.pipeline.wec.rigid_body import rigid_body_poses
 from tankside.sessions.errors import ProductError
 from tankside.sessions.wec.qtm import read_qtm_tsv, read_trace_csv
 from tankside.sessions.wec.tracks_nc import read_tracks
 
-Array = NDArray[np.float64]
 UNITS = ("deg", "rad", "mm", "m")
 _ANGLES = ("roll", "pitch", "yaw")
 QUANTITIES = ("distance", "x", "y", "z", *_ANGLES)  # what a stereo trace can be of (TRACKS.nc)

@@ -23,7 +23,7 @@ FPS = 10.0
 
 
 @pytest.fixture()
-def link(simulator_available: None) -> Iterator[SerialLink]:
+def link(simulator: None) -> Iterator[SerialLink]:
     lk = SerialLink("sim", watchdog_ms=0)
     lk.open()
     yield lk

@@ -21,7 +21,7 @@ from tankside.pipeline.wavemaker import step_schedule as ss
 from tankside.pipeline.wavemaker import waveforms as wf
 from tankside.pipeline.wavemaker.rig import WavemakerRig
 
-pytestmark = pytest.mark.usefixtures("simulator_available")
+pytestmark = pytest.mark.usefixtures("simulator")
 
 
 def _alive(pid: int) -> bool:

@@ -10,7 +10,7 @@ from tankside.drivers.errors import BoardNotFound, CommandRefused
 from tankside.drivers.serial_link import SerialLink, find_port_by_usb
 from tankside.drivers.sim_board import SimOptions
 
-pytestmark = pytest.mark.usefixtures("simulator_available")
+pytestmark = pytest.mark.usefixtures("simulator")
 
 
 def test_hello_status_and_refusal() -> None:

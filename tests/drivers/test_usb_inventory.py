@@ -11,9 +11,15 @@ from tankside.drivers import usb_inventory as ui
 
 def test_inventory_never_crashes_and_is_json() -> None:
     inv = ui.inventory()
-    json.dumps(inv.as_dict())
+    back = json.loads(json.dumps(inv.as_dict()))
+    assert set(back) == {"usb", "usb_available", "usb_note", "serial_ports"}
     if not inv.usb_available:
-        assert inv.usb_note  # it says why
+        assert inv.usb_note and inv.usb == []  # it says why, and lists nothing it could not see
+        return
+    # a backend: one entry per device libusb enumerates, each identified (vendor:product in hex, a kind)
+    seen = sorted((f"{d.idVendor:04x}", f"{d.idProduct:04x}") for d in usb.core.find(find_all=True))
+    assert sorted((e.vid, e.pid) for e in inv.usb) == seen
+    assert inv.usb_note == "" and all(e.kind in ("rig-controller", "camera", "usb-serial", "other") for e in inv.usb)
 
 
 def test_no_backend_is_reported(monkeypatch) -> None:

@@ -19,7 +19,7 @@ from tankside.pipeline.wavemaker import step_schedule as ss
 from tankside.pipeline.wavemaker import waveforms as wf
 from tankside.pipeline.wavemaker.rig import WavemakerRig
 
-pytestmark = pytest.mark.usefixtures("simulator_available")
+pytestmark = pytest.mark.usefixtures("simulator")
 
 
 def _read_log(path) -> np.ndarray:

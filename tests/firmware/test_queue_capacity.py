@@ -44,7 +44,7 @@ def plan_of(name: str) -> ss.StepPlan:
         return ss.plan(wf.regular(RIG.max_frequency_hz, a, 150, ramp_cycles=1), RIG)  # 25 s
     if name == "thesis":
         return ss.plan(wf.regular(2.0, 3.0, 16, ramp_cycles=1), RIG)
-    from tankside.server.commands.wavemaker import make_trajectory
+    from tankside.pipeline.wavemaker.request import make_trajectory
 
     traj, params = make_trajectory("jonswap", RIG, TransferTable(), hs=5.0, tp=1.1, duration=60.0)
     return ss.plan(traj, RIG, waveform_params=params)

@@ -172,7 +172,7 @@ def _fit_waiting(app: Any, probe: str = "P3", gain: float = 200.0) -> None:
     points; the points are made here, not by the firmware, whose routine is not what is tested)."""
     import numpy as np
     from tankside.drivers.probe import CalPoint
-    from tankside.server.commands.probe import fit_points
+    from tankside.pipeline.probes.calibration import fit_points
     from tankside.server.rig_board import get_board, publish_job
     from tankside.server.routes.probes import CalibrateRequest, _fit_json, _state
 

@@ -75,6 +75,14 @@ def canvas_inked(page: Page, el: str) -> int:
         return n; }})()"""))
 
 
+def red_inked(page: Page, el: str) -> int:
+    """How many pixels of the plot's canvas are clearly red (the residual points), not white, grey or black."""
+    return int(page.eval(f"""(() => {{ const c = document.querySelector('#{el} .uplot canvas');
+        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data; let n = 0;
+        for (let i = 0; i < d.length; i += 4) if (d[i] > 120 && d[i] > d[i+1] + 60 && d[i] > d[i+2] + 60) n++;
+        return n; }})()"""))
+
+
 def test_wavemaker_preview_limit_run_and_estop(page: Page, station: tuple[Any, str]) -> None:
     app, _ = station
     page.click("#nav a[href='#wavemaker']")
@@ -145,7 +153,7 @@ def test_probe_calibration_wizard(page: Page, station: tuple[Any, str]) -> None:
     fit = text(page, "pr-fit")
     gain = float(fit.split("Gain")[1].split(" counts")[0])
     assert gain == pytest.approx(GAIN, rel=1e-3) and "Hysteresis" in fit
-    assert canvas_inked(page, "pr-resid") > 0 or True  # residuals are red points: checked by the screenshot
+    assert red_inked(page, "pr-resid") > 20  # the residuals are red points (#b00020)
     page.screenshot(SHOTS / "probes-fit.png")
     page.click("#pr-accept")
     page.wait_for("document.querySelectorAll('#pr-history tbody tr').length === 1", what="history row")

@@ -12,25 +12,11 @@ from tankside.drivers.cameras.trigger import BoardTrigger
 
 
 @pytest.fixture()
-def board_client(client: TestClient, simulator_available: None) -> TestClient:
+def board_client(client: TestClient, simulator: None) -> TestClient:
     from tankside.drivers.sim_board import SimOptions
 
     client.app.state.board_sim = SimOptions(speed=1.0)
     return client
-
-
-@pytest.fixture(scope="session")
-def simulator_available() -> None:
-    import os
-    import shutil
-
-    if shutil.which("g++") is None or shutil.which("make") is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail("g++/make missing: docker/system-deps.sh installs them")
-        pytest.skip("g++/make not installed")
-    from tankside.drivers.sim_board import ensure_simulator_built
-
-    ensure_simulator_built()
 
 
 def frames(client: TestClient, name: str, n: int, source: str) -> list[dict]:

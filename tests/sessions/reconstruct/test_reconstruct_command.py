@@ -175,31 +175,33 @@ def test_calibration_show_and_convert(run_dir, tmp_path):
     assert doc["units"] == "mm" and len(doc["cameras"]) == 2 and len(doc["cameras"][0]["P"]) == 3
 
 
-def test_cli_start_up_imports_only_the_command_named():
-    """`tankside reconstruct` registers its own module only (start-up well under a second: measured in the
-    issue-19 notes); the owners table names every command the full app has, so no command is lost."""
+def test_cli_start_up_imports_no_heavy_module():
+    """`tankside --help` and `tankside reconstruct --help` register every command without importing a heavy
+    module (scipy, xarray, OpenCV, numba, FastAPI, matplotlib): those load inside the command that runs (start-up
+    well under a second; measured in the issue-18 notes); every command module adds its commands."""
     import subprocess
 
     import typer
     from tankside.server import cli
 
+    for module in cli.COMMAND_MODULES:
+        sub = typer.Typer()
+        if module.__name__.endswith((".wec_rao", ".wec_sea")):  # they join the wec group
+            continue
+        module.register(sub)
+        assert sub.registered_commands or sub.registered_groups, module.__name__
     app = build_app()
     names = {c.name or c.callback.__name__ for c in app.registered_commands} | {g.name for g in app.registered_groups}
-    assert names == set(cli.COMMAND_OWNERS)
-    for name, owners in cli.COMMAND_OWNERS.items():
-        sub = typer.Typer()
-        for mod in owners:
-            __import__(mod, fromlist=["register"]).register(sub)
-        got = {c.name or c.callback.__name__ for c in sub.registered_commands} | {g.name for g in sub.registered_groups}
-        assert name in got, (name, owners)
-    code = (
-        "import sys; sys.argv = ['tankside', 'reconstruct', '--help']\n"
-        "from tankside.server.cli import main\n"
-        "try:\n    main()\nexcept SystemExit:\n    pass\n"
-        "mods = ('scipy', 'xarray', 'numba', 'netCDF4', 'cv2', 'fastapi', 'matplotlib')\n"
-        "heavy = [m for m in mods if m in sys.modules]\n"
-        "print('HEAVY', heavy)\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
-    assert "--calibration" in out.stdout
-    assert "HEAVY []" in out.stdout, out.stdout[-300:]
+    assert {"reconstruct", "calibrate", "wavemaker", "wec", "rao", "record", "serve"} <= names
+    for argv in (["--help"], ["reconstruct", "--help"]):
+        code = (
+            f"import sys; sys.argv = ['tankside', *{argv!r}]\n"
+            "from tankside.server.cli import main\n"
+            "try:\n    main()\nexcept SystemExit:\n    pass\n"
+            "mods = ('scipy', 'xarray', 'numba', 'netCDF4', 'cv2', 'fastapi', 'matplotlib')\n"
+            "heavy = [m for m in mods if m in sys.modules]\n"
+            "print('HEAVY', heavy)\n"
+        )
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+        assert ("--calibration" if argv[0] == "reconstruct" else "wavemaker") in out.stdout
+        assert "HEAVY []" in out.stdout, (argv, out.stdout[-300:])
