@@ -10,6 +10,8 @@ from typing import Any
 
 import typer
 
+from .common import fail
+
 runs_app = typer.Typer(help="The run archive: list runs, export them.", no_args_is_help=True)
 DATA_HELP = "Data directory (archive database and run files); env TANKSIDE_DATA, default ./data."
 DB_HELP = ("SQLAlchemy URL of the archive index (PostgreSQL…); env TANKSIDE_DATABASE_URL, "
@@ -20,11 +22,6 @@ def register(app: typer.Typer) -> None:
     app.command("record")(record)
     app.add_typer(runs_app, name="runs")
     app.command("reprocess")(reprocess)
-
-
-def _fail(msg: str, code: int = 2) -> typer.Exit:
-    typer.echo(f"error: {msg}", err=True)
-    return typer.Exit(code)
 
 
 def _archive(data: str | None, url: str | None) -> Any:
@@ -84,36 +81,36 @@ def record(
     from ..rig_board import Board, BoardUnavailable
 
     if cameras not in ("flume", "drivers"):
-        raise _fail(f"--cameras {cameras!r}: choose flume or drivers")
+        raise fail(f"--cameras {cameras!r}: choose flume or drivers")
     try:
         cfg = load_config(config)
     except ConfigError as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     real = [c.name for c in cfg.cameras if c.driver != "sim"]
     if real:
-        raise _fail(f"cameras {', '.join(real)} in {config}: recording through GenICam cameras is not built yet; "
+        raise fail(f"cameras {', '.join(real)} in {config}: recording through GenICam cameras is not built yet; "
                     "record on the simulated cameras (driver = \"sim\")")
     if not sim_speed > 0:
-        raise _fail(f"--sim-speed {sim_speed:g} must be > 0")
+        raise fail(f"--sim-speed {sim_speed:g} must be > 0")
     try:
         rows, cols = (int(v) for v in grid.lower().split("x"))
     except ValueError:
-        raise _fail(f"--grid {grid!r}: expected ROWSxCOLS such as 9x14") from None
+        raise fail(f"--grid {grid!r}: expected ROWSxCOLS such as 9x14") from None
     if not (16 <= width <= 8192 and 16 <= height <= 8192):
-        raise _fail(f"--width/--height {width}×{height} px must be within 16-8192 px")
+        raise fail(f"--width/--height {width}×{height} px must be within 16-8192 px")
     stop = "reflection" if duration.strip().lower() == "reflection" else "duration"
     try:
         duration_s = 0.0 if stop == "reflection" else float(duration)
     except ValueError:
-        raise _fail(f"--duration {duration!r}: a number of seconds or 'reflection'") from None
+        raise fail(f"--duration {duration!r}: a number of seconds or 'reflection'") from None
     flume = _flume_fields(flume_length, roi, depth)
     settings = RecordSettings(duration_s=duration_s, fps=fps, preroll_s=preroll, mode=mode, decimate=decimate)
     if body not in ("", "decay", "regular"):
-        raise _fail(f"--body {body!r}: choose decay or regular (or leave it out for the water surface)")
+        raise fail(f"--body {body!r}: choose decay or regular (or leave it out for the water surface)")
     if body and mode != "raw":
-        raise _fail(f"--body {body} needs --mode raw (markers are tracked from raw frames), got --mode {mode}")
+        raise fail(f"--body {body} needs --mode raw (markers are tracked from raw frames), got --mode {mode}")
     if body and cameras != "flume":
-        raise _fail(f"--body {body} needs --cameras flume")
+        raise fail(f"--body {body} needs --cameras flume")
     spec = SimRigSpec(width=width, height=height, rows=rows, cols=cols, body=body)
     archive = _archive(data, url)
     board = Board.for_config(cfg, SimOptions(speed=sim_speed))
@@ -128,7 +125,7 @@ def record(
         row = record_run(archive, req, devices, on_progress=_progress_printer() if not as_json else None)
         rec = run_record(row, session)
     except (SessionsError, BoardUnavailable) as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     finally:
         board.close()
         archive.close()
@@ -147,19 +144,19 @@ def _flume_fields(length_mm: float | None, roi: str | None, depth_mm: float | No
     out: dict[str, Any] = {}
     if length_mm is not None:
         if not 0 < length_mm <= 1e6:
-            raise _fail(f"--flume-length {length_mm:g} mm must be in (0, 1000000] mm")
+            raise fail(f"--flume-length {length_mm:g} mm must be in (0, 1000000] mm")
         rig["flume_length_mm"] = float(length_mm)
     if roi is not None:
         try:
             x0, x1 = (float(v) for v in roi.split(":"))
         except ValueError:
-            raise _fail(f"--roi {roi!r}: expected X0:X1 in mm, such as 1500:2500") from None
+            raise fail(f"--roi {roi!r}: expected X0:X1 in mm, such as 1500:2500") from None
         if not 0 <= x0 < x1:
-            raise _fail(f"--roi {roi!r}: need 0 <= X0 < X1 mm")
+            raise fail(f"--roi {roi!r}: need 0 <= X0 < X1 mm")
         rig["roi_x_mm"] = [x0, x1]
     if depth_mm is not None:
         if not 0 < depth_mm <= 10_000:
-            raise _fail(f"--depth {depth_mm:g} mm must be in (0, 10000] mm")
+            raise fail(f"--depth {depth_mm:g} mm must be in (0, 10000] mm")
         out["water_depth_mm"] = float(depth_mm)
     if rig:
         out["rig_config"] = rig
@@ -243,7 +240,7 @@ def export_run(
     try:
         path = export(archive, run_id, fmt, out)
     except SessionsError as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     finally:
         archive.close()
     typer.echo(str(path))
@@ -283,7 +280,7 @@ def reprocess(
 
         results = reprocess_session(archive, session, scheduler, workers, force, progress, connect_timeout)
     except (SessionsError, OSError) as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     finally:
         if bar is not None:
             bar.stop()

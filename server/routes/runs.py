@@ -15,9 +15,10 @@ from fastapi import APIRouter, Depends, HTTPException, Query, Request
 from fastapi.responses import FileResponse, Response
 from pydantic import BaseModel, Field
 from sqlalchemy import select
+from tankside.pipeline.errors import PipelineError
 from tankside.server.archive_access import archive_lifespan, find_run, get_archive
 from tankside.server.db import Comment
-from tankside.server.routes import record as api_record
+from tankside.server.routes import record, tracks
 from tankside.server.security.auth import Principal, client_of, current_user, require_role
 from tankside.server.station import Station, get_station
 from tankside.sessions.archive import run_files as rf
@@ -123,7 +124,8 @@ def _grid(v: Any) -> list[list[float | None]]:
 @router.get("/runs/{run_id}/maps")
 def run_maps(run_id: int, _: Principal = Depends(current_user), a: Archive = Depends(get_archive)) -> dict[str, Any]:
     """Amplitude (mm) and phase (rad) maps (row, col), an XTZ slice η(time, col) mm along the centre row, and
-    the RAO map (amplitude / the reference run's amplitude, thesis eq. 3.2) when the run has a reference."""
+    the RAO map (thesis eq. 3.2, :func:`_rao`: what ``tankside rao`` computes) when the run has a reference whose
+    grid can be matched to its own (else ``rao`` is null; the RAO figure says why)."""
     import xarray as xr
 
     r, p = _products(a, run_id)
@@ -134,10 +136,12 @@ def run_maps(run_id: int, _: Principal = Depends(current_user), a: Archive = Dep
     out: dict[str, Any] = {"freq_hz": freq, "amplitude_mm": _grid(amp), "phase_rad": _grid(phase),
                            "xtz": {"t": [round(float(x), 4) for x in t[::step]],
                                    "eta_mm": _grid(eta[::step, eta.shape[1] // 2, :])}, "rao": None}
-    ref_amp = _reference_amplitude(a, r, amp.shape)
-    if ref_amp is not None:
-        with np.errstate(all="ignore"):
-            out["rao"] = _grid(amp / ref_amp)
+    try:
+        rao = _rao(a, r, p, freq)
+    except (PipelineError, SessionsError):
+        rao = None
+    if rao is not None:
+        out["rao"] = _grid(rao["rao"].values)
     return out
 
 
@@ -188,14 +192,13 @@ def run_map_figure(run_id: int, kind: str, request: Request, _: Principal = Depe
         elif kind == "xtz":
             figures.xtz_figure(xs, t, eta, out, row=amp.shape[0] // 2)
         else:
-            ref_amp = _reference_amplitude(a, r, amp.shape)
-            if ref_amp is None:
-                raise HTTPException(404, f"run {run_id} has no reference run with products of the same grid: no RAO")
-            with np.errstate(all="ignore"):
-                rao = amp / ref_amp
-            rds = xr.Dataset({"rao": (("row", "col"), rao), "x0": (("row", "col"), gx),
-                              "y0": (("row", "col"), gy)}, attrs={"freq_hz": freq})
-            figures.rao_figure(rds, out)
+            try:
+                rds = _rao(a, r, p, freq)
+            except (PipelineError, SessionsError) as exc:
+                raise HTTPException(404, f"run {run_id}: no RAO against its reference run: {exc}") from exc
+            if rds is None:
+                raise HTTPException(404, f"run {run_id} has no reference run with analysis products: no RAO")
+            figures.rao_figure(rds.assign(x0=(("row", "col"), gx), y0=(("row", "col"), gy)), out)
         png = out.read_bytes()
     map_cache.store_map(a.run_dir(r), kind, key, png)
     return Response(png, media_type="image/png", headers=headers)
@@ -227,18 +230,21 @@ def _products(a: Archive, run_id: int) -> tuple[Any, Path]:
     return r, p
 
 
-def _reference_amplitude(a: Archive, r: Any, shape: tuple[int, ...]) -> np.ndarray | None:
-    """The reference run's amplitude map (mm) when it exists and has ``shape``, else None."""
-    import xarray as xr
+def _rao(a: Archive, r: Any, products: Path, freq_hz: float) -> Any:
+    """RAO dataset of run ``r`` (its ``products``) against its reference run, by
+    :func:`tankside.sessions.products.wave_analysis.rao_files` — the function ``tankside rao`` calls — or None
+    when the run has no reference or the reference has no products.  Grids that cannot be matched raise
+    :class:`~tankside.pipeline.errors.AnalysisError`; a reference at another frequency
+    :class:`~tankside.sessions.errors.ProductError`."""
+    from tankside.sessions.products.wave_analysis import rao_files
 
     if not r.reference_run_id:
         return None
     rp = a.run_dir(a.get_run(r.reference_run_id)) / rf.PRODUCTS
     if not rp.exists():
         return None
-    with NC_LOCK, xr.open_dataset(rp) as rds:
-        ref_amp = rds["amplitude"].values
-    return ref_amp if ref_amp.shape == shape else None
+    return rao_files(products, rp, freq_hz)
+
 
 
 @router.post("/runs/{run_id}/view")
@@ -314,5 +320,5 @@ def export_run(run_id: int, fmt: str, _: Principal = Depends(current_user), a: A
     return FileResponse(out, filename=out.name)
 
 
-router.include_router(api_record.router)
-router.include_router(__import__("tankside.server.routes.tracks", fromlist=["router"]).router)  # motion capture
+router.include_router(record.router)
+router.include_router(tracks.router)  # the motion-capture panel
