@@ -33,14 +33,15 @@ def _fail(msg: str, code: int = 2) -> typer.Exit:
 
 
 def rig_toml(serials: list[str], width: int, height: int, rows: int, cols: int, calibration: Path,
-             trigger_in: str) -> str:
+             trigger_in: str, packet_size: int = 8192) -> str:
     """A rig TOML recording through these cameras and the simulated board wired to them."""
     lines = ["# Written by `tankside sim gige`: record through its virtual-flume GigE Vision cameras.",
              f'calibration = "{calibration}"', "", "[grid]", f"rows = {rows}", f"cols = {cols}", ""]
     for i, s in enumerate(serials[:2]):
         lines += ["[[cameras]]", f'name = "cam{i}"', 'driver = "aravis"', f'device_id = "{s}"',
                   f"width_px = {width}", f"height_px = {height}",
-                  'trigger_source = "Software"  # the fake camera fires on TriggerSoftware: the trigger cable', ""]
+                  'trigger_source = "Software"  # the fake camera fires on TriggerSoftware: the trigger cable',
+                  f"packet_size = {packet_size}  # loopback carries jumbo GVSP packets", ""]
     lines += ["[serial]", 'port = "sim"', f'sim_trigger_out = ["{trigger_in}"]', ""]
     return "\n".join(lines)
 
