@@ -160,8 +160,7 @@ def run_map_figure(run_id: int, kind: str, request: Request, _: Principal = Depe
     (:mod:`tankside.sessions.products.map_cache`) with an ``ETag`` the browser revalidates (304)."""
     import tempfile
 
-    import xarray as xr
-    from tankside.sessions.products import figures, map_cache
+    from tankside.sessions.products import map_cache
 
     if kind not in MAP_FIGURES:
         raise HTTPException(404, f"map {kind!r} is not one of {', '.join(MAP_FIGURES)}")
@@ -176,6 +175,9 @@ def run_map_figure(run_id: int, kind: str, request: Request, _: Principal = Depe
     png = map_cache.cached_map(a.run_dir(r), kind, key)
     if png is not None:
         return Response(png, media_type="image/png", headers=headers)
+    import xarray as xr  # a miss only: matplotlib and xarray are not imported to serve a cached figure
+    from tankside.sessions.products import figures
+
     with NC_LOCK, xr.open_dataset(p) as ds:
         amp, phase = ds["amplitude"].values, ds["phase"].values
         x0, y0, freq = ds["x0"].values, ds["y0"].values, float(ds.attrs.get("freq_hz", 0.0))
