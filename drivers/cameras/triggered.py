@@ -160,7 +160,20 @@ class TriggeredPair:
 
     def stats(self) -> dict[str, dict[str, Any]]:
         """Per camera: the driver's counters (delivered, incomplete, dropped), pairs lost to it by reason, frames
-        given up while the host was behind, the newest trigger count seen."""
+        given up while the host was behind, the newest trigger count seen, and the transport's counters where the
+        driver has them (``stream``)."""
+        out: dict[str, dict[str, Any]] = {}
         with self._cond:
-            return {f.camera.name: {**f.camera.statistics().as_dict(), "pairs_lost": dict(f.lost),
-                                    "overrun": f.overrun, "last_trigger": f.watermark} for f in self._feeds}
+            for f in self._feeds:
+                out[f.camera.name] = {**f.camera.statistics().as_dict(), "pairs_lost": dict(f.lost),
+                                      "overrun": f.overrun, "last_trigger": f.watermark}
+        for f in self._feeds:  # the transport's own view (Aravis: frames missing whole, no free buffer, …)
+            stream = getattr(f.camera, "stream_statistics", None)
+            if callable(stream):
+                try:
+                    st = stream()
+                except Exception:
+                    continue
+                keep = ("n_missing_frames", "n_underruns", "n_timeouts", "n_missing_packets", "n_ignored_packets")
+                out[f.camera.name]["stream"] = {k: st[k] for k in keep if k in st}
+        return out
