@@ -134,7 +134,18 @@ async function loadReferences() {
     new Option(`run ${run.id} (${run.session}, ${run.waveform || "still water"}${run.tags && run.tags.length ? ", " + run.tags.join(", ") : ""})`, String(run.id))));
   sel.value = [...sel.options].some((o) => o.value === was) ? was : "";
 }
-on("run", ["state"], (ev) => { if (ev.state === "complete") loadReferences(); });
+// a run's end moves the campaign on: the checklist shown (and "next") is read again, so the next click records
+// the next planned item, not the one just done
+on("run", ["state"], (ev) => {
+  if (ev.state === "recording") return;
+  if (ev.state === "complete") loadReferences();
+  if (shownCampaign !== null) reloadCampaign(shownCampaign);
+});
+let shownCampaign = null;
+async function reloadCampaign(id) {
+  const r = await api("GET", `/api/campaigns/${id}`);
+  if (r.ok && shownCampaign === id) showCampaign(r.data);
+}
 $("rec-plan-pick").addEventListener("change", () => pick(true));
 $("rec-plan-refresh").addEventListener("click", loadPlans);
 $("rec-plan").addEventListener("input", () => { plans.touched = true; $("rec-plan-pick").value = plans.list.some((pl) => pl.path === $("rec-plan").value) ? $("rec-plan").value : ""; });
@@ -228,6 +239,7 @@ $("camp-edit").addEventListener("submit", async (e) => {
   if (r.ok) showCampaign(r.data);
 });
 function showCampaign(c) {
+  shownCampaign = c.id;
   const list = $("camp-list");
   list.replaceChildren();
   const staff = !!station.me && (station.me.role === "technician" || station.me.role === "admin");
