@@ -43,7 +43,8 @@ function metaRows(run) {
     rows.push([`Camera ${name}`, `${c.width_px}×${c.height_px} px, exposure ${sig(c.exposure_us)} µs, gain ${sig(c.gain_db)} dB, ` +
       `${c.trigger || ""} trigger${c.simulated ? " (simulated)" : ""}`]);
   }
-  rows.push(["Products", (run.products || []).join(", ") || "—"], ["Folder", run.directory || "—"]);
+  // products: name → file (relative to the run's folder), as sessions/archive/index.py stores them
+  rows.push(["Products", Object.keys(run.products || {}).join(", ") || "—"], ["Folder", run.directory || "—"]);
   return rows;
 }
 function showMeta(run) {
