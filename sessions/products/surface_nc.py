@@ -33,6 +33,8 @@ from tankside.sessions.products.nc_lock import NC_LOCK
 class SurfaceWriter:
     """Stream reconstructed frames into ``path`` (atomic: renamed into place by :meth:`close`)."""
 
+    BATCH = 16
+
     def __init__(self, path: str | Path, rows: int, cols: int, fps: float, attrs: dict[str, object]) -> None:
         self.path = Path(path)
         if fps <= 0:
@@ -45,6 +47,14 @@ class SurfaceWriter:
         self.tmp = Path(tmp)
         self.fps = float(fps)
         self.n = 0
+        # Frames are written BATCH at a time (one slice write per variable instead of nine per frame; ≈ 3 ms of
+        # CPU a frame at 27 × 50 before): the file is a temporary until close(), so nobody sees the batching.
+        b = self.BATCH
+        self._xyz = np.empty((b, rows, cols, 3))
+        self._res = np.empty((b, rows, cols), dtype=np.float32)
+        self._t = np.empty(b)
+        self._counts = np.empty((b, 5), dtype=np.int32)  # detected (both), detected cam 0, cam 1, indexed, rejected
+        self._k = 0
         with NC_LOCK:
             self._create(rows, cols, attrs)
 
@@ -107,27 +117,40 @@ class SurfaceWriter:
         time_s: float | None = None,
     ) -> None:
         """Write one frame: xyz (rows, cols, 3) mm, residual (rows, cols) px, counts; ``time_s`` (s from the
-        trigger start; default: the frame's index / fps).  Every touch of the file holds NC_LOCK."""
-        with NC_LOCK:
-            self._write(xyz, residual_px, n_detected, n_indexed, n_rejected, time_s)
+        trigger start; default: the frame's index / fps).  Frames are buffered and written :attr:`BATCH` at a time;
+        every touch of the file holds NC_LOCK."""
+        k = self._k
+        self._xyz[k] = xyz
+        self._res[k] = residual_px
+        self._t[k] = self.n / self.fps if time_s is None else time_s
+        det = np.asarray(n_detected, dtype=np.int64).reshape(-1)
+        self._counts[k] = (int(det.sum()), int(det[0]), int(det[1]) if len(det) > 1 else 0, n_indexed, n_rejected)
+        self._k += 1
         self.n += 1
+        if self._k == self.BATCH:
+            self._flush()
 
-    def _write(self, xyz: NDArray[np.float64], residual_px: NDArray[np.float64], n_detected: NDArray[np.int64],
-               n_indexed: int, n_rejected: int, time_s: float | None) -> None:
-        i = self.n
-        ds = self.ds
-        ds["time"][i] = i / self.fps if time_s is None else time_s
-        ds["x"][i] = xyz[..., 0]
-        ds["y"][i] = xyz[..., 1]
-        ds["z"][i] = xyz[..., 2]
-        ds["reprojection_px"][i] = residual_px.astype(np.float32)
-        ds["n_detected"][i] = int(np.sum(n_detected))
-        ds["n_detected_camera"][i] = np.asarray(n_detected, dtype=np.int32)
-        ds["n_indexed"][i] = n_indexed
-        ds["n_rejected"][i] = n_rejected
+    def _flush(self) -> None:
+        k = self._k
+        if k == 0:
+            return
+        i = self.n - k
+        with NC_LOCK:
+            ds = self.ds
+            ds["time"][i : i + k] = self._t[:k]
+            ds["x"][i : i + k] = self._xyz[:k, ..., 0]
+            ds["y"][i : i + k] = self._xyz[:k, ..., 1]
+            ds["z"][i : i + k] = self._xyz[:k, ..., 2]
+            ds["reprojection_px"][i : i + k] = self._res[:k]
+            ds["n_detected"][i : i + k] = self._counts[:k, 0]
+            ds["n_detected_camera"][i : i + k] = self._counts[:k, 1:3]
+            ds["n_indexed"][i : i + k] = self._counts[:k, 3]
+            ds["n_rejected"][i : i + k] = self._counts[:k, 4]
+        self._k = 0
 
     def close(self) -> Path:
         """Finish the file and rename it into place; returns the final path."""
+        self._flush()
         with NC_LOCK:
             self.ds.close()
         os.replace(self.tmp, self.path)
