@@ -124,7 +124,7 @@ async function open(id) {
   showMeta(r.data);
   $("rv-rao3d").hidden = !r.data.reference_run_id;
   // the motion-capture panel is for runs of a floating body (markers, no water surface reconstructed)
-  const surfaceRun = (r.data.products || []).includes("surface");
+  const surfaceRun = "surface" in (r.data.products || {});  // products: name → file
   $("rv-motion").hidden = surfaceRun;
   const dl = $("rv-downloads");
   dl.replaceChildren(document.createTextNode("Downloads: "));
