@@ -43,8 +43,10 @@ def record(
     roi: str = typer.Option(None, "--roi", help="Store on the session: measured region along the flume X0:X1, mm "
                             "from the wavemaker."),
     depth: float = typer.Option(None, "--depth", help="Store on the session: still-water depth, mm."),
-    config: Path = typer.Option(None, "--config", help="Rig TOML: the board ([serial] port) and limits "
-                                "([wavemaker]) this run uses, as the station does (none: the simulated rig)."),
+    config: Path = typer.Option(None, "--config", help="Rig TOML: the board ([serial] port), limits "
+                                "([wavemaker]) and cameras this run uses, as the station does (none: the "
+                                "simulated rig); [[cameras]] with driver = \"aravis\" record through GenICam "
+                                "cameras triggered by the board (calibration and [grid] from the file)."),
     sim_speed: float = typer.Option(1.0, "--sim-speed", help="Firmware simulator time scale ([serial] port sim)."),
     mode: str = typer.Option("raw", "--mode", help="raw (every frame) | dots (centroids + decimated raw frames)."),
     fps: float = typer.Option(100.0, "--fps", help="Trigger frame rate, Hz."),
@@ -77,7 +79,7 @@ def record(
     from ...sessions.errors import SessionsError
     from ..config import load_config
     from ..errors import ConfigError
-    from ..record_cameras import sim_driver_source
+    from ..record_cameras import genicam_source, sim_driver_source
     from ..rig_board import Board, BoardUnavailable
 
     if cameras not in ("flume", "drivers"):
@@ -86,10 +88,15 @@ def record(
         cfg = load_config(config)
     except ConfigError as exc:
         raise fail(str(exc)) from None
-    real = [c.name for c in cfg.cameras if c.driver != "sim"]
-    if real:
-        raise fail(f"cameras {', '.join(real)} in {config}: recording through GenICam cameras is not built yet; "
-                    "record on the simulated cameras (driver = \"sim\")")
+    genicam = any(c.driver == "aravis" for c in cfg.cameras)
+    if genicam:
+        drivers = [c.driver for c in cfg.cameras[:2]]
+        if drivers != ["aravis", "aravis"]:
+            raise fail(f"{config}: a GenICam recording needs the first two [[cameras]] with driver = \"aravis\" "
+                        f"(got {drivers})")
+        if cameras != "flume" or body or camera_process or prerender is not None:
+            raise fail("--cameras, --body, --camera-process and --prerender are for the simulated cameras; "
+                        f"{config} names GenICam cameras")
     if not sim_speed > 0:
         raise fail(f"--sim-speed {sim_speed:g} must be > 0")
     try:
@@ -111,6 +118,9 @@ def record(
         raise fail(f"--body {body} needs --mode raw (markers are tracked from raw frames), got --mode {mode}")
     if body and cameras != "flume":
         raise fail(f"--body {body} needs --cameras flume")
+    if genicam:  # the real cameras' grid and image size: the rig file's
+        rows, cols = cfg.grid.rows, cfg.grid.cols
+        width, height = cfg.cameras[0].width_px, cfg.cameras[0].height_px
     spec = SimRigSpec(width=width, height=height, rows=rows, cols=cols, body=body)
     archive = _archive(data, url)
     board = Board.for_config(cfg, SimOptions(speed=sim_speed))
@@ -120,10 +130,15 @@ def record(
             archive.update_session(session, **flume)
         req = SimRunRequest(session, plan, settings, spec, operator=operator, camera_process=camera_process,
                             stop=stop, prerender=prerender)
-        devices = board.run_devices(wavemaker=plan is not None,
-                                    cameras=sim_driver_source if cameras == "drivers" else None)
-        row = record_run(archive, req, devices, on_progress=_progress_printer() if not as_json else None)
+        source = genicam_source(cfg, board) if genicam else sim_driver_source if cameras == "drivers" else None
+        devices = board.run_devices(wavemaker=plan is not None, cameras=source)
+        recorders: list[Any] = []
+        row = record_run(archive, req, devices, on_progress=_progress_printer() if not as_json else None,
+                         on_recorder=recorders.append)
         rec = run_record(row, session)
+        if recorders and recorders[0].camera_stats:  # per camera: delivered, incomplete, dropped, pairs lost
+            rec["cameras"] = recorders[0].camera_stats
+            rec["pairs_lost"] = recorders[0].pairs_lost
     except (SessionsError, BoardUnavailable) as exc:
         raise fail(str(exc)) from None
     finally:
