@@ -92,17 +92,17 @@ def test_wavemaker_preview_never_shows_the_previous_request(page: Page) -> None:
     select(page, "wm-type", "jonswap")
     enter(page, hs_mm=4, tp_s=1.1, duration_s=20)
     page.wait_for("(u => u && u.data[0].length > 0 && u.data[0][u.data[0].length - 1] > 15)"
-                  "(plotChart(document.getElementById('wm-plot')))", timeout=30, what="JONSWAP preview (20 s)")
+                  "(tankside.plotChart(document.getElementById('wm-plot')))", timeout=30, what="JONSWAP preview (20 s)")
     # the same instant the form says "regular, 2 Hz, 3 cycles" (1.5 s), the 20 s JONSWAP plot must be gone
     last_x = page.eval("(() => { const s = document.getElementById('wm-type'); s.value = 'regular';"
                        " s.dispatchEvent(new Event('change', {bubbles: true}));"
-                       " const u = plotChart(document.getElementById('wm-plot'));"
+                       " const u = tankside.plotChart(document.getElementById('wm-plot'));"
                        " return u && u.data[0].length ? u.data[0][u.data[0].length - 1] : null })()")
     assert last_x is None, f"the JONSWAP preview (x up to {last_x} s) is still drawn under the regular-wave form"
     enter(page, freq_hz=2, amp_mm=1.5, cycles=3)
     page.wait_for("document.getElementById('wm-check').textContent === \"Within the rig's limits\"", what="plan ok")
     last = page.wait_for("(u => u && u.data[0].length ? u.data[0][u.data[0].length - 1] : false)"
-                         "(plotChart(document.getElementById('wm-plot')))", what="regular preview")
+                         "(tankside.plotChart(document.getElementById('wm-plot')))", what="regular preview")
     assert last < 5, last  # 1.5 s of waves (+ the plot's margins), not the 20 s sea state
     drawn_for = json.loads(page.eval("document.getElementById('wm-plot').dataset.request"))
     assert drawn_for["type"] == "regular" and drawn_for["freq_hz"] == 2 and drawn_for["amp_mm"] == 1.5

@@ -14,7 +14,5 @@ import "./motion.js";
 
 // What the browser tests (and a curious user's console) may inspect; nothing in the pages reads it.
 window.tankside = { api, plotChart, cameras: cams, station };
-// TEMPORARY until tests/web read window.tankside (tests/ are frozen during the restructure)
-Object.assign(window, { api, plotChart, tanksideCameras: cams });
 
 start();
