@@ -41,6 +41,7 @@ class Cmd(enum.IntEnum):
     TRIGGER = 0x0E
     CAL_START = 0x0F
     CLEAR = 0x10
+    PROBE_STREAM = 0x11
 
 
 class Evt(enum.IntEnum):
@@ -50,6 +51,7 @@ class Evt(enum.IntEnum):
     CAL_SAMPLES = 0xC4
     CAL_DONE = 0xC5
     BAD_FRAME = 0xC6
+    PROBE_SAMPLES = 0xC7
 
 
 class Result(enum.IntEnum):

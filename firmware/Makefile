@@ -2,7 +2,7 @@
 CXX      ?= g++
 CXXFLAGS ?= -std=c++17 -O2 -Wall -Wextra -Werror -pedantic -Wshadow
 BUILD    := build
-CORE     := src/protocol.cpp src/executor.cpp src/trigger.cpp src/probe_cal.cpp src/controller.cpp
+CORE     := src/protocol.cpp src/executor.cpp src/trigger.cpp src/probe_cal.cpp src/probe_stream.cpp src/controller.cpp
 HEADERS  := $(wildcard src/*.h) $(wildcard tests/*.h) $(wildcard sim/*.h)
 
 .PHONY: all test clean avr avr-sim

@@ -23,7 +23,7 @@ CXXFLAGS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DRIG_QUEUE_CAPACITY=$(QUEUE_CAPACITY)
             -fno-threadsafe-statics -ffunction-sections -fdata-sections -isystem compat \
             $(if $(BOARD_MAX_STEP_RATE_HZ),-DRIG_BOARD_MAX_STEP_RATE_HZ=$(BOARD_MAX_STEP_RATE_HZ))
 LDFLAGS  := -mmcu=$(MCU) -Wl,--gc-sections
-SRCS     := ../src/protocol.cpp ../src/executor.cpp ../src/trigger.cpp ../src/probe_cal.cpp \
+SRCS     := ../src/protocol.cpp ../src/executor.cpp ../src/trigger.cpp ../src/probe_cal.cpp ../src/probe_stream.cpp \
             ../src/controller.cpp avr_hal.cpp clock.cpp stepper.cpp uart.cpp cxx_runtime.cpp main.cpp
 HEADERS  := $(wildcard ../src/*.h) $(wildcard *.h) $(wildcard compat/*)
 OBJS     := $(patsubst %.cpp,$(BUILD)/%.o,$(notdir $(SRCS))) $(BUILD)/ramp_fill.o

@@ -4,6 +4,7 @@
 //   rig_sim [--speed S] [--probe-gain COUNTS_PER_MM] [--probe-offset COUNTS] [--probe-noise COUNTS]
 //           [--seed N] [--steps-per-mm N] [--switch-mm MM] [--step-log PATH]
 //           [--board-max-step-rate HZ]   (a board that cannot step faster: BOARD_MAX_STEP_RATE_HZ)
+//           [--probe-wave MM:HZ]         (a regular wave at the probe: level + MM * sin(2 pi HZ t), board time)
 //           [--trigger-out HOST:PORT]... (the trigger line's rising edges as UDP datagrams: see sim_hal.h)
 // Prints "PTY <path>" on stdout once the port is ready.  SIGUSR1 asserts the e-stop input,
 // SIGUSR2 releases it, SIGTERM/SIGINT end the simulator.
@@ -58,6 +59,10 @@ int main(int argc, char** argv) {
     else if (a == "--switch-mm") switch_mm = std::atof(v);
     else if (a == "--step-log") log_path = v;
     else if (a == "--board-max-step-rate") board_max_step_rate = std::atol(v);
+    else if (a == "--probe-wave") {
+      if (std::sscanf(v, "%lf:%lf", &hal.wave_mm, &hal.wave_hz) != 2 || !(hal.wave_hz >= 0))
+        return usage("--probe-wave MM:HZ (amplitude in mm, frequency in Hz)");
+    }
     else if (a == "--trigger-out") {
       const char* colon = std::strrchr(v, ':');
       if (colon == nullptr || hal.n_trigger_to >= 4) return usage("--trigger-out HOST:PORT (at most 4)");

@@ -1,6 +1,7 @@
 // Simulated board: a stepper axis with a limit switch, an e-stop input, a wave probe on the rail
 // (reading = offset + gain * water level relative to the probe + Gaussian noise, ADC counts, with
-// water level = -rail position), LEDs, the trigger line and the serial port (a pty master).
+// water level = -rail position + an optional regular wave at the probe, wave_mm * sin(2 pi wave_hz t) with t
+// the board time: rig_sim --probe-wave MM:HZ; default none, a still tank), LEDs, the trigger line and the serial port (a pty master).
 // The trigger line can be wired to simulated cameras (rig_sim --trigger-out HOST:PORT, the "trigger cable"):
 // each rising edge is one UDP datagram "TRG1" + u32 edge count + u64 board time in µs (little-endian).
 #pragma once
@@ -25,6 +26,7 @@ struct SimHal : rig::Hal {
   int64_t switch_at = -2500;    // limit switch active at or below this physical position
   double steps_per_mm = 500.0;  // rail: 4 mm lead, 2000 micro-steps per revolution
   double gain = 200.0, offset = 32768.0, noise = 3.0;  // counts per mm, counts, counts (1 sigma)
+  double wave_mm = 0.0, wave_hz = 0.0;                 // regular wave at the probe: amplitude, frequency
   uint64_t rng = 0x9E3779B97F4A7C15ull;
   uint32_t led = 0;
   uint64_t trigger_rises = 0;
@@ -47,8 +49,12 @@ struct SimHal : rig::Hal {
   }
   bool limit_switch() override { return physical <= switch_at; }
   bool estop_input() override { return estop; }
-  int32_t probe_adc(uint64_t) override {
-    const double level_mm = -double(physical) / steps_per_mm;
+  // The water level the probe sees at board time now_us (mm): still water relative to the rail, plus the wave.
+  double level_mm(uint64_t now_us) const {
+    return -double(physical) / steps_per_mm + wave_mm * std::sin(6.283185307179586 * wave_hz * double(now_us) * 1e-6);
+  }
+  int32_t probe_adc(uint64_t now_us) override {
+    const double level_mm = this->level_mm(now_us);
     const double v = offset + gain * level_mm + noise * gauss();
     return int32_t(std::lround(v < 0 ? 0 : (v > 65535 ? 65535 : v)));
   }

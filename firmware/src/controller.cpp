@@ -57,6 +57,8 @@ uint64_t Controller::next_due() const {
   const uint64_t tt = trig_.next_due(), tc = cal_.next_due();
   if (tt < t) t = tt;
   if (tc < t) t = tc;
+  const uint64_t ts = stream_.next_due();
+  if (ts < t) t = ts;
   if (watchdog_active() && watchdog_ms_ > 0) {
     const uint64_t wd = last_rx_us_ + watchdog_us_ + 1u;
     if (wd < t) t = wd;
@@ -70,6 +72,9 @@ void Controller::service(uint64_t now_us) {
     raise_fault(kFaultEstop, now_us);
   if (watchdog_active() && watchdog_ms_ > 0 && now_us > last_rx_us_ + watchdog_us_)
     raise_fault(kFaultWatchdog, now_us);
+  // A probe stream nobody listens to ends after the watchdog time without a frame from the host (no fault).
+  if (stream_.active() && watchdog_ms_ > 0 && now_us > last_rx_us_ + watchdog_us_) stream_.stop(*this);
+  stream_.service(now_us, hal_, *this);
   trig_.service(now_us, hal_);
   for (int guard = 0; guard < 4; ++guard) {  // a calibration dwell can start a jog and vice versa
     ex_.service(now_us);
@@ -332,6 +337,20 @@ void Controller::dispatch(const Frame& f, uint64_t now_us) {
       const Result r = busy ? kBusy : cal_.start(now_us, ex_);
       out[0] = uint8_t(cal_.points());
       respond(f, r, out, 1);
+      return;
+    }
+    case kProbeStream: {  // u16 rate_hz, u8 channel mask, u8 on -> u64 first sample µs, u32 period µs
+      if (!need(4)) return;
+      if (p[3] == 0) {
+        stream_.stop(*this);
+        respond(f, kOk);
+        return;
+      }
+      stream_.stop(*this);
+      const Result r = stream_.start(now_us, get_u16(p), p[2], hal_.probe_channels());
+      put_u64(out, stream_.first_us());
+      put_u32(out + 8, stream_.period_us());
+      respond(f, r, out, 12);
       return;
     }
     default:

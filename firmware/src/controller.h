@@ -8,6 +8,7 @@
 #include "executor.h"
 #include "hal.h"
 #include "probe_cal.h"
+#include "probe_stream.h"
 #include "protocol.h"
 #include "trigger.h"
 
@@ -41,6 +42,7 @@ class Controller : public EventSink {
   // MAX_STEP_RATE_HZ (lowered to it now).  Called once by the board port before any command.
   void set_board_step_ceiling(uint32_t hz);
   const Trigger& trigger() const { return trig_; }
+  const ProbeStream& probe_stream() const { return stream_; }
   bool armed() const { return armed_; }
   uint8_t fault() const { return fault_; }
   uint32_t bad_frames() const { return bad_frames_; }
@@ -59,6 +61,7 @@ class Controller : public EventSink {
   Executor ex_;
   Trigger trig_;
   ProbeCal cal_;
+  ProbeStream stream_;
   FrameReader reader_;
   uint32_t time_scale_milli_;
   bool armed_ = false;

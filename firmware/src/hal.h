@@ -16,6 +16,10 @@ class Hal {
   virtual bool limit_switch() = 0;                    // home limit switch active
   virtual bool estop_input() = 0;                     // emergency stop input active
   virtual int32_t probe_adc(uint64_t now_us) = 0;     // wave-probe reading, ADC counts
+  // Probe streaming (PROBE_STREAM): how many probe ADC channels the board has, and channel ch's reading
+  // (0 .. 65535 counts) for board time now_us.  The defaults: one channel, the probe_adc() probe.
+  virtual uint8_t probe_channels() { return 1; }
+  virtual int32_t probe_adc_channel(uint8_t ch, uint64_t now_us) { return ch == 0 ? probe_adc(now_us) : 0; }
   virtual void leds(uint32_t mask) = 0;               // LED binary clock outputs, bit i = LED i
   virtual void trigger_output(bool level, uint64_t now_us) = 0;  // camera trigger line
   virtual void write(const uint8_t* data, size_t n) = 0;         // serial out

@@ -10,14 +10,14 @@ namespace rig {
 enum Cmd : uint8_t {
   kHello = 0x01, kHeartbeat = 0x02, kStatus = 0x03, kSetConfig = 0x04, kGetConfig = 0x05, kArm = 0x06,
   kDisarm = 0x07, kAppend = 0x08, kEnd = 0x09, kStart = 0x0A, kStop = 0x0B, kEstop = 0x0C, kHome = 0x0D,
-  kTrigger = 0x0E, kCalStart = 0x0F, kClear = 0x10,
+  kTrigger = 0x0E, kCalStart = 0x0F, kClear = 0x10, kProbeStream = 0x11,
 };
 constexpr uint8_t kResponseBit = 0x80;  // response type = command | 0x80, same seq
 constexpr uint8_t kSegmentsPerAppend = 18;  // 1 + 18 x 13 = 235 <= 240 payload bytes
 
 enum Evt : uint8_t {
   kEvtRunDone = 0xC1, kEvtFault = 0xC2, kEvtHomeDone = 0xC3, kEvtCalSamples = 0xC4, kEvtCalDone = 0xC5,
-  kEvtBadFrame = 0xC6,
+  kEvtBadFrame = 0xC6, kEvtProbeSamples = 0xC7,
 };
 
 enum Result : uint8_t {

@@ -27,6 +27,15 @@ struct StubHal : rig::Hal {
   int32_t probe_adc(uint64_t) override {
     return adc_offset - int32_t(adc_gain_per_step * double(physical));
   }
+  // Probe streaming tests: n_probe_channels channels; with adc_time, channel ch reads
+  // (now_us / 100 + 1000 * ch) mod 65536, so a sample tells the board time it was taken for.
+  uint8_t n_probe_channels = 1;
+  bool adc_time = false;
+  uint8_t probe_channels() override { return n_probe_channels; }
+  int32_t probe_adc_channel(uint8_t ch, uint64_t now_us) override {
+    if (adc_time) return int32_t((now_us / 100u + 1000u * ch) & 0xFFFFu);
+    return ch == 0 ? probe_adc(now_us) : 0;
+  }
   void leds(uint32_t mask) override { led = mask; }
   void trigger_output(bool level, uint64_t now_us) override { trigger_edges.push_back({now_us, level}); }
   void write(const uint8_t* d, size_t n) override { tx.insert(tx.end(), d, d + n); }

@@ -431,6 +431,83 @@ static void test_probe_calibration() {
   CHECK_EQ(g.cmd(kCalStart)[0], kTravelLimit);
 }
 
+static void test_probe_stream_schedule() {
+  RigHarness h;
+  h.hal.n_probe_channels = 2;
+  h.hal.adc_time = true;
+  CHECK_EQ(h.cmd(kSetConfig, RigHarness::cfg(kCfgWatchdogMs, 0))[0], kOk);
+  h.run_until(123456);
+  auto req = [](uint16_t rate, uint8_t mask, uint8_t on) {
+    return std::vector<uint8_t>{uint8_t(rate), uint8_t(rate >> 8), mask, on};
+  };
+  CHECK_EQ(h.cmd(kProbeStream, {100, 0, 1})[0], kBadLength);
+  CHECK_EQ(h.cmd(kProbeStream, req(0, 1, 1))[0], kBadValue);
+  CHECK_EQ(h.cmd(kProbeStream, req(2001, 1, 1))[0], kBadValue);
+  CHECK_EQ(h.cmd(kProbeStream, req(100, 0, 1))[0], kBadValue);
+  CHECK_EQ(h.cmd(kProbeStream, req(100, 0x4, 1))[0], kBadValue);  // channel 2 of a 2-channel board
+  CHECK(!h.ctl.probe_stream().active());
+  const uint64_t t_cmd = h.now;
+  auto r = h.cmd(kProbeStream, req(100, 0x3, 1));
+  CHECK_EQ(r[0], kOk);
+  CHECK_EQ(r.size(), size_t(13));
+  const uint64_t t0 = get_u64(r.data() + 1);
+  const uint32_t period = get_u32(r.data() + 9);
+  CHECK_EQ(period, 10000u);
+  CHECK_EQ(t0, t_cmd + 10000u);
+  h.run_until(t_cmd + 1000000u);  // samples at t0 + k * 10 ms up to t_cmd + 1 s: k = 0..99
+  auto check_frames = [&](std::vector<RigHarness::SentFrame> fs, uint64_t& expect_us, size_t& n_sets,
+                          size_t& n_frames) {
+    for (const auto& f : fs) {
+      if (f.type != kEvtProbeSamples) continue;
+      ++n_frames;
+      const uint64_t first = get_u64(f.payload);
+      CHECK_EQ(first, expect_us);
+      CHECK_EQ(get_u32(f.payload + 8), period);
+      CHECK_EQ(f.payload[12], 0x3);
+      const uint8_t n = f.payload[13];
+      CHECK(n >= 1 && n <= rig::ProbeStream::kBatch);
+      CHECK_EQ(size_t(f.len), size_t(14u + 2u * 2u * n));
+      for (uint8_t i = 0; i < n; ++i) {
+        const uint64_t t = first + uint64_t(i) * period;
+        for (uint8_t c = 0; c < 2; ++c)
+          CHECK_EQ(get_u16(f.payload + 14 + 4 * i + 2 * c), uint16_t((t / 100u + 1000u * c) & 0xFFFFu));
+      }
+      expect_us = first + uint64_t(n) * period;
+      n_sets += n;
+    }
+  };
+  uint64_t expect = t0;
+  size_t sets = 0, nframes = 0;
+  check_frames(h.frames(), expect, sets, nframes);
+  CHECK_EQ(sets, size_t(96));  // six full frames of 16; four sets wait for the next frame
+  CHECK_EQ(nframes, size_t(6));
+  h.feed(h.wire(kProbeStream, req(0, 0, 0)));  // off: the last four go out first, then the answer
+  const auto last = h.frames();
+  CHECK_EQ(last.size(), size_t(2));
+  CHECK_EQ(last.back().type, uint8_t(kProbeStream | rig::kResponseBit));
+  CHECK_EQ(last.back().payload[0], kOk);
+  check_frames(last, expect, sets, nframes);
+  CHECK_EQ(sets, size_t(100));
+  CHECK_EQ(expect, t0 + 100u * period);
+  CHECK(!h.ctl.probe_stream().active());
+  CHECK(h.ctl.next_due() == rig::Controller::kNever || h.ctl.next_due() > h.now);
+  // Period rounding: 300 Hz -> 3333 µs.  A stream nobody heartbeats ends after the watchdog time, no fault.
+  RigHarness g;
+  CHECK_EQ(g.cmd(kSetConfig, RigHarness::cfg(kCfgWatchdogMs, 200))[0], kOk);
+  r = g.cmd(kProbeStream, req(300, 1, 1));
+  CHECK_EQ(r[0], kOk);
+  CHECK_EQ(get_u32(r.data() + 9), 3333u);
+  g.run_until(g.now + 1000000u);
+  size_t g_sets = 0;
+  for (const auto& f : g.frames()) {
+    CHECK(f.type != kEvtFault);
+    if (f.type == kEvtProbeSamples) g_sets += f.payload[13];
+  }
+  CHECK(!g.ctl.probe_stream().active());
+  CHECK(g_sets >= 59 && g_sets <= 61);  // 200 ms at 3333 µs
+  CHECK_EQ(g.ctl.fault(), kFaultNone);
+}
+
 static void test_queue_flow_control_and_wrap() {
   RigHarness h;
   arm(h);
@@ -769,6 +846,7 @@ int main(int argc, char** argv) {
   test_queue_flow_control_and_wrap();
   test_append_length_and_segment_rules();
   test_ramp_step_times();
+  test_probe_stream_schedule();
   test_step_ring_matches_the_reference();
   test_streamed_frames_match_cobs_and_decode_in_place();
   test_bit_length();
