@@ -223,9 +223,9 @@ class SceneView:
                 self.surface_box = np.array([pts.min(axis=0), pts.max(axis=0)])
 
     # --- a run's animation -------------------------------------------------------------
-    def show_animation(self, x: Any, y: Any, z_t: Any, times_s: Any, title: str = "run") -> None:
+    def show_animation(self, x: Any, y: Any, z_t: Any, times_s: Any, title: str = "run", start: int = 0) -> None:
         """A run's surfaces z_t (time, rows, cols) mm on grid x, y (rows, cols), with a time slider and Play
-        in every viewer (each viewer scrubs and plays on its own)."""
+        in every viewer (each viewer scrubs and plays on its own), every viewer at frame ``start`` first."""
         z_t = np.asarray(z_t, dtype=np.float64)
         times = np.asarray(times_s, dtype=np.float64).ravel()
         if z_t.ndim != 3 or len(times) != z_t.shape[0]:
@@ -236,9 +236,10 @@ class SceneView:
         x, y, _ = _check_grid(x, y, z_t[0], "animation")
         limit = symmetric_limit(z_t)
         with self._lock:
-            self._anim = {"x": x, "y": y, "z_t": z_t, "times": times, "limit": limit, "title": title}
+            start = int(np.clip(start, 0, len(times) - 1))
+            self._anim = {"x": x, "y": y, "z_t": z_t, "times": times, "limit": limit, "title": title, "start": start}
             viewers = list(self._viewers.values())
-        self.server.scene.add_mesh_trimesh("/run/surface", _mesh(x, y, z_t[0], z_t[0], limit))
+        self.server.scene.add_mesh_trimesh("/run/surface", _mesh(x, y, z_t[start], z_t[start], limit))
         for v in viewers:
             self._add_run_controls(v)
 
@@ -270,7 +271,7 @@ class SceneView:
         play.on_click(toggle)
         v.gui["run"] = [folder]
         v.gui["slider"], v.gui["play"] = slider, play
-        self.show_frame(v.client.client_id, 0)
+        self.show_frame(v.client.client_id, int(a.get("start", 0)))
 
     def show_frame(self, client_id: int, i: int, move_slider: bool = True) -> None:
         """Show frame ``i`` of the run in one viewer (its own mesh: no other viewer changes)."""

@@ -100,20 +100,20 @@ def test_each_viewer_scrubs_and_plays_a_run_on_its_own(view: SceneView) -> None:
         tech, sup = sorted(view.viewers())
         x, y = np.meshgrid(np.linspace(-150, 150, 14), np.linspace(-100, 100, 9))
         z_t = np.stack([np.sin(x / 50 - k) for k in range(20)])
-        view.show_animation(x, y, z_t, np.arange(20) * 0.05, title="run 7")
+        view.show_animation(x, y, z_t, np.arange(20) * 0.05, title="run 7", start=3)  # both start at frame 3
         clients = view.server.get_clients()
         for cid in (tech, sup):  # each viewer has its own slider and Play button, and its own run mesh
             v = view._viewers[cid]
             assert {"slider", "play", "home"} <= set(v.gui), v.gui
             assert "/run/surface" in clients[cid].scene._handle_from_node_name
         view.show_frame(sup, 12)  # the supervisor scrubs …
-        assert view.viewers()[sup]["frame"] == 12 and view.viewers()[tech]["frame"] == 0  # the technician stays
+        assert view.viewers()[sup]["frame"] == 12 and view.viewers()[tech]["frame"] == 3  # the technician stays
         assert view._viewers[sup].gui["slider"].value == pytest.approx(0.6)
-        assert view._viewers[tech].gui["slider"].value == pytest.approx(0.0)
+        assert view._viewers[tech].gui["slider"].value == pytest.approx(0.15)
         view.play(tech)
         loop.run_until_complete(asyncio.sleep(0.6))
         got = view.viewers()
-        assert got[tech]["playing"] and got[tech]["frame"] > 0 and got[sup] == {"frame": 12, "playing": False}, got
+        assert got[tech]["playing"] and got[tech]["frame"] != 3 and got[sup] == {"frame": 12, "playing": False}, got
         # a camera put back on the region is that viewer's only (viser cameras are per client)
         clients[sup].camera.position = (2.0, 2.0, 2.0)
         view.frame_camera(tech)
