@@ -856,40 +856,33 @@ def later_of_close_pairs(uv, r):
     return later
 
 
-def warm_up() -> None:
-    """Compile (or load from the on-disk cache) every kernel for the image types used, so the first frame
-    of a run is not slowed by compilation; cheap once cached."""
+def warm_up(dtypes: tuple[type, ...] = (np.uint8, np.uint16), step_path: bool = True) -> None:
+    """Compile (or load from the on-disk cache) the kernels for the image types ``dtypes``, so the first frame
+    of a run is not slowed by compilation; cheap once cached (≈ 0.8 s of numba's start, then ≈ 10–60 ms a kernel).
+    ``step_path`` also loads the step-by-step tracking kernels (cameras with lens distortion); the default loads
+    everything (``make`` compiles them all at install)."""
     c = np.array([[10.0, 10.0]])
     prm = np.array([0.0, 8.0, 254.0, 3.0, 0.35])
-    for dt in (np.uint8, np.uint16):
-        img = np.zeros((21, 21), dtype=dt)
-        refine_windows(img, c, 9, 2, prm, True, np.array([np.nan, np.nan]), np.array([1.7, 0.2, 0.4, 2.5, 4.0]))
+    nan2 = np.array([np.nan, np.nan])
+    cons = np.array([1.7, 0.2, 0.4, 2.5, 4.0])
+    lut = np.zeros(256, dtype=np.bool_)
     P = np.eye(3, 4)
     U = np.ones((1, 2))
+    for dt in dtypes:
+        img: np.ndarray = np.zeros((21, 21), dtype=dt)
+        refine_windows(img, c, 9, 2, prm, True, nan2, cons)
+        out2 = np.full((1, 2), np.nan)
+        track_camera(img, c, c, 21, 21, 9, 2, prm, nan2, cons, np.eye(3), np.eye(3), 50, 0.3, lut, out2)
+        if step_path:
+            sel, out = track_windows(img, c, c, 21, 21, 9, 2, prm, nan2, cons)
+            verify_nodes(sel, out[0], out[5], np.eye(3), np.eye(3), 50, 0.3, 1, lut)
     triangulate2(P, P, U, U)
-    plane_lattice(U, np.eye(3), np.eye(3))
     later_of_close_pairs(np.zeros((2, 2)), 2.0)
-    lut = np.zeros(256, dtype=np.bool_)
-    for dt in (np.uint8, np.uint16):
-        sel, out = track_windows(
-            np.zeros((21, 21), dtype=dt),
-            c,
-            c,
-            21,
-            21,
-            9,
-            2,
-            prm,
-            np.array([np.nan, np.nan]),
-            np.array([1.7, 0.2, 0.4, 2.5, 4.0]),
-        )
-        verify_nodes(sel, out[0], out[5], np.eye(3), np.eye(3), 50, 0.3, 1, lut)
-        track_camera(np.zeros((21, 21), dtype=dt), c, c, 21, 21, 9, 2, prm, np.array([np.nan, np.nan]),
-                     np.array([1.7, 0.2, 0.4, 2.5, 4.0]), np.eye(3), np.eye(3), 50, 0.3, lut, np.full((1, 2), np.nan))
+    if step_path:
+        plane_lattice(U, np.eye(3), np.eye(3))
     h, v = full_neighbourhood_filter(2)
     neighbour_outliers(np.zeros((5, 5)), 2, 3.5, 2.5, 0.05, h, v)
-    uv = np.ones((1, 2))
-    finish_pair(uv, uv, uv.copy(), uv.copy(), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), 3,
+    finish_pair(U, U, U.copy(), U.copy(), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), 3,
                 P, P, 1.0, np.empty((1, 3)), np.empty(1))
 
 

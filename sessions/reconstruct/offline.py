@@ -44,7 +44,7 @@ def parse_grid(text: str) -> tuple[int, int]:
 def _warm_kernels() -> None:
     from tankside.pipeline.stereo.kernels import warm_up
 
-    warm_up()
+    warm_up((np.uint8,), step_path=False)  # PNG/video frames are 8-bit; anything else loads on its first call
 
 
 def reconstruct_run(
