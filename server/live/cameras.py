@@ -198,7 +198,7 @@ class LiveCameras:
             p.wake.wait(0.5)
         p.idle = False
 
-    def lend(self, timeout_s: float = 3.0) -> list[Camera]:
+    def lend(self, timeout_s: float = 10.0) -> list[Camera]:
         """The cameras for a recording, in configuration order: each preview worker parks first (its current grab
         ends, at most ~0.5 s) and the cameras' acquisition is stopped; :meth:`give_back` resumes the previews."""
         self._lent.set()
