@@ -35,6 +35,7 @@ from typing import Any
 
 from . import errors as e
 from . import protocol as p
+from .probe_stream import ProbeSamples, probe_stream
 from .serial_link import HEARTBEAT_S, BoardInfo, SerialLink
 from .sim_board import SimOptions
 from .streaming import StreamReport, segment_ends_us
@@ -428,6 +429,12 @@ class ProcessLink:
         finally:
             self._on_start = None
         return StreamReport(**d)
+
+    def probe_stream(self, seconds: float, rate_hz: int = 100, channels: Sequence[int] = (0,), *,
+                     timeout_s: float | None = None) -> ProbeSamples:
+        """``seconds`` of board time of the probe ADC channels at ``rate_hz`` (:func:`~.probe_stream.probe_stream`);
+        ``times, counts = link.probe_stream(...)`` unpacks board times (s) and counts (N, C)."""
+        return probe_stream(self, seconds, rate_hz, channels, timeout_s=timeout_s)
 
     def describe(self) -> dict[str, Any]:
         return {"port": self.info.port if self.info else None, "firmware": self.info.firmware if self.info else None,

@@ -21,6 +21,7 @@ import serial.tools.list_ports
 
 from . import protocol as p
 from .errors import BoardNotFound, BoardTimeout, CommandRefused, ProtocolError
+from .probe_stream import ProbeSamples, probe_stream
 from .sim_board import SimOptions, SimulatedBoard
 from .streaming import StreamReport, stream_segments
 
@@ -315,6 +316,12 @@ class SerialLink:
             if delay < 0:  # late (starved): beat again at once and keep the period from now
                 next_at, delay = time.monotonic(), 0.0
             time.sleep(delay)
+
+    def probe_stream(self, seconds: float, rate_hz: int = 100, channels: Sequence[int] = (0,), *,
+                     timeout_s: float | None = None) -> ProbeSamples:
+        """``seconds`` of board time of the probe ADC channels at ``rate_hz`` (:func:`~.probe_stream.probe_stream`);
+        ``times, counts = link.probe_stream(...)`` unpacks board times (s) and counts (N, C)."""
+        return probe_stream(self, seconds, rate_hz, channels, timeout_s=timeout_s)
 
     def describe(self) -> dict[str, Any]:
         """JSON-able summary for ``tankside devices`` and the station."""

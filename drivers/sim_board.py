@@ -65,6 +65,7 @@ class SimOptions:
     step_log: str | None = None
     board_max_step_rate_hz: int = 0  # a board that cannot step faster (0: no ceiling), as the AVR port's 15 kHz
     trigger_out: tuple[str, ...] = field(default_factory=_env_trigger_out)  # "HOST:PORT" of camera trigger inputs
+    probe_wave: tuple[float, float] | None = None  # (mm, Hz): a regular wave at the probe (rig_sim --probe-wave)
 
     def argv(self) -> list[str]:
         args = ["--speed", repr(self.speed), "--probe-gain", repr(self.probe_gain),
@@ -75,6 +76,8 @@ class SimOptions:
             args += ["--step-log", self.step_log]
         if self.board_max_step_rate_hz:
             args += ["--board-max-step-rate", str(int(self.board_max_step_rate_hz))]
+        if self.probe_wave is not None:
+            args += ["--probe-wave", f"{self.probe_wave[0]!r}:{self.probe_wave[1]!r}"]
         for addr in self.trigger_out:
             args += ["--trigger-out", addr]
         return args
