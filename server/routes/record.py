@@ -133,10 +133,7 @@ def start_record(body: RecordRequest, request: Request, p: Principal = Depends(r
         spec = SimRigSpec(body=body.body)
     duration_s = _duration(body, a, plan, session_name)
     settings = RecordSettings(duration_s=duration_s, fps=body.fps, preroll_s=body.preroll_s, mode=body.mode)
-    try:
-        settings.check()
-    except SessionsError as exc:
-        raise HTTPException(422, str(exc)) from None
+    settings.check()  # a SessionsError answers 422 with its message (server/error_handlers.py)
     kept = settings.frames if body.mode == "raw" else -(-settings.frames // settings.decimate)
     need = kept * 2 * spec.width * spec.height / 1.5  # conservative ratio; the recorder re-checks with a measured one
     free = shutil.disk_usage(st.data_dir).free
@@ -393,10 +390,7 @@ def _duration(body: RecordRequest, a: Archive, plan: pathlib.Path | None, sessio
         stored, depth = sess.rig_config or {}, sess.water_depth_mm
     except SessionsError:  # a new session: only what the request gives
         stored, depth = {}, None
-    try:
-        rs = reflection_stop({**stored, **rig}, body.depth_mm or depth, header, body.preroll_s)
-    except SessionsError as exc:
-        raise HTTPException(422, str(exc)) from None
+    rs = reflection_stop({**stored, **rig}, body.depth_mm or depth, header, body.preroll_s)  # SessionsError: 422
     if fields:
         a.get_or_create_session(session)
         a.update_session(session, **fields)
@@ -417,10 +411,7 @@ def stop_record(p: Principal = Depends(require_control), st: Station = Depends(g
 def add_campaign(body: NewCampaign, _: Principal = Depends(staff), a: Archive = Depends(get_archive)) -> dict[str, Any]:
     from tankside.sessions.archive.campaign import Matrix, create_campaign, progress
 
-    try:
-        cid = create_campaign(a, body.session, body.name, Matrix.from_dict(body.matrix))
-    except SessionsError as exc:
-        raise HTTPException(422, str(exc)) from None
+    cid = create_campaign(a, body.session, body.name, Matrix.from_dict(body.matrix))  # SessionsError: 422
     return progress(a, cid)
 
 

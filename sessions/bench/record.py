@@ -103,7 +103,7 @@ def run_record_bench(width: int = 2048, height: int = 1536, fps: float = 100.0, 
         run = a.add_run(sess.id)
         settings = RecordSettings(duration_s=duration_s, fps=fps, preroll_s=min(preroll_s, duration_s / 2),
                                   mode=mode, writers=writers)
-        rec = Recorder(a, run.id, src, src.rig, recon, settings, finalize=False)
+        rec = Recorder(a, run.id, src, src.rig, recon, settings, finalize=None)
         t1 = time.perf_counter()
         c1 = time.process_time()
         row = rec.run()

@@ -23,6 +23,7 @@ from tankside.pipeline.errors import PipelineError
 from tankside.pipeline.stereo.reconstruction import ReconstructionConfig
 from tankside.sessions.archive.index import Archive, RunRow, utcnow
 from tankside.sessions.errors import RecordingError
+from tankside.sessions.reconstruct.reprocess import process_run_dir
 from tankside.sessions.recording.sequence import Recorder, RecordSettings
 from tankside.sessions.recording.sim_rig import (
     FlumeFrameSource,
@@ -72,6 +73,11 @@ def plan_waveform(plan: Any) -> tuple[str, dict[str, Any]]:
     except ValueError:
         params = {}
     return str(h.get("waveform", "")), params
+
+
+def _products_after(run_dir: Path, recon: ReconstructionConfig) -> dict[str, str]:
+    """The recorded run's products (surface, probes, analysis), made as soon as it ends."""
+    return process_run_dir(run_dir, recon, force=True)
 
 
 def record_run(archive: Archive, req: SimRunRequest, devices: RunDevices | None = None, run_id: int | None = None,
@@ -167,7 +173,8 @@ def _record(archive: Archive, req: SimRunRequest, dev: RunDevices, ids: list[int
         source.apply_preset(sess.camera_presets or {})
         rec = Recorder(archive, run_id, source, source.rig, recon, req.settings, wavemaker=wm if plan else None,
                        plan=plan, probes=SimProbes(spec.surface()), on_progress=on_progress, on_surface=on_surface,
-                       finalize=body is None, live=body is None, interlock=dev.interlock)
+                       finalize=_products_after if body is None else None, live=body is None,
+                       interlock=dev.interlock)
         if on_recorder is not None:
             on_recorder(rec)
         if dev.board_pid is not None and plan is not None and wm is not None:

@@ -32,6 +32,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -54,7 +55,8 @@ class Recorder:
     def __init__(self, archive: Archive, run_id: int, source: Any, rig: StereoRig, recon: ReconstructionConfig,
                  settings: RecordSettings, wavemaker: Any = None, plan: Any = None, probes: Any = None,
                  on_progress: Callable[[dict[str, Any]], None] | None = None,
-                 on_surface: Callable[[np.ndarray], None] | None = None, finalize: bool = True,
+                 on_surface: Callable[[np.ndarray], None] | None = None,
+                 finalize: Callable[[Path, ReconstructionConfig], dict[str, str]] | None = None,
                  live: bool = True, interlock: Callable[[], str] | None = None) -> None:
         settings.check()
         self.archive, self.run_id, self.source, self.rig, self.recon = archive, run_id, source, rig, recon
@@ -397,11 +399,9 @@ class Recorder:
         products = {"raw": rf.RAW, "journal": rf.JOURNAL, "calibration": rf.CALIBRATION}
         row = self.archive.update_run(self.run_id, state=state, reason=reason, ended=utcnow(),
                                       frames_recorded=self.recorded, frames_dropped=self.dropped, products=products)
-        if self.finalize and self.recorded:
-            from tankside.sessions.reconstruct.reprocess import process_run_dir
-
+        if self.finalize is not None and self.recorded:  # the run's products, by the caller's reconstruction
             try:
-                products.update(process_run_dir(self.dir, self.recon, force=True))
+                products.update(self.finalize(self.dir, self.recon))
             except (OSError, RuntimeError, PipelineError, RecordingError) as exc:  # RuntimeError: netCDF, disk full
                 row = self.archive.update_run(self.run_id, reason=(reason + "; " if reason else "")
                                               + f"reconstruction after the run failed: {exc}")
