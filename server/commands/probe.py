@@ -1,4 +1,5 @@
-"""``tankside probe calibrate|show``: wave-probe auto-calibration through the rig firmware."""
+"""``tankside probe calibrate|show|stream``: wave-probe auto-calibration and probe streaming through the rig
+firmware (the library code: drivers/probe.py, drivers/probe_stream.py)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import typer
 
 from .common import DATA_HELP, data_dir, fail
 
-probe_app = typer.Typer(help="Wave probes: auto-calibration (53 points) and calibration history.",
+probe_app = typer.Typer(help="Wave probes: auto-calibration (53 points), calibration history, streaming.",
                         no_args_is_help=True)
 
 
@@ -94,3 +95,55 @@ def show_cmd(
     typer.echo(f"{probe}: gain {current.gain:.6g}, offset {current.offset:.6g}, R² {current.r2:.6f}")
     for r in rows:
         typer.echo(f"  {r['created_unix']:.0f}: gain {r['gain']:.6g} offset {r['offset']:.6g} R² {r['r2']:.6f}")
+
+
+@probe_app.command("stream")
+def stream_cmd(
+    port: str = typer.Option(None, "--port", help="sim | serial device of the board with the probe ADC "
+                             "(default: the rig TOML's [serial] port; sim without one)."),
+    usb: str = typer.Option(None, "--usb", help="Board by USB identity VID:PID[:SERIAL]."),
+    config: Path = typer.Option(None, "--config", help="Rig TOML ([serial] board), as the station uses it."),
+    seconds: float = typer.Option(..., "--seconds", help="Board time to stream, s."),
+    rate_hz: int = typer.Option(100, "--rate-hz", help="Samples per second per channel (1..2000)."),
+    channels: str = typer.Option("0", "--channels", help="Probe ADC channels, comma-separated (e.g. 0,1)."),
+    sim_speed: float = typer.Option(1.0, "--sim-speed", help="Simulator time scale (--port sim only)."),
+    sim_wave: str = typer.Option(None, "--sim-wave", help="MM:HZ, a regular wave at the simulated probe "
+                                 "(--port sim only; default a still tank)."),
+    as_json: bool = typer.Option(False, "--json", help="Print samples ([board_time_s, counts…] rows), rate_hz, "
+                                 "channels."),
+) -> None:
+    """Stream raw probe ADC counts from the board, sampled on board time (PROBE_STREAM)."""
+    from ...drivers.errors import DriverError
+    from ...drivers.sim_board import SimOptions
+    from ..config import load_config
+    from ..errors import ConfigError
+    from ..rig_board import Board
+
+    try:
+        chans = tuple(int(c) for c in channels.split(",") if c.strip())
+        wave = tuple(float(v) for v in sim_wave.split(":")) if sim_wave else None
+    except ValueError:
+        raise fail(f"--channels {channels!r} / --sim-wave {sim_wave!r}: numbers expected") from None
+    if wave is not None and len(wave) != 2:
+        raise fail(f"--sim-wave {sim_wave!r}: MM:HZ expected")
+    try:
+        cfg = load_config(config)
+    except ConfigError as exc:
+        raise fail(exc) from exc
+    sim = SimOptions(speed=sim_speed, probe_wave=(wave[0], wave[1]) if wave else None)
+    board = Board.for_config(cfg, sim, port, usb)
+    try:
+        board.open()
+        assert board.link is not None
+        s = board.link.probe_stream(seconds, rate_hz, chans)
+    except DriverError as exc:
+        raise fail(exc, 1) from exc
+    finally:
+        board.close()
+    t = s.board_time_s
+    measured = (len(t) - 1) / (t[-1] - t[0]) if len(t) > 1 else 0.0
+    if as_json:
+        typer.echo(json.dumps({**s.as_dict(), "measured_rate_hz": round(measured, 6)}))
+    else:
+        typer.echo(f"{len(t)} samples of channels {list(s.channels)} at {s.rate_hz:.6g} Hz (period {s.period_us} µs), "
+                   f"board time {t[0]:.6f}..{t[-1]:.6f} s")
