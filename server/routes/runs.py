@@ -248,14 +248,33 @@ def _rao(a: Archive, r: Any, products: Path, freq_hz: float) -> Any:
     return rao_files(products, rp, freq_hz)
 
 
+VIEW_FRAMES_MAX = 400  # a run's animation in the 3D view holds at most this many frames (decimated evenly)
+
 
 @router.post("/runs/{run_id}/view")
-def show_in_view(run_id: int, frame: int = Query(0, ge=0), _: Principal = Depends(current_user),
-                 st: Station = Depends(get_station), a: Archive = Depends(get_archive)) -> dict[str, Any]:
-    """Show frame ``frame`` of the run's surface in the 3D view (viewing only: no hardware moves)."""
+def show_in_view(run_id: int, frame: int = Query(0, ge=0), what: str = Query("surface", pattern="^(surface|rao)$"),
+                 _: Principal = Depends(current_user), st: Station = Depends(get_station),
+                 a: Archive = Depends(get_archive)) -> dict[str, Any]:
+    """Show the run in the 3D view (viewing only: no hardware moves).  ``surface``: its reconstructed surface as
+    an animation (at most :data:`VIEW_FRAMES_MAX` frames, a time slider and Play in every viewer) and frame
+    ``frame`` as the live surface; ``rao``: its RAO map against its reference run as a coloured mesh."""
     import xarray as xr
 
     r, _n = find_run(a, run_id)
+    if what == "rao":  # the same RAO as the Review page's map and `tankside rao` (_rao)
+        r, p = _products(a, run_id)
+        with NC_LOCK, xr.open_dataset(p) as ds:
+            freq = float(ds.attrs.get("freq_hz", 0.0))
+        try:
+            rds = _rao(a, r, p, freq)
+        except (PipelineError, SessionsError) as exc:
+            raise HTTPException(404, f"run {run_id}: no RAO against its reference run: {exc}") from exc
+        if rds is None:
+            raise HTTPException(404, f"run {run_id} has no reference run with analysis products: no RAO")
+        if st.view is not None:
+            st.view.show_rao_map(f"run{run_id}", rds["x0"].values, rds["y0"].values, rds["rao"].values,
+                                 label=f"RAO of run {run_id} / reference run {r.reference_run_id}")
+        return {"run_id": run_id, "what": "rao", "shown": st.view is not None}
     p = a.run_dir(r) / rf.SURFACE
     if not p.exists():
         raise HTTPException(404, f"run {run_id} has no surface")
@@ -263,10 +282,19 @@ def show_in_view(run_id: int, frame: int = Query(0, ge=0), _: Principal = Depend
         n = ds.sizes["time"]
         if frame >= n:
             raise HTTPException(422, f"frame {frame} is beyond the run's {n} frames")
+        step = max(1, -(-n // VIEW_FRAMES_MAX))
         x, y, z = (ds[v].values[frame] for v in ("x", "y", "z"))
+        xs, ys, zs = (ds[v].values[::step] for v in ("x", "y", "z"))
+        times = ds["time"].values[::step]
     if st.view is not None:
+        ok = np.isfinite(xs) & np.isfinite(ys)
+        count = np.maximum(ok.sum(axis=0), 1)
+        gx = np.where(ok.any(axis=0), np.where(ok, xs, 0.0).sum(axis=0) / count, np.nan)  # mean node position
+        gy = np.where(ok.any(axis=0), np.where(ok, ys, 0.0).sum(axis=0) / count, np.nan)
+        st.view.show_animation(gx, gy, zs, times, title=f"run {run_id}", start=frame // step)
         st.view.update_surface(x, y, z)
-    return {"run_id": run_id, "frame": frame, "shown": st.view is not None}
+    return {"run_id": run_id, "what": "surface", "frame": frame, "frames": len(times),
+            "shown": st.view is not None}
 
 
 @router.get("/compare")
