@@ -18,7 +18,7 @@ SIZE     := avr-size
 BUILD    ?= ../build/avr
 ELF      := $(BUILD)/rig_mega2560.elf
 HEX      := $(BUILD)/rig_mega2560.hex
-CXXFLAGS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DRIG_QUEUE_CAPACITY=$(QUEUE_CAPACITY) -std=gnu++1z -Os \
+CXXFLAGS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DRIG_QUEUE_CAPACITY=$(QUEUE_CAPACITY) -DRIG_PROBE_MAX_CHANNELS=1 -std=gnu++1z -Os \
             -Wall -Wextra -Werror -pedantic -Wshadow -fno-exceptions -fno-rtti \
             -fno-threadsafe-statics -ffunction-sections -fdata-sections -isystem compat \
             $(if $(BOARD_MAX_STEP_RATE_HZ),-DRIG_BOARD_MAX_STEP_RATE_HZ=$(BOARD_MAX_STEP_RATE_HZ))

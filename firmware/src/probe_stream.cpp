@@ -21,11 +21,12 @@ Result ProbeStream::start(uint64_t now_us, uint16_t rate_hz, uint8_t mask, uint8
 
 void ProbeStream::flush(EventSink& sink) {
   if (batch_n_ == 0) return;
-  put_u64(head_, batch_first_us_);
-  put_u32(head_ + 8, period_us_);
-  head_[12] = mask_;
-  head_[13] = batch_n_;
-  sink.send_event(kEvtProbeSamples, head_, kHeaderBytes, batch_, 2u * batch_n_ * n_channels_);
+  uint8_t head[kHeaderBytes];
+  put_u64(head, batch_first_us_);
+  put_u32(head + 8, period_us_);
+  head[12] = mask_;
+  head[13] = batch_n_;
+  sink.send_event(kEvtProbeSamples, head, kHeaderBytes, batch_, 2u * batch_n_ * n_channels_);
   batch_n_ = 0;
 }
 

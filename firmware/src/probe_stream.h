@@ -9,12 +9,17 @@
 #include "hal.h"
 #include "probe_cal.h"
 
+// Channels a frame's buffer holds (the Mega build: 1, RAM is short; every other build: 4).
+#ifndef RIG_PROBE_MAX_CHANNELS
+#define RIG_PROBE_MAX_CHANNELS 4
+#endif
+
 namespace rig {
 
 class ProbeStream {
  public:
   static constexpr uint64_t kNever = ~uint64_t(0);
-  static constexpr uint8_t kMaxChannels = 4;
+  static constexpr uint8_t kMaxChannels = RIG_PROBE_MAX_CHANNELS;
   static constexpr uint8_t kBatch = 16;         // sample sets per frame (each set: every enabled channel)
   static constexpr uint16_t kMaxRateHz = 2000;  // per channel
   static constexpr uint8_t kHeaderBytes = 14;   // u64 first_us, u32 period_us, u8 mask, u8 n
@@ -36,7 +41,6 @@ class ProbeStream {
   uint8_t mask_ = 0, n_channels_ = 0, batch_n_ = 0;
   uint32_t period_us_ = 0;
   uint64_t next_us_ = 0, batch_first_us_ = 0;
-  uint8_t head_[kHeaderBytes] = {};
   uint8_t batch_[2u * kBatch * kMaxChannels] = {};  // u16 LE counts, sample-major (s0c0 s0c1 … s1c0 …)
 };
 
