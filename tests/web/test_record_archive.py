@@ -73,8 +73,9 @@ def test_record_find_review_comment(browser: Browser, station: tuple[Any, str]) 
     labels = page.eval("tankside.plotChart(document.getElementById('rv-plot')).series.slice(1).map(s =>"
                        " s.label).join()")
     assert labels == "η centre node (mm),probe0 (mm),probe1 (mm),probe2 (mm)", labels
-    meta = page.eval("document.getElementById('rv-meta').textContent")
-    assert '"state": "complete"' in meta and '"frames_recorded": 150' in meta
+    meta = page.eval("Object.fromEntries([...document.querySelectorAll('#rv-meta-table tr')]"
+                     ".map(tr => [tr.cells[0].textContent, tr.cells[1].textContent]))")  # the metadata table
+    assert meta["State"] == "complete" and meta["Frames"] == "150 recorded, 0 dropped", meta
     page.wait_for(MAPS_LOADED, timeout=30, what="amplitude, phase and XTZ figures (matplotlib PNGs) loaded")
     sizes = page.eval("['rv-amp', 'rv-phase', 'rv-xtz'].map(i => document.getElementById(i).naturalWidth)")
     assert all(w > 300 for w in sizes), sizes
