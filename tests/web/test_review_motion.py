@@ -126,10 +126,11 @@ def test_click_pairs_track_decay_power(browser: Browser, station: tuple[Any, str
     page.screenshot(SHOTS / "review-motion.png")
     page.s.call("Emulation.clearDeviceMetricsOverride")
 
-    wave = _record(page, "", "dots", "1", "25")  # an ordinary water-surface run: the panel says why not
+    wave = _record(page, "", "dots", "1", "25")  # an ordinary water-surface run: no motion-capture panel
     page.eval(f"document.getElementById('rv-run').value = '{wave}'; location.hash = '#review'")
     page.click("#rv-open")
-    page.wait_for("document.getElementById('mc-status').textContent.includes('dots mode')", what="dots-mode refusal")
+    page.wait_for(f"document.getElementById('rv-plot').dataset.run === '{wave}'", what="the surface run opened")
+    assert page.eval("document.getElementById('rv-motion').hidden") is True  # the panel is for floating bodies
     assert page.eval("document.getElementById('mc-body').hidden") is True
 
 
