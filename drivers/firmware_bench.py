@@ -109,8 +109,13 @@ class AvrSession:
         self.lines.append(f"run {int(us)}")
 
     def execute(self, timeout_s: float = 600) -> tuple[list[tuple[int, int]], list[tuple[int, Frame]]]:
-        proc = subprocess.run([str(self.runner), str(self.elf)], input="\n".join([*self.lines, "quit"]) + "\n",
-                              capture_output=True, text=True, timeout=timeout_s)
+        proc = subprocess.run(
+            [str(self.runner), str(self.elf)],
+            input="\n".join([*self.lines, "quit"]) + "\n",
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+        )
         if proc.returncode != 0:
             raise BenchError(f"rig_avr_sim failed ({proc.returncode}): {proc.stderr[-500:]}")
         steps: list[tuple[int, int]] = []
@@ -156,21 +161,36 @@ def mega_rate_run(runner: Path, elf: Path, interval_us: int, duration_us: int = 
     for _ in range(duration_us // 20_000 + 2):
         s.cmd(Cmd.HEARTBEAT, wait_us=20_000)
     steps, frames = s.execute()
-    problems = [f"{Cmd(cmd).name} {Result(_response(frames, seq, cmd).payload[0]).name}"
-                for seq, cmd in ((first, Cmd.APPEND), (st, Cmd.START), (second, Cmd.APPEND))
-                if _response(frames, seq, cmd).payload[0] != Result.OK]
+    problems = [
+        f"{Cmd(cmd).name} {Result(_response(frames, seq, cmd).payload[0]).name}"
+        for seq, cmd in ((first, Cmd.APPEND), (st, Cmd.START), (second, Cmd.APPEND))
+        if _response(frames, seq, cmd).payload[0] != Result.OK
+    ]
     problems += [f"FAULT {f.payload[0]}" for _, f in frames if f.type == Evt.FAULT]
     planned = [interval_us * (k + 1) for k in range(36 * n)]
     played = len(steps)
     late = lateness_us([c for c, _ in steps], planned[:played]) if played else [float("inf")]
     if played != len(planned):  # a step missing counts as infinitely late
         late.append(float("inf"))
-    return RateResult(1e6 / interval_us, interval_us, len(planned), played, max(late),
-                      sum(x for x in late if x != float("inf")) / max(played, 1), "; ".join(problems))
+    return RateResult(
+        1e6 / interval_us,
+        interval_us,
+        len(planned),
+        played,
+        max(late),
+        sum(x for x in late if x != float("inf")) / max(played, 1),
+        "; ".join(problems),
+    )
 
 
-def mega_plan_run(runner: Path, elf: Path, segments: list, timeout_s: float = 600, preload: int | None = None,
-                  append_every_us: int = 30_000) -> dict:
+def mega_plan_run(
+    runner: Path,
+    elf: Path,
+    segments: list,
+    timeout_s: float = 600,
+    preload: int | None = None,
+    append_every_us: int = 30_000,
+) -> dict:
     """Plays ``segments`` (protocol v2, from ``StepPlan.segments()``) on the Mega image; returns every APPEND's
     result, steps planned/played, directions right, and the lateness against the board's own expansion
     (:func:`~tankside.pipeline.wavemaker.step_segments.expand`).  All segments are queued before START, or
@@ -184,16 +204,19 @@ def mega_plan_run(runner: Path, elf: Path, segments: list, timeout_s: float = 60
     s = AvrSession(runner, elf)
     s.cmd(Cmd.SET_CONFIG, pack_config(ConfigKey.WATCHDOG_MS, 0))
     s.cmd(Cmd.ARM)
-    appends = [s.cmd(Cmd.APPEND, pack_segments(segments[i:min(i + SEGMENTS_PER_APPEND, first)]), wait_us=50_000)
-               for i in range(0, first, SEGMENTS_PER_APPEND)]
+    appends = [
+        s.cmd(Cmd.APPEND, pack_segments(segments[i : min(i + SEGMENTS_PER_APPEND, first)]), wait_us=50_000)
+        for i in range(0, first, SEGMENTS_PER_APPEND)
+    ]
     if first == len(segments):
         s.cmd(Cmd.END)
     want, dirs = expand(segments, start_us=0)
     st = s.cmd(Cmd.START, wait_us=5_000)
     elapsed = 5_000
     for i in range(first, len(segments), SEGMENTS_PER_APPEND):
-        appends.append(s.cmd(Cmd.APPEND, pack_segments(segments[i:i + SEGMENTS_PER_APPEND]),
-                             wait_us=append_every_us // 2))
+        appends.append(
+            s.cmd(Cmd.APPEND, pack_segments(segments[i : i + SEGMENTS_PER_APPEND]), wait_us=append_every_us // 2)
+        )
         s.cmd(Cmd.HEARTBEAT, wait_us=append_every_us - append_every_us // 2)
         elapsed += append_every_us
     if first < len(segments):
@@ -202,13 +225,21 @@ def mega_plan_run(runner: Path, elf: Path, segments: list, timeout_s: float = 60
     steps, frames = s.execute(timeout_s)
     results = [Result(_response(frames, a, Cmd.APPEND).payload[0]).name for a in appends]
     start = _response(frames, st, Cmd.START).payload
-    out: dict = {"appends": results, "start": Result(start[0]).name, "steps_planned": int(want.size),
-                 "steps_played": len(steps), "faults": [f.payload.hex() for _, f in frames if f.type == Evt.FAULT],
-                 "run_done": [f.payload.hex() for _, f in frames if f.type == Evt.RUN_DONE]}
+    out: dict = {
+        "appends": results,
+        "start": Result(start[0]).name,
+        "steps_planned": int(want.size),
+        "steps_played": len(steps),
+        "faults": [f.payload.hex() for _, f in frames if f.type == Evt.FAULT],
+        "run_done": [f.payload.hex() for _, f in frames if f.type == Evt.RUN_DONE],
+    }
     if steps and len(steps) == want.size:
         late = lateness_us([c for c, _ in steps], [int(t) for t in want])
-        out.update(directions_right=[1 if d else -1 for _, d in steps] == dirs.tolist(),
-                   worst_late_us=max(late), mean_late_us=sum(late) / len(late))
+        out.update(
+            directions_right=[1 if d else -1 for _, d in steps] == dirs.tolist(),
+            worst_late_us=max(late),
+            mean_late_us=sum(late) / len(late),
+        )
     return out
 
 
@@ -233,21 +264,43 @@ def bench(board: str, rates_hz: tuple[float, ...] = DEFAULT_RATES_HZ) -> BenchRe
         text = (FIRMWARE / "src" / "executor.h").read_text()
         cap = int(re.search(r"#define RIG_QUEUE_CAPACITY (\d+)", text).group(1))  # type: ignore[union-attr]
         segs = fastest_rig_plan_segments()
-        return BenchReport("pc", max(rates_hz), 0.0, 0.0, cap, queue_seconds(segs, cap), None, None, [],
-                           "PC build and simulator: every step at its exact simulated time, no ceiling")
+        return BenchReport(
+            "pc",
+            max(rates_hz),
+            0.0,
+            0.0,
+            cap,
+            queue_seconds(segs, cap),
+            None,
+            None,
+            [],
+            "PC build and simulator: every step at its exact simulated time, no ceiling",
+        )
     shipped, bench_elf, runner = build_mega_images()
     flash, ram = avr_size(shipped)
-    cap = int(re.search(r"^QUEUE_CAPACITY\s*\?=\s*(\d+)", (FIRMWARE / "hal_avr" / "Makefile").read_text(),
-                        re.M).group(1))  # type: ignore[union-attr]
+    m = re.search(r"^QUEUE_CAPACITY\s*\?=\s*(\d+)", (FIRMWARE / "hal_avr" / "Makefile").read_text(), re.M)
+    if m is None:
+        raise RuntimeError("firmware/hal_avr/Makefile sets no QUEUE_CAPACITY (the Mega's segment queue)")
+    cap = int(m.group(1))
     runs = [mega_rate_run(runner, bench_elf, round(1e6 / r)) for r in sorted(rates_hz)]
-    good = [r for r in runs
-            if r.steps_played == r.steps_planned and r.worst_late_us <= LATE_LIMIT_US and not r.problems]
+    good = [
+        r for r in runs if r.steps_played == r.steps_planned and r.worst_late_us <= LATE_LIMIT_US and not r.problems
+    ]
     best = max(good, key=lambda r: r.rate_hz) if good else None
     segs = fastest_rig_plan_segments()
-    return BenchReport("mega2560", best.rate_hz if best else 0.0, best.worst_late_us if best else float("inf"),
-                       best.mean_late_us if best else float("inf"), cap, queue_seconds(segs, cap), flash, ram, runs,
-                       "simavr, ATmega2560 at 16 MHz; lateness excludes the constant ~0.6 µs interrupt latency; "
-                       "queue seconds: the rig's fastest plan (6 Hz, 100 mm/s), worst window")
+    return BenchReport(
+        "mega2560",
+        best.rate_hz if best else 0.0,
+        best.worst_late_us if best else float("inf"),
+        best.mean_late_us if best else float("inf"),
+        cap,
+        queue_seconds(segs, cap),
+        flash,
+        ram,
+        runs,
+        "simavr, ATmega2560 at 16 MHz; lateness excludes the constant ~0.6 µs interrupt latency; "
+        "queue seconds: the rig's fastest plan (6 Hz, 100 mm/s), worst window",
+    )
 
 
 def _main() -> None:  # python -m tankside.drivers.firmware_bench BOARD (the CLI wraps bench())

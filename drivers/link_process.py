@@ -112,9 +112,15 @@ class _Service:
             return None
         if op == "play":
             segments, capacity, poll_s, ends_us, start_at = args
-            rep = link.play(segments, capacity, poll_s=poll_s, ends_us=ends_us, start_at=start_at,
-                            progress=lambda a, b: self.send(("progress", call_id, a, b)),
-                            on_start=lambda t, m: self.send(("started", call_id, t, m)))
+            rep = link.play(
+                segments,
+                capacity,
+                poll_s=poll_s,
+                ends_us=ends_us,
+                start_at=start_at,
+                progress=lambda a, b: self.send(("progress", call_id, a, b)),
+                on_start=lambda t, m: self.send(("started", call_id, t, m)),
+            )
             return rep.as_dict()
         if op == "stats":
             return link.link_stats()
@@ -201,15 +207,27 @@ class SimHandle:
 class ProcessLink:
     """A :class:`SerialLink` whose port lives in a child process (see module docstring)."""
 
-    def __init__(self, port: str | None = None, *, usb: str | None = None, baudrate: int = 115200,
-                 timeout_s: float = 1.0, heartbeat_s: float = HEARTBEAT_S, watchdog_ms: int = 250,
-                 sim: SimOptions | None = None) -> None:
+    def __init__(
+        self,
+        port: str | None = None,
+        *,
+        usb: str | None = None,
+        baudrate: int = 115200,
+        timeout_s: float = 1.0,
+        heartbeat_s: float = HEARTBEAT_S,
+        watchdog_ms: int = 250,
+        sim: SimOptions | None = None,
+    ) -> None:
         if port is None and usb is None:
             raise e.BoardNotFound("no port given: pass a serial port path, 'sim' or a USB identity")
         self.requested_port, self.usb = port, usb
         self.timeout_s = timeout_s
-        self._kwargs = {"baudrate": baudrate, "timeout_s": timeout_s, "heartbeat_s": heartbeat_s,
-                        "watchdog_ms": watchdog_ms}
+        self._kwargs = {
+            "baudrate": baudrate,
+            "timeout_s": timeout_s,
+            "heartbeat_s": heartbeat_s,
+            "watchdog_ms": watchdog_ms,
+        }
         self.sim_options = sim
         self.sim: SimHandle | None = None
         self.info: BoardInfo | None = None
@@ -230,21 +248,26 @@ class ProcessLink:
     def open(self) -> BoardInfo:
         """Start the link process, which opens the port and says HELLO; BoardNotFound when it cannot."""
         ours, theirs = socket.socketpair()
-        proc = subprocess.Popen([sys.executable, "-m", __name__, str(theirs.fileno())], pass_fds=(theirs.fileno(),),
-                                stdin=subprocess.DEVNULL)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", __name__, str(theirs.fileno())],
+            pass_fds=(theirs.fileno(),),
+            stdin=subprocess.DEVNULL,
+        )
         theirs.close()
         mine = Connection(ours.detach())
         try:
             mine.send((self.requested_port, self.usb, self._kwargs, self.sim_options))
             if not mine.poll(OPEN_TIMEOUT_S):
-                raise e.BoardNotFound(f"board link process did not open {self.requested_port!r} within "
-                                      f"{OPEN_TIMEOUT_S:g} s")
+                raise e.BoardNotFound(
+                    f"board link process did not open {self.requested_port!r} within {OPEN_TIMEOUT_S:g} s"
+                )
             _tag, ok, value = mine.recv()
         except (EOFError, OSError):
             mine.close()
             proc.kill()
-            raise e.BoardNotFound(f"board link process for {self.requested_port!r} ended with code "
-                                  f"{proc.wait(5)}") from None
+            raise e.BoardNotFound(
+                f"board link process for {self.requested_port!r} ended with code {proc.wait(5)}"
+            ) from None
         except e.DriverError:
             mine.close()
             proc.kill()
@@ -325,8 +348,9 @@ class ProcessLink:
                 if waiter is not None and waiter[2] is not None:
                     waiter[2](msg[2], msg[3])
 
-    def _call(self, op: str, *args: Any, wait_s: float | None = None,
-              progress: Callable[[int, int], None] | None = None) -> Any:
+    def _call(
+        self, op: str, *args: Any, wait_s: float | None = None, progress: Callable[[int, int], None] | None = None
+    ) -> Any:
         if self._conn is None:
             raise e.BoardNotFound("link is not open")
         with self._lock:
@@ -355,8 +379,7 @@ class ProcessLink:
         return value
 
     # --- traffic (SerialLink's interface) ------------------------------------------------------------------
-    def request(self, cmd: int, payload: bytes = b"", *, timeout_s: float | None = None,
-                check: bool = True) -> bytes:
+    def request(self, cmd: int, payload: bytes = b"", *, timeout_s: float | None = None, check: bool = True) -> bytes:
         data = self._call("request", int(cmd), bytes(payload), timeout_s, check, wait_s=timeout_s)
         assert isinstance(data, bytes)
         return data
@@ -368,8 +391,9 @@ class ProcessLink:
         try:
             self.request(p.Cmd.SET_CONFIG, p.pack_config(key, value))
         except e.CommandRefused as exc:
-            raise e.CommandRefused(f"board refused {key.name} = {value}: {p.Result(exc.result).name}",
-                                   exc.result) from None
+            raise e.CommandRefused(
+                f"board refused {key.name} = {value}: {p.Result(exc.result).name}", exc.result
+            ) from None
 
     def get_config(self, key: p.ConfigKey) -> int:
         data = self.request(p.Cmd.GET_CONFIG, struct.pack("<B", int(key)))
@@ -413,10 +437,17 @@ class ProcessLink:
         if self._conn is not None and not self._lost:
             self._call("heartbeat", False)
 
-    def play(self, segments: Sequence[Sequence[int]], queue_capacity: int, *, poll_s: float = 0.05,
-             progress: Callable[[int, int], None] | None = None,
-             on_start: Callable[[int, float], None] | None = None,
-             ends_us: Sequence[int] | None = None, start_at: float | None = None) -> StreamReport:
+    def play(
+        self,
+        segments: Sequence[Sequence[int]],
+        queue_capacity: int,
+        *,
+        poll_s: float = 0.05,
+        progress: Callable[[int, int], None] | None = None,
+        on_start: Callable[[int, float], None] | None = None,
+        ends_us: Sequence[int] | None = None,
+        start_at: float | None = None,
+    ) -> StreamReport:
         """:func:`~.streaming.stream_segments` in the link process (``start_at``: ``time.monotonic()`` is one clock
         for both processes); returns once END has been sent (``ends_us``:
         the segments' end times, computed here when not given, so the link process has only the streaming to do)."""
@@ -424,21 +455,26 @@ class ProcessLink:
         ends = list(ends_us) if ends_us is not None else segment_ends_us(segs)
         self._on_start = on_start
         try:
-            d = self._call("play", segs, queue_capacity, poll_s, ends, start_at, wait_s=24 * 3600.0,
-                           progress=progress)
+            d = self._call("play", segs, queue_capacity, poll_s, ends, start_at, wait_s=24 * 3600.0, progress=progress)
         finally:
             self._on_start = None
         return StreamReport(**d)
 
-    def probe_stream(self, seconds: float, rate_hz: int = 100, channels: Sequence[int] = (0,), *,
-                     timeout_s: float | None = None) -> ProbeSamples:
+    def probe_stream(
+        self, seconds: float, rate_hz: int = 100, channels: Sequence[int] = (0,), *, timeout_s: float | None = None
+    ) -> ProbeSamples:
         """``seconds`` of board time of the probe ADC channels at ``rate_hz`` (:func:`~.probe_stream.probe_stream`);
         ``times, counts = link.probe_stream(...)`` unpacks board times (s) and counts (N, C)."""
         return probe_stream(self, seconds, rate_hz, channels, timeout_s=timeout_s)
 
     def describe(self) -> dict[str, Any]:
-        return {"port": self.info.port if self.info else None, "firmware": self.info.firmware if self.info else None,
-                "simulated": self.sim is not None, "link_pid": self.pid, "link_nice": self.priority}
+        return {
+            "port": self.info.port if self.info else None,
+            "firmware": self.info.firmware if self.info else None,
+            "simulated": self.sim is not None,
+            "link_pid": self.pid,
+            "link_nice": self.priority,
+        }
 
 
 if __name__ == "__main__":

@@ -65,12 +65,18 @@ class ProbeCalibrator:
         step_um = round(s.step_mm * 1000)
         excursion = max(s.n_up, abs(s.n_up - s.n_down), abs(s.n_up - s.n_down + s.n_up2)) * s.step_mm
         limit = math.ceil((excursion + s.travel_margin_mm) * s.rail_steps_per_mm)
-        for key, value in ((p.ConfigKey.STEPS_PER_MM, s.rail_steps_per_mm), (p.ConfigKey.CAL_STEP_UM, step_um),
-                           (p.ConfigKey.CAL_N_UP, s.n_up), (p.ConfigKey.CAL_N_DOWN, s.n_down),
-                           (p.ConfigKey.CAL_N_UP2, s.n_up2), (p.ConfigKey.CAL_MOVE_MS, round(s.move_s * 1000)),
-                           (p.ConfigKey.CAL_DWELL_MS, round(s.dwell_s * 1000)),
-                           (p.ConfigKey.CAL_SAMPLE_HZ, s.sample_hz),
-                           (p.ConfigKey.TRAVEL_MIN_STEPS, -limit), (p.ConfigKey.TRAVEL_MAX_STEPS, limit)):
+        for key, value in (
+            (p.ConfigKey.STEPS_PER_MM, s.rail_steps_per_mm),
+            (p.ConfigKey.CAL_STEP_UM, step_um),
+            (p.ConfigKey.CAL_N_UP, s.n_up),
+            (p.ConfigKey.CAL_N_DOWN, s.n_down),
+            (p.ConfigKey.CAL_N_UP2, s.n_up2),
+            (p.ConfigKey.CAL_MOVE_MS, round(s.move_s * 1000)),
+            (p.ConfigKey.CAL_DWELL_MS, round(s.dwell_s * 1000)),
+            (p.ConfigKey.CAL_SAMPLE_HZ, s.sample_hz),
+            (p.ConfigKey.TRAVEL_MIN_STEPS, -limit),
+            (p.ConfigKey.TRAVEL_MAX_STEPS, limit),
+        ):
             link.set_config(key, value)
 
     def run(self, on_point: Callable[[CalPoint], None] | None = None, timeout_s: float | None = None) -> list[CalPoint]:
@@ -94,8 +100,9 @@ class ProbeCalibrator:
             while True:
                 ev = link.wait_event({p.Evt.CAL_SAMPLES, p.Evt.CAL_DONE, p.Evt.FAULT}, wait)
                 if ev.type == p.Evt.FAULT:
-                    raise BoardFault(f"probe calibration stopped by the board: {p.Fault(ev.payload[0]).name}",
-                                     ev.payload[0])
+                    raise BoardFault(
+                        f"probe calibration stopped by the board: {p.Fault(ev.payload[0]).name}", ev.payload[0]
+                    )
                 if ev.type == p.Evt.CAL_DONE:
                     break
                 idx, pos_um, _first, count = struct.unpack_from("<BiHB", ev.payload)

@@ -49,9 +49,14 @@ class ProbeSamples:
         """JSON-able: ``samples`` as ``[board_time_s, count_ch0, …]`` rows."""
         pairs = zip(self.board_time_s, self.counts, strict=True)
         rows = [[round(float(t), 6), *(int(c) for c in row)] for t, row in pairs]
-        return {"rate_hz": self.rate_hz, "period_us": self.period_us, "channels": list(self.channels),
-                "n_samples": len(rows), "columns": ["board_time_s", *(f"ch{c}" for c in self.channels)],
-                "samples": rows}
+        return {
+            "rate_hz": self.rate_hz,
+            "period_us": self.period_us,
+            "channels": list(self.channels),
+            "n_samples": len(rows),
+            "columns": ["board_time_s", *(f"ch{c}" for c in self.channels)],
+            "samples": rows,
+        }
 
 
 def channel_mask(channels: Sequence[int]) -> int:
@@ -76,8 +81,14 @@ def parse_samples(payload: bytes) -> tuple[int, int, int, np.ndarray]:
     return first_us, period_us, mask, counts
 
 
-def probe_stream(link: SerialLink | ProcessLink, seconds: float, rate_hz: int = 100,
-                 channels: Sequence[int] = (0,), *, timeout_s: float | None = None) -> ProbeSamples:
+def probe_stream(
+    link: SerialLink | ProcessLink,
+    seconds: float,
+    rate_hz: int = 100,
+    channels: Sequence[int] = (0,),
+    *,
+    timeout_s: float | None = None,
+) -> ProbeSamples:
     """Stream ``seconds`` of board time at ``rate_hz`` per channel; the samples in board-time order.
 
     Raises CommandRefused (rate or channels the board does not have: BAD_VALUE), BoardTimeout, and DriverError
@@ -102,8 +113,10 @@ def probe_stream(link: SerialLink | ProcessLink, seconds: float, rate_hz: int = 
             ev = link.wait_event({p.Evt.PROBE_SAMPLES}, wait)
             first_us, per, m, counts = parse_samples(ev.payload)
             if first_us != expect_us or per != period_us or m != mask:
-                raise DriverError(f"probe stream: frame at {first_us} µs (period {per} µs, mask {m:#x}), expected "
-                                  f"{expect_us} µs (period {period_us} µs, mask {mask:#x}): a frame was lost")
+                raise DriverError(
+                    f"probe stream: frame at {first_us} µs (period {per} µs, mask {m:#x}), expected "
+                    f"{expect_us} µs (period {period_us} µs, mask {mask:#x}): a frame was lost"
+                )
             blocks.append(counts)
             got += len(counts)
             expect_us = first_us + len(counts) * period_us

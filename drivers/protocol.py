@@ -229,8 +229,12 @@ def pack_segment(seg: Segment | tuple[int, ...]) -> bytes:
     interval_us)`` is a plain segment, as in protocol version 1."""
     s = Segment(*seg)
     ramp = s.scale != PLAIN
-    if not (0 <= s.steps <= 0xFFFF and s.direction in (0, 1) and 0 <= s.interval <= 0xFFFFFFFF
-            and (0 <= s.scale <= CTL_SCALE if ramp else True)):
+    if not (
+        0 <= s.steps <= 0xFFFF
+        and s.direction in (0, 1)
+        and 0 <= s.interval <= 0xFFFFFFFF
+        and (0 <= s.scale <= CTL_SCALE if ramp else True)
+    ):
         raise ProtocolError(f"segment {tuple(s)} does not fit the wire format")
     try:
         mant = s.delta.to_bytes(3, "little", signed=True) + s.jerk.to_bytes(3, "little", signed=True)
@@ -309,5 +313,4 @@ class Status:
         if len(data) != 39:
             raise ProtocolError(f"STATUS payload {len(data)} bytes, expected 39")
         m, f, a, h, c, pos, q, free, ex, trig, now, bad, leds, es, ls = struct.unpack("<BBBBBiHHIIQIIBB", data)
-        return cls(m, Fault(f), bool(a), bool(h), bool(c), pos, q, free, ex, trig, now, bad, leds,
-                   bool(es), bool(ls))
+        return cls(m, Fault(f), bool(a), bool(h), bool(c), pos, q, free, ex, trig, now, bad, leds, bool(es), bool(ls))

@@ -60,9 +60,17 @@ def find_port_by_usb(identity: str) -> str:
 class SerialLink:
     """Request/response link with heartbeats.  ``port`` is a path, ``"sim"`` or ``None`` with ``usb``."""
 
-    def __init__(self, port: str | None = None, *, usb: str | None = None, baudrate: int = 115200,
-                 timeout_s: float = 1.0, heartbeat_s: float = HEARTBEAT_S, watchdog_ms: int = 250,
-                 sim: SimOptions | None = None) -> None:
+    def __init__(
+        self,
+        port: str | None = None,
+        *,
+        usb: str | None = None,
+        baudrate: int = 115200,
+        timeout_s: float = 1.0,
+        heartbeat_s: float = HEARTBEAT_S,
+        watchdog_ms: int = 250,
+        sim: SimOptions | None = None,
+    ) -> None:
         if port is None and usb is None:
             raise BoardNotFound("no port given: pass a serial port path, 'sim' or a USB identity")
         self.requested_port, self.usb, self.baudrate = port, usb, baudrate
@@ -110,8 +118,9 @@ class SerialLink:
             data = self.request(p.Cmd.HELLO, timeout_s=hello_s)
         except BoardTimeout:
             self.close()
-            raise BoardNotFound(f"{path} is open but nothing answered HELLO within {hello_s:g} s "
-                                "(not a Tankside rig controller?)") from None
+            raise BoardNotFound(
+                f"{path} is open but nothing answered HELLO within {hello_s:g} s (not a Tankside rig controller?)"
+            ) from None
         proto, major, minor, cap, scale = struct.unpack("<BBBHI", data)
         if proto != p.PROTOCOL_VERSION:
             self.close()
@@ -201,8 +210,7 @@ class SerialLink:
                 self._lost = f"serial port {self._ser.port} lost: {exc}"
                 raise BoardNotFound(self._lost) from None
 
-    def request(self, cmd: int, payload: bytes = b"", *, timeout_s: float | None = None,
-                check: bool = True) -> bytes:
+    def request(self, cmd: int, payload: bytes = b"", *, timeout_s: float | None = None, check: bool = True) -> bytes:
         """Send a command; return the response data after the result byte.
 
         Raises :class:`CommandRefused` (result is not OK, when ``check``), :class:`BoardTimeout`.
@@ -238,8 +246,9 @@ class SerialLink:
         try:
             self.request(p.Cmd.SET_CONFIG, p.pack_config(key, value))
         except CommandRefused as exc:
-            raise CommandRefused(f"board refused {key.name} = {value}: {p.Result(exc.result).name}",
-                                 exc.result) from None
+            raise CommandRefused(
+                f"board refused {key.name} = {value}: {p.Result(exc.result).name}", exc.result
+            ) from None
 
     def get_config(self, key: p.ConfigKey) -> int:
         """The board's value of ``key`` (CommandRefused when this firmware does not know it)."""
@@ -267,13 +276,28 @@ class SerialLink:
             if ev.type in types:
                 return ev
 
-    def play(self, segments: Sequence[Sequence[int]], queue_capacity: int, *, poll_s: float = 0.05,
-             progress: Callable[[int, int], None] | None = None,
-             on_start: Callable[[int, float], None] | None = None,
-             ends_us: Sequence[int] | None = None, start_at: float | None = None) -> StreamReport:
+    def play(
+        self,
+        segments: Sequence[Sequence[int]],
+        queue_capacity: int,
+        *,
+        poll_s: float = 0.05,
+        progress: Callable[[int, int], None] | None = None,
+        on_start: Callable[[int, float], None] | None = None,
+        ends_us: Sequence[int] | None = None,
+        start_at: float | None = None,
+    ) -> StreamReport:
         """Stream a schedule in this thread (:func:`~.streaming.stream_segments`); returns once END is sent."""
-        return stream_segments(self, segments, queue_capacity, poll_s=poll_s, progress=progress, on_start=on_start,
-                               ends_us=ends_us, start_at=start_at)
+        return stream_segments(
+            self,
+            segments,
+            queue_capacity,
+            poll_s=poll_s,
+            progress=progress,
+            on_start=on_start,
+            ends_us=ends_us,
+            start_at=start_at,
+        )
 
     # --- heartbeats ----------------------------------------------------------------------
     @property
@@ -317,13 +341,17 @@ class SerialLink:
                 next_at, delay = time.monotonic(), 0.0
             time.sleep(delay)
 
-    def probe_stream(self, seconds: float, rate_hz: int = 100, channels: Sequence[int] = (0,), *,
-                     timeout_s: float | None = None) -> ProbeSamples:
+    def probe_stream(
+        self, seconds: float, rate_hz: int = 100, channels: Sequence[int] = (0,), *, timeout_s: float | None = None
+    ) -> ProbeSamples:
         """``seconds`` of board time of the probe ADC channels at ``rate_hz`` (:func:`~.probe_stream.probe_stream`);
         ``times, counts = link.probe_stream(...)`` unpacks board times (s) and counts (N, C)."""
         return probe_stream(self, seconds, rate_hz, channels, timeout_s=timeout_s)
 
     def describe(self) -> dict[str, Any]:
         """JSON-able summary for ``tankside devices`` and the station."""
-        return {"port": self.info.port if self.info else None, "firmware": self.info.firmware if self.info else None,
-                "simulated": self.sim is not None}
+        return {
+            "port": self.info.port if self.info else None,
+            "firmware": self.info.firmware if self.info else None,
+            "simulated": self.sim is not None,
+        }

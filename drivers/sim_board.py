@@ -68,10 +68,22 @@ class SimOptions:
     probe_wave: tuple[float, float] | None = None  # (mm, Hz): a regular wave at the probe (rig_sim --probe-wave)
 
     def argv(self) -> list[str]:
-        args = ["--speed", repr(self.speed), "--probe-gain", repr(self.probe_gain),
-                "--probe-offset", repr(self.probe_offset), "--probe-noise", repr(self.probe_noise),
-                "--seed", str(self.seed), "--steps-per-mm", repr(self.steps_per_mm),
-                "--switch-mm", repr(self.switch_mm)]
+        args = [
+            "--speed",
+            repr(self.speed),
+            "--probe-gain",
+            repr(self.probe_gain),
+            "--probe-offset",
+            repr(self.probe_offset),
+            "--probe-noise",
+            repr(self.probe_noise),
+            "--seed",
+            str(self.seed),
+            "--steps-per-mm",
+            repr(self.steps_per_mm),
+            "--switch-mm",
+            repr(self.switch_mm),
+        ]
         if self.step_log:
             args += ["--step-log", self.step_log]
         if self.board_max_step_rate_hz:
@@ -103,9 +115,13 @@ class SimulatedBoard:
         # The parent-death signal follows the thread that started the child, so it is set only from a main
         # thread (the board-link process opens its simulator there): the simulator never outlives its process.
         on_main = threading.current_thread() is threading.main_thread()
-        self._proc = subprocess.Popen([str(exe), *self.options.argv()], stdout=subprocess.PIPE,
-                                      stderr=subprocess.PIPE, text=True,
-                                      preexec_fn=die_with_parent if on_main else None)
+        self._proc = subprocess.Popen(
+            [str(exe), *self.options.argv()],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            preexec_fn=die_with_parent if on_main else None,
+        )
         assert self._proc.stdout is not None
         line = self._proc.stdout.readline().strip()
         if not line.startswith("PTY "):

@@ -29,8 +29,9 @@ PRELOAD_S = 0.5  # board seconds of motion queued before START (the queue fills 
 class Link(Protocol):
     """What streaming needs of a link (SerialLink has it)."""
 
-    def request(self, cmd: int, payload: bytes = b"", *, timeout_s: float | None = None,
-                check: bool = True) -> bytes: ...
+    def request(
+        self, cmd: int, payload: bytes = b"", *, timeout_s: float | None = None, check: bool = True
+    ) -> bytes: ...
 
     def status(self) -> p.Status: ...
 
@@ -49,8 +50,13 @@ class StreamReport:
     polls: int
 
     def as_dict(self) -> dict[str, Any]:
-        return {"start_us": self.start_us, "segments": self.segments, "appends": self.appends,
-                "min_queue_s": self.min_queue_s, "polls": self.polls}
+        return {
+            "start_us": self.start_us,
+            "segments": self.segments,
+            "appends": self.appends,
+            "min_queue_s": self.min_queue_s,
+            "polls": self.polls,
+        }
 
 
 def segment_duration_us(seg: Sequence[int]) -> int:
@@ -75,15 +81,23 @@ def segment_ends_us(segments: Sequence[Sequence[int]]) -> list[int]:
 
 def fault_from_status(st: p.Status) -> BoardFault:
     """The BoardFault a STATUS with a fault stands for (same words as the FAULT event gives)."""
-    return BoardFault(f"wavemaker stopped by the board: {st.fault.name} at position {st.position_steps} steps",
-                      int(st.fault))
+    return BoardFault(
+        f"wavemaker stopped by the board: {st.fault.name} at position {st.position_steps} steps", int(st.fault)
+    )
 
 
-def stream_segments(link: Link, segments: Sequence[Sequence[int]], queue_capacity: int, *,
-                    poll_s: float = 0.05, preload_s: float = PRELOAD_S,
-                    progress: Callable[[int, int], None] | None = None,
-                    on_start: Callable[[int, float], None] | None = None,
-                    ends_us: Sequence[int] | None = None, start_at: float | None = None) -> StreamReport:
+def stream_segments(
+    link: Link,
+    segments: Sequence[Sequence[int]],
+    queue_capacity: int,
+    *,
+    poll_s: float = 0.05,
+    preload_s: float = PRELOAD_S,
+    progress: Callable[[int, int], None] | None = None,
+    on_start: Callable[[int, float], None] | None = None,
+    ends_us: Sequence[int] | None = None,
+    start_at: float | None = None,
+) -> StreamReport:
     """Preload ``segments``, START, append the rest as the queue frees, END (see module docstring).
 
     ``start_at`` (``time.monotonic()`` seconds) sends START on that tick once the preload is queued, so the

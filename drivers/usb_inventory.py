@@ -86,8 +86,9 @@ def _usb_entries(inv: Inventory) -> None:
         vid, pid = int(dev.idVendor), int(dev.idProduct)
         known = identify(vid, pid)
         desc, kind = known if known else ("unknown device", "other")
-        entry = UsbEntry(f"{vid:04x}", f"{pid:04x}", desc, kind, getattr(dev, "bus", None),
-                         getattr(dev, "address", None))
+        entry = UsbEntry(
+            f"{vid:04x}", f"{pid:04x}", desc, kind, getattr(dev, "bus", None), getattr(dev, "address", None)
+        )
         try:
             for cfg in dev:
                 for intf in cfg:

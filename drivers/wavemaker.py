@@ -102,8 +102,11 @@ class Wavemaker(Device):
     def check(self, plan: StepPlan) -> None:
         """:func:`check_plan` against :meth:`limits` (PlanLimitError naming the board when its ceiling binds)."""
         lim = self.limits()
-        check_plan(plan, lim, "step rate" if lim is self.rig else
-                   f"step rate (this board steps at most {lim.max_step_rate_hz:g} Hz)")
+        check_plan(
+            plan,
+            lim,
+            "step rate" if lim is self.rig else f"step rate (this board steps at most {lim.max_step_rate_hz:g} Hz)",
+        )
 
     def configure(self) -> None:
         """Send the rig's limits to the firmware (it enforces them again on its own); the step-rate limit is
@@ -146,8 +149,10 @@ class Wavemaker(Device):
         try:
             data = self.link.request(p.Cmd.TRIGGER, payload)
         except CommandRefused as exc:
-            raise DriverError(f"trigger {t} refused by the board: {p.Result(exc.result).name} "
-                              "(pulse width must be shorter than the frame period)") from None
+            raise DriverError(
+                f"trigger {t} refused by the board: {p.Result(exc.result).name} "
+                "(pulse width must be shorter than the frame period)"
+            ) from None
         if t is None:
             return None
         psc, arr, mhz, ticks = struct.unpack("<HHII", data)
@@ -157,12 +162,21 @@ class Wavemaker(Device):
         if ev.type == p.Evt.FAULT:
             code = p.Fault(ev.payload[0])
             self._set_state(DeviceState.STOPPED, f"board fault {code.name}")
-            raise BoardFault(f"wavemaker stopped by the board: {code.name} at position "
-                             f"{struct.unpack_from('<i', ev.payload, 1)[0]} steps", code)
+            raise BoardFault(
+                f"wavemaker stopped by the board: {code.name} at position "
+                f"{struct.unpack_from('<i', ev.payload, 1)[0]} steps",
+                code,
+            )
 
-    def run(self, plan: StepPlan, trigger: TriggerSettings | None = None,
-            progress: Callable[[int, int], None] | None = None, timeout_s: float | None = None,
-            on_start: Callable[[int, float], None] | None = None, start_at: float | None = None) -> RunReport:
+    def run(
+        self,
+        plan: StepPlan,
+        trigger: TriggerSettings | None = None,
+        progress: Callable[[int, int], None] | None = None,
+        timeout_s: float | None = None,
+        on_start: Callable[[int, float], None] | None = None,
+        start_at: float | None = None,
+    ) -> RunReport:
         """Play ``plan``; returns the board's report or raises BoardFault / PlanLimitError / DeviceStopped.
         ``on_start(start_us, at)`` is called once the board has started (board µs; ``time.monotonic()`` s of the
         START answer); ``start_at``
@@ -182,8 +196,9 @@ class Wavemaker(Device):
         try:
             try:
                 assert self._prepared is not None
-                self.last_stream = link.play(segs, capacity, progress=progress, on_start=on_start,
-                                             ends_us=self._prepared[2], start_at=start_at)
+                self.last_stream = link.play(
+                    segs, capacity, progress=progress, on_start=on_start, ends_us=self._prepared[2], start_at=start_at
+                )
             except BoardFault as exc:
                 self._set_state(DeviceState.STOPPED, f"board fault {p.Fault(exc.fault).name}")
                 raise
@@ -204,8 +219,9 @@ class Wavemaker(Device):
         self._idle()
         return RunReport(executed, pos, start_us, last, pulses, timing)
 
-    def ready(self, plan: StepPlan, trigger: TriggerSettings | None = None) -> tuple[list[tuple[int, ...]],
-                                                                                  TriggerTiming | None]:
+    def ready(
+        self, plan: StepPlan, trigger: TriggerSettings | None = None
+    ) -> tuple[list[tuple[int, ...]], TriggerTiming | None]:
         """Everything before the motion: check, segments, the board's limits, an empty queue, the start position,
         ARM, the trigger.  :meth:`run` of the same plan then only streams (a recording readies the board before
         its pre-roll so the motion starts on the tick)."""
@@ -231,12 +247,16 @@ class Wavemaker(Device):
         r, s = self.limits(), self.rig.step_mm
         lo = (at_steps + int(plan.position_steps.min())) * s
         hi = (at_steps + int(plan.position_steps.max())) * s
-        for name, value, limit, bad in (("travel_max_mm", hi, r.travel_max_mm, hi > r.travel_max_mm + 1e-9),
-                                        ("travel_min_mm", lo, r.travel_min_mm, lo < r.travel_min_mm - 1e-9)):
+        for name, value, limit, bad in (
+            ("travel_max_mm", hi, r.travel_max_mm, hi > r.travel_max_mm + 1e-9),
+            ("travel_min_mm", lo, r.travel_min_mm, lo < r.travel_min_mm - 1e-9),
+        ):
             if bad:
-                raise DriverError(f"wavemaker: the plunger is at {at_steps * s:.3f} mm, so the plan would reach "
-                                  f"{value:.3f} mm, beyond {name} = {limit:g} mm: home it first (Home on the "
-                                  "Wavemaker page), nothing was sent")
+                raise DriverError(
+                    f"wavemaker: the plunger is at {at_steps * s:.3f} mm, so the plan would reach "
+                    f"{value:.3f} mm, beyond {name} = {limit:g} mm: home it first (Home on the "
+                    "Wavemaker page), nothing was sent"
+                )
 
     def prepare(self, plan: StepPlan) -> list[tuple[int, ...]]:
         """The plan's APPEND segments (fitting them takes about a second per 10 s of plan): made once per plan
@@ -263,8 +283,9 @@ class Wavemaker(Device):
         deadline = time.monotonic() + wait_s
         while True:
             try:
-                return self.link.wait_event({p.Evt.RUN_DONE, p.Evt.FAULT}, min(0.2, max(deadline - time.monotonic(),
-                                                                                        0.01)))
+                return self.link.wait_event(
+                    {p.Evt.RUN_DONE, p.Evt.FAULT}, min(0.2, max(deadline - time.monotonic(), 0.01))
+                )
             except BoardTimeout:
                 if self._halted.is_set():
                     self._idle()

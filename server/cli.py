@@ -31,8 +31,24 @@ from .commands import (
 
 #: Modules that add commands to the ``tankside`` app (one per feature; ``wec_rao`` and ``wec_sea`` join the
 #: ``wec`` group, so they come after :mod:`.commands.wec`).
-COMMAND_MODULES = (wavemaker, probe, devices, reconstruct, calibrate, bench, demo, station, analysis, cameras, wec,
-                   wec_rao, wec_sea, runs, firmware, sim)
+COMMAND_MODULES = (
+    wavemaker,
+    probe,
+    devices,
+    reconstruct,
+    calibrate,
+    bench,
+    demo,
+    station,
+    analysis,
+    cameras,
+    wec,
+    wec_rao,
+    wec_sea,
+    runs,
+    firmware,
+    sim,
+)
 
 app = typer.Typer(
     name="tankside",

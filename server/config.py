@@ -196,8 +196,10 @@ class RigConfig(_Section):
         wm: Any = self.wavemaker  # a model generated from WavemakerRig's fields
         tank, plunger = self.tank.water_depth_mm, float(wm.depth_mm)
         if abs(tank - plunger) > 1e-9:
-            raise ValueError(f"tank.water_depth_mm {tank:g} mm differs from wavemaker.depth_mm {plunger:g} mm: "
-                             "the still-water depth is one number, set both to it")
+            raise ValueError(
+                f"tank.water_depth_mm {tank:g} mm differs from wavemaker.depth_mm {plunger:g} mm: "
+                "the still-water depth is one number, set both to it"
+            )
         return self
 
     @model_validator(mode="after")

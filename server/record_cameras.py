@@ -54,12 +54,20 @@ class DriverPairSource:
     def apply_preset(self, preset: dict[str, Any]) -> None:
         """Keep the session's presets; :meth:`arm` writes them to the cameras before the run (the run's own
         frame rate replaces the preset's: in trigger mode the trigger sets the pace)."""
-        self.preset = {c.name: {k: v for k, v in camera_preset(preset, c.name).items() if k != "frame_rate_hz"}
-                       for c in self.cameras}
+        self.preset = {
+            c.name: {k: v for k, v in camera_preset(preset, c.name).items() if k != "frame_rate_hz"}
+            for c in self.cameras
+        }
 
     def settings(self) -> dict[str, Any]:
-        return {c.name: {**c.settings().as_dict(), "trigger": "hardware" if c.settings().trigger_mode == "on"
-                         else "free-run", "simulated": c.simulated} for c in self.cameras}
+        return {
+            c.name: {
+                **c.settings().as_dict(),
+                "trigger": "hardware" if c.settings().trigger_mode == "on" else "free-run",
+                "simulated": c.simulated,
+            }
+            for c in self.cameras
+        }
 
     def arm(self, fps: float, frames: int) -> None:
         """Apply the preset (checked against each camera's bounds first: a refused value commands nothing)."""
@@ -81,8 +89,10 @@ class DriverPairSource:
                     break
                 f = c.grab(timeout_s=self.timeout_s)
                 if f is None:
-                    raise CameraLost(f"camera {c.name} delivered no frame for trigger {i + 1} within "
-                                     f"{self.timeout_s} s ({c.health().get('state')})")
+                    raise CameraLost(
+                        f"camera {c.name} delivered no frame for trigger {i + 1} within "
+                        f"{self.timeout_s} s ({c.health().get('state')})"
+                    )
                 pair = self.pairer.add(f)
                 if pair is not None:
                     self._ready[int(pair[0].trigger_count or 0) - 1] = [p.image for p in pair]
@@ -130,13 +140,25 @@ class TriggeredCameraSource:
     NEXT_FRAME_S = 2.0  # a camera silent this long after that has stopped delivering
     PREVIEW_S = 5.0  # a good free-running frame before the run (a lossy link may lose many)
 
-    def __init__(self, cameras: list[Any], link: Any, rig: StereoRig, trigger_sources: dict[str, str],
-                 pulse_width_us: int = 1000, owned: bool = True, on_close: Any = None) -> None:
+    def __init__(
+        self,
+        cameras: list[Any],
+        link: Any,
+        rig: StereoRig,
+        trigger_sources: dict[str, str],
+        pulse_width_us: int = 1000,
+        owned: bool = True,
+        on_close: Any = None,
+    ) -> None:
         if len(cameras) != 2:
             raise RecordingError(f"a stereo recording needs two cameras, got {len(cameras)}")
         self.cameras, self.link, self.rig = cameras, link, rig
         self.trigger_sources, self.pulse_width_us, self.owned, self.on_close = (
-            trigger_sources, pulse_width_us, owned, on_close)
+            trigger_sources,
+            pulse_width_us,
+            owned,
+            on_close,
+        )
         self.names = [c.name for c in cameras]
         self.preset: dict[str, dict[str, Any]] = {}
         self.fps = 0.0
@@ -154,25 +176,41 @@ class TriggeredCameraSource:
         out: dict[str, dict[str, Any]] = {}
         for c in self.cameras:
             bounds = c.describe().bounds
-            out[c.name] = {k: v for k, v in camera_preset(preset, c.name).items()
-                           if k != "frame_rate_hz" and (k != "focus_mm" or "focus_mm" in bounds)}
+            out[c.name] = {
+                k: v
+                for k, v in camera_preset(preset, c.name).items()
+                if k != "frame_rate_hz" and (k != "focus_mm" or "focus_mm" in bounds)
+            }
         self.preset = out
 
     def settings(self) -> dict[str, Any]:
-        return {c.name: {**c.settings().as_dict(), "trigger": "hardware", "model": c.describe().model,
-                         "serial": c.describe().serial, "simulated": c.simulated} for c in self.cameras}
+        return {
+            c.name: {
+                **c.settings().as_dict(),
+                "trigger": "hardware",
+                "model": c.describe().model,
+                "serial": c.describe().serial,
+                "simulated": c.simulated,
+            }
+            for c in self.cameras
+        }
 
     def arm(self, fps: float, frames: int) -> None:
         """Presets and trigger mode on both cameras (checked against each camera's bounds first: a refused value
         commands nothing); the exposure must fit the trigger period."""
         self.fps, self.frames = float(fps), int(frames)
         for c in self.cameras:
-            want = {**self.preset.get(c.name, {}), "trigger_mode": "on",
-                    "trigger_source": self.trigger_sources.get(c.name, "Line0")}
+            want = {
+                **self.preset.get(c.name, {}),
+                "trigger_mode": "on",
+                "trigger_source": self.trigger_sources.get(c.name, "Line0"),
+            }
             exposure = float(want.get("exposure_us", c.settings().exposure_us))
             if exposure >= 1e6 / fps:
-                raise RecordingError(f"camera {c.name}: exposure {exposure:g} µs does not fit the trigger period "
-                                     f"{1e6 / fps:g} µs at {fps:g} Hz")
+                raise RecordingError(
+                    f"camera {c.name}: exposure {exposure:g} µs does not fit the trigger period "
+                    f"{1e6 / fps:g} µs at {fps:g} Hz"
+                )
             try:
                 c.stop_acquisition()
                 c.configure(**want)
@@ -196,8 +234,9 @@ class TriggeredCameraSource:
                 c.stop_acquisition()
                 c.configure(trigger_mode=armed.trigger_mode, trigger_source=armed.trigger_source)
             if f is None:
-                raise CameraLost(f"camera {c.name} delivered no good frame within {self.PREVIEW_S:g} s "
-                                 f"({c.statistics().as_dict()})")
+                raise CameraLost(
+                    f"camera {c.name} delivered no good frame within {self.PREVIEW_S:g} s ({c.statistics().as_dict()})"
+                )
             out.append(f.image)
         return out
 
@@ -211,8 +250,9 @@ class TriggeredCameraSource:
         if delay > 0:
             time.sleep(delay)
         try:
-            self.train_hz = start_board_train(self.link, self.fps, width_us=self.pulse_width_us,
-                                              max_pulses=self.frames, stop_first=False)
+            self.train_hz = start_board_train(
+                self.link, self.fps, width_us=self.pulse_width_us, max_pulses=self.frames, stop_first=False
+            )
         except DriverError as exc:
             raise RecordingError(f"board trigger at {self.fps:g} Hz refused: {exc}") from None
         self._train = True
@@ -275,8 +315,10 @@ def genicam_rig(cfg: Any) -> StereoRig:
     from tankside.pipeline.calibration.formats import read_calibration
 
     if not cfg.calibration:
-        raise RecordingError("recording through GenICam cameras needs the stereo calibration: set calibration = "
-                             "FILE in the rig TOML (`tankside sim gige` writes one for its cameras)")
+        raise RecordingError(
+            "recording through GenICam cameras needs the stereo calibration: set calibration = "
+            "FILE in the rig TOML (`tankside sim gige` writes one for its cameras)"
+        )
     try:
         return read_calibration(cfg.calibration)
     except Exception as exc:  # a bad file, named

@@ -69,8 +69,7 @@ class GuardedLink(ProcessLink):
         super().__init__(*args, **kwargs)
         self.latched = threading.Event()
 
-    def request(self, cmd: int, payload: bytes = b"", *, timeout_s: float | None = None,
-                check: bool = True) -> bytes:
+    def request(self, cmd: int, payload: bytes = b"", *, timeout_s: float | None = None, check: bool = True) -> bytes:
         if cmd in MOTION and self.latched.is_set():
             raise DeviceStopped(f"emergency stop (ESTOP) latched: {p.Cmd(cmd).name} not sent; re-arm the devices first")
         return super().request(cmd, payload, timeout_s=timeout_s, check=check)
@@ -136,8 +135,9 @@ class ProbeRail(Device):
 class Board:
     """The board of one rig (see module docstring)."""
 
-    def __init__(self, config: RigConfig, registry: DeviceRegistry, sim: SimOptions,
-                 on_change: Callable[[], None] | None = None) -> None:
+    def __init__(
+        self, config: RigConfig, registry: DeviceRegistry, sim: SimOptions, on_change: Callable[[], None] | None = None
+    ) -> None:
         self.config, self.registry, self.sim, self.on_change = config, registry, sim, on_change
         self._lock = threading.Lock()
         self.link: GuardedLink | None = None
@@ -148,8 +148,9 @@ class Board:
         self.jobs: dict[str, dict[str, Any]] = {}  # page state per job kind ("wavemaker", "probes")
 
     @classmethod
-    def for_config(cls, config: RigConfig, sim: SimOptions | None = None, port: str | None = None,
-                   usb: str | None = None) -> Board:
+    def for_config(
+        cls, config: RigConfig, sim: SimOptions | None = None, port: str | None = None, usb: str | None = None
+    ) -> Board:
         """A board with its own registry, as the CLI builds it from ``--config`` (``None`` options: speed 1);
         ``port`` or ``usb`` (``VID:PID[:SERIAL]``) name the board instead of the rig file's ``[serial] port``."""
         if port is not None or usb is not None:
@@ -160,8 +161,12 @@ class Board:
     def open(self) -> tuple[StationWavemaker, ProbeRail]:
         """Open the link once (:class:`BoardUnavailable` naming the port) and register the drivers."""
         with self._lock:
-            if self.wavemaker is not None and self.rail is not None and self.link is not None \
-                    and self.link.info is not None:
+            if (
+                self.wavemaker is not None
+                and self.rail is not None
+                and self.link is not None
+                and self.link.info is not None
+            ):
                 return self.wavemaker, self.rail
             cfg = self.config
             rig = config_rig(cfg)
@@ -170,8 +175,9 @@ class Board:
             sim = self.sim
             if cfg.serial.sim_trigger_out:  # the simulated board's trigger line wired to simulated cameras
                 sim = dataclasses.replace(sim, trigger_out=tuple(cfg.serial.sim_trigger_out))
-            link = GuardedLink(None if usb else port, usb=usb, baudrate=cfg.serial.baud,
-                               watchdog_ms=rig.watchdog_ms, sim=sim)
+            link = GuardedLink(
+                None if usb else port, usb=usb, baudrate=cfg.serial.baud, watchdog_ms=rig.watchdog_ms, sim=sim
+            )
             try:
                 link.open()
             except DriverError as exc:
@@ -206,8 +212,9 @@ class Board:
                 self.link.close()
             self.link = None
 
-    def run_devices(self, wavemaker: bool, cameras: Callable[[Any], Any] | None = None,
-                    interlock: Callable[[], str] | None = None) -> RunDevices:
+    def run_devices(
+        self, wavemaker: bool, cameras: Callable[[Any], Any] | None = None, interlock: Callable[[], str] | None = None
+    ) -> RunDevices:
         """The devices a recording drives on this rig (:class:`BoardUnavailable` when the board cannot open):
         this board's wavemaker when ``wavemaker``, the given camera source (``None``: the virtual flume's) and
         the rig's e-stop as the interlock (``interlock``, or this board's own :meth:`stopped`)."""
@@ -291,9 +298,15 @@ class Board:
         link = self.link
         if link is None or link.info is None:
             return {"connected": False, "port": self.config.serial.port}
-        return {"connected": True, "port": link.info.port, "firmware": link.info.firmware,
-                "time_scale": link.info.time_scale, "simulated": link.sim is not None, "link_pid": link.pid,
-                "link_nice": link.priority}
+        return {
+            "connected": True,
+            "port": link.info.port,
+            "firmware": link.info.firmware,
+            "time_scale": link.info.time_scale,
+            "simulated": link.sim is not None,
+            "link_pid": link.pid,
+            "link_nice": link.priority,
+        }
 
 
 def _sim_options(request: Request) -> SimOptions:
@@ -318,8 +331,12 @@ def get_board(request: Request) -> Board:
                 board = st.board
                 if board is None:
                     hub = st.hub
-                    board = Board(st.config, st.registry, _sim_options(request),
-                                  on_change=hub.check_health if hub is not None else None)
+                    board = Board(
+                        st.config,
+                        st.registry,
+                        _sim_options(request),
+                        on_change=hub.check_health if hub is not None else None,
+                    )
                     st.board = board
                 request.app.state.board = board
     assert isinstance(board, Board)
@@ -355,4 +372,3 @@ def start_homing(st: Station, board: Board, publish: Callable[..., Any]) -> None
             st.hub.check_health()
 
     board.home(done)
-

@@ -96,8 +96,10 @@ def write_plan(data: Path, kind: str) -> tuple[str, float]:
     from tankside.pipeline.wavemaker.rig import WavemakerRig
     from tankside.server.routes.wave_request import Refused, WaveRequest, plan_request
 
-    reqs = {"regular": WaveRequest(type="regular", freq_hz=2.0, amp_mm=3.0, cycles=16, ramp_cycles=2),
-            "jonswap": WaveRequest(type="jonswap", hs_mm=4.0, tp_s=0.8, duration_s=60.0, seed=1)}
+    reqs = {
+        "regular": WaveRequest(type="regular", freq_hz=2.0, amp_mm=3.0, cycles=16, ramp_cycles=2),
+        "jonswap": WaveRequest(type="jonswap", hs_mm=4.0, tp_s=0.8, duration_s=60.0, seed=1),
+    }
     if kind not in reqs:
         raise ValueError(f"plan {kind!r}: regular or jonswap")
     try:
@@ -117,14 +119,34 @@ class Station:
         self.base = f"http://127.0.0.1:{self.port}"
         cfg = data / "rig.toml"
         cfg.write_text(f'[station]\ndata_dir = "{data}"\n')
-        subprocess.run([*_tankside(), "user", "add", "tech", "--role", "technician", "--password-stdin",
-                        "--data", str(data), "--config", str(cfg)], input=PASSWORD + "\n", text=True, check=True,
-                       capture_output=True)
+        subprocess.run(
+            [
+                *_tankside(),
+                "user",
+                "add",
+                "tech",
+                "--role",
+                "technician",
+                "--password-stdin",
+                "--data",
+                str(data),
+                "--config",
+                str(cfg),
+            ],
+            input=PASSWORD + "\n",
+            text=True,
+            check=True,
+            capture_output=True,
+        )
         self.log = open(data / "station.log", "w")  # closed in stop()
         env = {**os.environ, "TANKSIDE_SIM_SPEED": repr(sim_speed)}
-        self.proc = subprocess.Popen([*_tankside(), "serve", "--data", str(data), "--config", str(cfg),
-                                      "--port", str(self.port)], stdout=self.log, stderr=subprocess.STDOUT, env=env,
-                                     preexec_fn=die_with_parent)  # never outlives the soak, killed or not
+        self.proc = subprocess.Popen(
+            [*_tankside(), "serve", "--data", str(data), "--config", str(cfg), "--port", str(self.port)],
+            stdout=self.log,
+            stderr=subprocess.STDOUT,
+            env=env,
+            preexec_fn=die_with_parent,
+        )  # never outlives the soak, killed or not
         end = time.monotonic() + START_TIMEOUT_S
         while time.monotonic() < end and self.alive:
             try:
@@ -133,8 +155,9 @@ class Station:
             except httpx.HTTPError:
                 time.sleep(0.2)
         self.stop()
-        raise RuntimeError(f"station did not answer /api/health within {START_TIMEOUT_S:g} s "
-                           f"(log: {data / 'station.log'})")
+        raise RuntimeError(
+            f"station did not answer /api/health within {START_TIMEOUT_S:g} s (log: {data / 'station.log'})"
+        )
 
     @property
     def alive(self) -> bool:
@@ -329,17 +352,27 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
         c = _client(station.base, "tech")
         c.post("/api/control/take", json={}).raise_for_status()
         for _ in range(s.pollers):
-            threads.append(threading.Thread(target=_poll, args=(station.base, tally, stop,
-                                                                ["/api/runs", "/api/devices", "/api/record"]),
-                                            daemon=True))
+            threads.append(
+                threading.Thread(
+                    target=_poll,
+                    args=(station.base, tally, stop, ["/api/runs", "/api/devices", "/api/record"]),
+                    daemon=True,
+                )
+            )
         if s.drive == "browser":
             pages = _Pages(station.base, notes)
         elif s.browser:
             threads.append(threading.Thread(target=_browser, args=(station.base, stop, notes), daemon=True))
         for t in threads:
             t.start()
-        body = {"session": "soak", "plan_path": plan_path, "duration_s": round(plan_s + 3.0, 3), "fps": s.fps,
-                "preroll_s": 0.5, "prerender": s.prerender}
+        body = {
+            "session": "soak",
+            "plan_path": plan_path,
+            "duration_s": round(plan_s + 3.0, 3),
+            "fps": s.fps,
+            "preroll_s": 0.5,
+            "prerender": s.prerender,
+        }
         for i in range(s.runs):
             status, answer = pages.record(body) if pages else _post(c, "/api/record", body)
             tally.add(status, "POST /api/record")
@@ -348,13 +381,23 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
                 continue
             run = _wait_run(c, plan_s + 600)  # the first run after an install also compiles the kernels
             motor = _motor(data, run)
-            outcomes.append({"run": run["id"], "state": run["state"], "reason": run["reason"],
-                             "frames_recorded": run["frames_recorded"], "frames_dropped": run["frames_dropped"],
-                             "executed_steps": motor.get("executed_steps"), "planned_steps": motor.get("planned"),
-                             "min_queue_s": motor.get("min_queue_s"), "tx_gap_max_ms": motor.get("tx_gap_max_ms")})
+            outcomes.append(
+                {
+                    "run": run["id"],
+                    "state": run["state"],
+                    "reason": run["reason"],
+                    "frames_recorded": run["frames_recorded"],
+                    "frames_dropped": run["frames_dropped"],
+                    "executed_steps": motor.get("executed_steps"),
+                    "planned_steps": motor.get("planned"),
+                    "min_queue_s": motor.get("min_queue_s"),
+                    "tx_gap_max_ms": motor.get("tx_gap_max_ms"),
+                }
+            )
             faults.update(_faults(run["reason"] or ""))
-            outcomes[-1]["plan_played"] = motor.get("executed_steps") is not None and \
-                motor.get("executed_steps") == motor.get("planned")
+            outcomes[-1]["plan_played"] = motor.get("executed_steps") is not None and motor.get(
+                "executed_steps"
+            ) == motor.get("planned")
             if i == 0 and s.readers:  # the first finished run is what the readers read while the others record
                 for _ in range(s.readers):
                     t = threading.Thread(target=_read, args=(station.base, run["id"], tally, stop), daemon=True)
@@ -381,18 +424,28 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
     queues = [o["min_queue_s"] for o in outcomes if isinstance(o.get("min_queue_s"), (int, float))]
     report = {
         "settings": {k: (str(v) if isinstance(v, Path) else v) for k, v in s.__dict__.items()},
-        "plan_s": round(plan_s, 3), "runs": len(outcomes),
+        "plan_s": round(plan_s, 3),
+        "runs": len(outcomes),
         "complete": sum(o["state"] == "complete" for o in outcomes),
         "plan_played": sum(bool(o.get("plan_played")) for o in outcomes),
-        "outcomes": outcomes, "probe_routines": probes, "faults": dict(faults),
-        "underrun": faults["UNDERRUN"], "watchdog": faults["WATCHDOG"],
+        "outcomes": outcomes,
+        "probe_routines": probes,
+        "faults": dict(faults),
+        "underrun": faults["UNDERRUN"],
+        "watchdog": faults["WATCHDOG"],
         "http": {str(k): v for k, v in sorted(tally.statuses.items())},
-        "http_5xx": sum(v for k, v in tally.statuses.items() if k >= 500), "http_5xx_examples": tally.errors,
-        "station_alive": alive, "worst_queue_s": min(queues) if queues else None,
-        "worst_tx_gap_ms": max((o["tx_gap_max_ms"] for o in outcomes if o.get("tx_gap_max_ms") is not None),
-                               default=None),
+        "http_5xx": sum(v for k, v in tally.statuses.items() if k >= 500),
+        "http_5xx_examples": tally.errors,
+        "station_alive": alive,
+        "worst_queue_s": min(queues) if queues else None,
+        "worst_tx_gap_ms": max(
+            (o["tx_gap_max_ms"] for o in outcomes if o.get("tx_gap_max_ms") is not None), default=None
+        ),
         "median_min_queue_s": statistics.median(queues) if queues else None,
-        "estop": estop, "notes": notes, "wall_s": round(time.monotonic() - t_start, 1), "data_dir": str(data),
+        "estop": estop,
+        "notes": notes,
+        "wall_s": round(time.monotonic() - t_start, 1),
+        "data_dir": str(data),
         "load_average": {"start": load_start, "end": os.getloadavg(), "cpus": os.cpu_count()},
     }
     if s.keep is None:
@@ -458,11 +511,18 @@ def _estop(c: httpx.Client, body: dict[str, Any], pages: _Pages | None, data: Pa
     motor = _motor(data, run)
     again = c.post("/api/record", json=body)
     c.post("/api/devices/rearm")
-    return {"status": e_status, "answered_ms": round(answered_ms, 1), "by": "page button" if pages else "API",
-            "wavemaker_stopped_after_ms": e_answer.get("stopped_after_ms", {}).get("wavemaker"),
-            "run": run_id, "state": run["state"], "reason": run["reason"],
-            "executed_steps": motor.get("executed_steps"), "planned_steps": motor.get("planned"),
-            "new_recording_while_stopped": again.status_code}
+    return {
+        "status": e_status,
+        "answered_ms": round(answered_ms, 1),
+        "by": "page button" if pages else "API",
+        "wavemaker_stopped_after_ms": e_answer.get("stopped_after_ms", {}).get("wavemaker"),
+        "run": run_id,
+        "state": run["state"],
+        "reason": run["reason"],
+        "executed_steps": motor.get("executed_steps"),
+        "planned_steps": motor.get("planned"),
+        "new_recording_while_stopped": again.status_code,
+    }
 
 
 def main_json(s: SoakSettings) -> str:

@@ -50,8 +50,9 @@ class Station:
     rig: StereoRig | None = None
     board: Any = None  # the rig controller (server/rig_board.Board), created on first use
     # the one recording in progress (server/routes/record.py): recorder, thread, run id, error
-    recording: dict[str, Any] = field(default_factory=lambda: {"recorder": None, "thread": None, "run_id": None,
-                                                               "error": ""})
+    recording: dict[str, Any] = field(
+        default_factory=lambda: {"recorder": None, "thread": None, "run_id": None, "error": ""}
+    )
     estop_reason: str = ""  # set by the emergency stop until the devices are re-armed
     _live_cameras: Any = field(default=None, repr=False)  # LiveCameras, created by server/routes/cameras.py
 

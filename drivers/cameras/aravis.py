@@ -51,8 +51,10 @@ def _load() -> Any:
 
             _Aravis = Aravis
         except (ImportError, ValueError) as exc:
-            _why = (f"Aravis GObject bindings unavailable ({exc}); install gir1.2-aravis-0.8 "
-                    "(docker/system-deps.sh) and PyGObject<3.51")
+            _why = (
+                f"Aravis GObject bindings unavailable ({exc}); install gir1.2-aravis-0.8 "
+                "(docker/system-deps.sh) and PyGObject<3.51"
+            )
     return _Aravis
 
 
@@ -67,9 +69,17 @@ def aravis_devices() -> list[CameraEntry]:
     if A is None:
         raise CameraError(_why)
     A.update_device_list()
-    return [CameraEntry(A.get_device_id(i), "aravis", A.get_device_model(i) or "", A.get_device_serial_nbr(i) or "",
-                        A.get_device_vendor(i) or "", A.get_device_protocol(i) or "")
-            for i in range(A.get_n_devices())]
+    return [
+        CameraEntry(
+            A.get_device_id(i),
+            "aravis",
+            A.get_device_model(i) or "",
+            A.get_device_serial_nbr(i) or "",
+            A.get_device_vendor(i) or "",
+            A.get_device_protocol(i) or "",
+        )
+        for i in range(A.get_n_devices())
+    ]
 
 
 def resolve_device(device_id: str | None) -> str | None:
@@ -142,9 +152,12 @@ class AravisCamera(Camera):
                 lo, hi = c.get_x_binning_bounds()
                 binnings = tuple(b for b in (1, 2, 4, 8) if lo <= b <= hi)
             self._info = CameraInfo(
-                name=self.name, backend="aravis", model=c.get_model_name() or "",
+                name=self.name,
+                backend="aravis",
+                model=c.get_model_name() or "",
                 serial=c.get_device_serial_number() or "",
-                vendor=c.get_vendor_name() or "", sensor_size=(int(w), int(h)),
+                vendor=c.get_vendor_name() or "",
+                sensor_size=(int(w), int(h)),
                 pixel_formats=tuple(c.dup_available_pixel_formats_as_strings()),
                 bounds={
                     "exposure_us": _bounds(c.get_exposure_time_bounds(), "µs"),
@@ -179,16 +192,25 @@ class AravisCamera(Camera):
         except Exception:
             src = "Software"
         self._snapshot = CameraSettings(
-            exposure_us=float(c.get_exposure_time()), gain_db=float(c.get_gain()),
-            frame_rate_hz=float(c.get_frame_rate()), roi=(int(x), int(y), int(w), int(h)), binning=int(bx),
-            pixel_format=c.get_pixel_format_as_string(), trigger_mode=mode, trigger_source=src, focus_mm=None,
+            exposure_us=float(c.get_exposure_time()),
+            gain_db=float(c.get_gain()),
+            frame_rate_hz=float(c.get_frame_rate()),
+            roi=(int(x), int(y), int(w), int(h)),
+            binning=int(bx),
+            pixel_format=c.get_pixel_format_as_string(),
+            trigger_mode=mode,
+            trigger_source=src,
+            focus_mm=None,
         )
         return self._snapshot
 
     def _apply(self, current: CameraSettings, wanted: CameraSettings) -> None:
         c = self.cam
-        restart = self._acquiring and (wanted.roi != current.roi or wanted.binning != current.binning
-                                       or wanted.pixel_format != current.pixel_format)
+        restart = self._acquiring and (
+            wanted.roi != current.roi
+            or wanted.binning != current.binning
+            or wanted.pixel_format != current.pixel_format
+        )
         if restart:
             self._stop()
         try:

@@ -174,9 +174,7 @@ class Camera(Device):
         if s.trigger_mode not in TRIGGER_MODES:
             raise CameraError(f"{self.name}: trigger mode {s.trigger_mode!r} not in {list(TRIGGER_MODES)}")
         if s.trigger_source not in info.trigger_sources:
-            raise CameraError(
-                f"{self.name}: trigger source {s.trigger_source!r} not in {list(info.trigger_sources)}"
-            )
+            raise CameraError(f"{self.name}: trigger source {s.trigger_source!r} not in {list(info.trigger_sources)}")
         if s.binning not in info.binnings:
             raise CameraError(f"{self.name}: binning {s.binning} not in {list(info.binnings)}")
         if "roi" in changes or "binning" in changes:

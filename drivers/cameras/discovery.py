@@ -30,8 +30,9 @@ class CameraEntry:
         return asdict(self)
 
 
-def usb_cameras_aravis_misses(aravis: Sequence[CameraEntry], usb: Sequence[Any],
-                              aravis_note: str = "") -> list[CameraEntry]:
+def usb_cameras_aravis_misses(
+    aravis: Sequence[CameraEntry], usb: Sequence[Any], aravis_note: str = ""
+) -> list[CameraEntry]:
     """USB cameras from the USB inventory (:class:`~tankside.drivers.usb_inventory.UsbEntry`, kind ``camera``)
     that Aravis does not list (matched by serial, else by vendor and model), each with a note saying why Aravis
     cannot open it: no permission on its node (the missing udev rule, spelled out), Aravis unavailable, or
@@ -50,17 +51,32 @@ def usb_cameras_aravis_misses(aravis: Sequence[CameraEntry], usb: Sequence[Any],
         if aravis_note:
             why = f"Aravis cannot open it: {aravis_note}"
         elif e.writable is False:
-            why = (f"Aravis cannot open it: no read-write permission on {e.node} — the udev rule is missing: "
-                   f"add `{udev_rule(e.vid)}` to {UDEV_FILE}, run `udevadm control --reload-rules && udevadm "
-                   "trigger`, add the station's user to plugdev and re-plug the camera")
+            why = (
+                f"Aravis cannot open it: no read-write permission on {e.node} — the udev rule is missing: "
+                f"add `{udev_rule(e.vid)}` to {UDEV_FILE}, run `udevadm control --reload-rules && udevadm "
+                "trigger`, add the station's user to plugdev and re-plug the camera"
+            )
         elif e.node is None:
-            why = ("Aravis does not list it and its device node is not visible here (inside a container, pass "
-                   "/dev/bus/usb through)")
+            why = (
+                "Aravis does not list it and its device node is not visible here (inside a container, pass "
+                "/dev/bus/usb through)"
+            )
         else:
-            why = ("Aravis does not list it although its node is writable: not a USB3 Vision device, or "
-                   "claimed by another program (a vendor viewer)")
-        out.append(CameraEntry(f"usb:{e.vid}:{e.pid}:{serial}", "usb", e.product or e.description, serial, vendor,
-                               "USB3Vision", "; ".join(n for n in (why, e.note) if n)))
+            why = (
+                "Aravis does not list it although its node is writable: not a USB3 Vision device, or "
+                "claimed by another program (a vendor viewer)"
+            )
+        out.append(
+            CameraEntry(
+                f"usb:{e.vid}:{e.pid}:{serial}",
+                "usb",
+                e.product or e.description,
+                serial,
+                vendor,
+                "USB3Vision",
+                "; ".join(n for n in (why, e.note) if n),
+            )
+        )
     return out
 
 
@@ -69,8 +85,9 @@ def list_cameras(include_sim: bool = True) -> tuple[list[CameraEntry], list[str]
     out: list[CameraEntry] = []
     notes: list[str] = []
     if include_sim:
-        out += [CameraEntry(f"sim{i}", "sim", "Virtual flume camera", f"SIM{i:04d}", "Tankside", "sim")
-                for i in range(2)]
+        out += [
+            CameraEntry(f"sim{i}", "sim", "Virtual flume camera", f"SIM{i:04d}", "Tankside", "sim") for i in range(2)
+        ]
     from .aravis import aravis_available, aravis_devices
 
     ok, why = aravis_available()

@@ -55,8 +55,9 @@ class FlumeSource:
         self._render_lock = threading.Lock()
         self.renders = 0
         rig = self.scene.rig()
-        self.best_focus_mm = [float(np.linalg.norm(np.asarray(c.position_mm) - np.asarray(c.target_mm)))
-                              for c in self.scene.cameras]
+        self.best_focus_mm = [
+            float(np.linalg.norm(np.asarray(c.position_mm) - np.asarray(c.target_mm))) for c in self.scene.cameras
+        ]
         self._cams = rig.cameras
 
     @property
@@ -67,9 +68,14 @@ class FlumeSource:
         with self._lock:
             r = self._renderers.get(binning)
             if r is None:
-                cams = [replace(c, focal_px=c.focal_px / binning,
-                                image_size=(c.image_size[0] // binning, c.image_size[1] // binning))
-                        for c in self.scene.cameras]
+                cams = [
+                    replace(
+                        c,
+                        focal_px=c.focal_px / binning,
+                        image_size=(c.image_size[0] // binning, c.image_size[1] // binning),
+                    )
+                    for c in self.scene.cameras
+                ]
                 scene = replace(self.scene, cameras=cams)
                 optics = Optics(noise_dn=0.0, bit_depth=16, blur_px=0.9 / binning)
                 r = FlumeRenderer(scene=scene, surface=self.surface, optics=optics, seed=self.seed)

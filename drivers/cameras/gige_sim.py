@@ -83,12 +83,16 @@ def ensure_built() -> Path:
     if EXE.exists() and EXE.stat().st_mtime >= max(src.stat().st_mtime, (GIGE_DIR / "Makefile").stat().st_mtime):
         return EXE
     if shutil.which("make") is None or shutil.which("cc") is None or shutil.which("pkg-config") is None:
-        raise CameraError("GigE camera simulator not built and cc/make/pkg-config are missing "
-                          "(docker/system-deps.sh installs them with libaravis-dev)")
+        raise CameraError(
+            "GigE camera simulator not built and cc/make/pkg-config are missing "
+            "(docker/system-deps.sh installs them with libaravis-dev)"
+        )
     proc = subprocess.run(["make", "-C", str(GIGE_DIR)], capture_output=True, text=True)
     if proc.returncode != 0:
-        raise CameraError(f"GigE camera simulator failed to build (needs libaravis-dev, libusb-1.0-0-dev):\n"
-                          f"{(proc.stderr or proc.stdout)[-2000:]}")
+        raise CameraError(
+            f"GigE camera simulator failed to build (needs libaravis-dev, libusb-1.0-0-dev):\n"
+            f"{(proc.stderr or proc.stdout)[-2000:]}"
+        )
     return EXE
 
 
@@ -109,14 +113,29 @@ class BankInfo:
         return HEADER_BYTES + self.views * (self.still + self.phases) * self.width * self.height * 2
 
     def as_dict(self) -> dict[str, Any]:
-        return {"path": str(self.path), "views": self.views, "width": self.width, "height": self.height,
-                "still": self.still, "phases": self.phases, "freq_hz": self.freq_hz,
-                "wave_start_s": self.wave_start_s, "render_s": round(self.render_s, 2),
-                "mb": round(self.bytes / 2**20, 1)}
+        return {
+            "path": str(self.path),
+            "views": self.views,
+            "width": self.width,
+            "height": self.height,
+            "still": self.still,
+            "phases": self.phases,
+            "freq_hz": self.freq_hz,
+            "wave_start_s": self.wave_start_s,
+            "render_s": round(self.render_s, 2),
+            "mb": round(self.bytes / 2**20, 1),
+        }
 
 
-def write_bank(path: Path, renderer: Any, freq_hz: float, wave_start_s: float, phases: int = 32, still: int = 1,
-               stop: threading.Event | None = None) -> BankInfo:
+def write_bank(
+    path: Path,
+    renderer: Any,
+    freq_hz: float,
+    wave_start_s: float,
+    phases: int = 32,
+    still: int = 1,
+    stop: threading.Event | None = None,
+) -> BankInfo:
     """Render ``renderer``'s scene (a :class:`~tankside.pipeline.flume.render.FlumeRenderer` whose surface is a
     :class:`~tankside.pipeline.flume.surfaces.RegularWave`) into the bank file ``path`` (written under a temporary
     name, then renamed): ``still`` frames of still water, ``phases`` instants of one period of the developed wave
@@ -131,15 +150,31 @@ def write_bank(path: Path, renderer: Any, freq_hz: float, wave_start_s: float, p
     t0 = time.perf_counter()
     optics = replace(renderer.optics, noise_dn=0.0, bit_depth=16)
     calm = FlumeRenderer(scene=renderer.scene, surface=Still(), optics=optics, seed=renderer.seed)
-    wave = FlumeRenderer(scene=renderer.scene, surface=replace(renderer.surface, start_x_mm=None, start_t_s=0.0),
-                         optics=optics, seed=renderer.seed)
+    wave = FlumeRenderer(
+        scene=renderer.scene,
+        surface=replace(renderer.surface, start_x_mm=None, start_t_s=0.0),
+        optics=optics,
+        seed=renderer.seed,
+    )
     views = len(renderer.scene.cameras)
     w, h = renderer.scene.cameras[0].image_size
     if any(tuple(c.image_size) != (w, h) for c in renderer.scene.cameras):
         raise CameraError("every camera of a bank must have the same image size")
     n = still + phases
-    header = struct.pack("<8s6I4d", BANK_MAGIC, HEADER_BYTES, views, w, h, still, phases, float(freq_hz),
-                         float(wave_start_s), REF_EXPOSURE_US, REF_GAIN_DB).ljust(HEADER_BYTES, b"\0")
+    header = struct.pack(
+        "<8s6I4d",
+        BANK_MAGIC,
+        HEADER_BYTES,
+        views,
+        w,
+        h,
+        still,
+        phases,
+        float(freq_hz),
+        float(wave_start_s),
+        REF_EXPOSURE_US,
+        REF_GAIN_DB,
+    ).ljust(HEADER_BYTES, b"\0")
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as f:
         f.write(header)
@@ -192,9 +227,20 @@ class GigeSimConfig:
             raise CameraError(f"lost-packet ratio {self.lost_ratio:g} is outside 0..1")
 
     def argv(self, bank: Path) -> list[str]:
-        args = ["--bank", str(bank), "--fps", repr(float(self.fps)), "--lost-ratio", repr(float(self.lost_ratio)),
-                "--trigger-port", str(int(self.trigger_port)), "--address-base", self.address_base,
-                "--seed", str(int(self.seed))]
+        args = [
+            "--bank",
+            str(bank),
+            "--fps",
+            repr(float(self.fps)),
+            "--lost-ratio",
+            repr(float(self.lost_ratio)),
+            "--trigger-port",
+            str(int(self.trigger_port)),
+            "--address-base",
+            self.address_base,
+            "--seed",
+            str(int(self.seed)),
+        ]
         for s in self.serials:
             args += ["--serial", s]
         return args
@@ -208,8 +254,13 @@ class GigeSimulator:
         config.check()
         self.bank, self.config = bank, config
         exe = ensure_built()
-        self.proc = subprocess.Popen([str(exe), *config.argv(bank)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True, preexec_fn=die_with_parent)
+        self.proc = subprocess.Popen(
+            [str(exe), *config.argv(bank)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            preexec_fn=die_with_parent,
+        )
         self._lines: list[dict[str, Any]] = []
         self._cond = threading.Condition()
         self._reader = threading.Thread(target=self._read, args=(self.proc.stdout,), daemon=True)
@@ -250,8 +301,9 @@ class GigeSimulator:
         for line in stream:
             self.stderr_tail = [*self.stderr_tail[-19:], line.strip()]
 
-    def _wait_line(self, pred: Callable[[dict[str, Any]], bool], timeout_s: float,
-                   after: int = 0) -> dict[str, Any] | None:
+    def _wait_line(
+        self, pred: Callable[[dict[str, Any]], bool], timeout_s: float, after: int = 0
+    ) -> dict[str, Any] | None:
         end = time.monotonic() + timeout_s
         with self._cond:
             while True:
@@ -276,8 +328,10 @@ class GigeSimulator:
             if not missing:
                 return self.device_ids
             if time.monotonic() > end or self.proc.poll() is not None:
-                raise CameraError(f"simulated GigE cameras {missing} not discoverable after {timeout_s:g} s "
-                                  f"(simulator {'exited' if self.proc.poll() is not None else 'running'})")
+                raise CameraError(
+                    f"simulated GigE cameras {missing} not discoverable after {timeout_s:g} s "
+                    f"(simulator {'exited' if self.proc.poll() is not None else 'running'})"
+                )
             time.sleep(0.2)
 
     def stats(self, timeout_s: float = 2.0) -> list[dict[str, Any]]:

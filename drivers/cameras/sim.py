@@ -43,8 +43,15 @@ class SimCamera(Camera):
 
     backend = "sim"
 
-    def __init__(self, name: str, index: int, source: FlumeSource, trigger: TriggerSource | None = None,
-                 seed: int = 0, trigger_delay_s: float = 0.0) -> None:
+    def __init__(
+        self,
+        name: str,
+        index: int,
+        source: FlumeSource,
+        trigger: TriggerSource | None = None,
+        seed: int = 0,
+        trigger_delay_s: float = 0.0,
+    ) -> None:
         super().__init__(name)
         self.index, self.source = index, source
         self.trigger = trigger if trigger is not None else SoftwareTrigger()
@@ -65,8 +72,12 @@ class SimCamera(Camera):
     def describe(self) -> CameraInfo:
         best = self.source.best_focus_mm[self.index]
         return CameraInfo(
-            name=self.name, backend="sim", model="Virtual flume camera (MER2-301-125U3M-like)",
-            serial=f"SIM{self.index:04d}", vendor="Tankside", sensor_size=self.source.sensor_size,
+            name=self.name,
+            backend="sim",
+            model="Virtual flume camera (MER2-301-125U3M-like)",
+            serial=f"SIM{self.index:04d}",
+            vendor="Tankside",
+            sensor_size=self.source.sensor_size,
             pixel_formats=("Mono8", "Mono12"),
             bounds={
                 "exposure_us": Bounds(20.0, 1_000_000.0, "µs"),
@@ -74,7 +85,8 @@ class SimCamera(Camera):
                 "frame_rate_hz": Bounds(0.1, 125.0, "Hz"),
                 "focus_mm": Bounds(round(0.5 * best), round(2.0 * best), "mm"),
             },
-            trigger_sources=("Software", "Line0"), binnings=(1, 2, 4),
+            trigger_sources=("Software", "Line0"),
+            binnings=(1, 2, 4),
         )
 
     def settings(self) -> CameraSettings:
@@ -209,8 +221,12 @@ class SimCamera(Camera):
         super().close()
 
 
-def sim_pair(names: tuple[str, str] = ("cam0", "cam1"), source: FlumeSource | None = None,
-             trigger: TriggerSource | None = None, seed: int = 0) -> list[SimCamera]:
+def sim_pair(
+    names: tuple[str, str] = ("cam0", "cam1"),
+    source: FlumeSource | None = None,
+    trigger: TriggerSource | None = None,
+    seed: int = 0,
+) -> list[SimCamera]:
     """Two simulated cameras on one flume and one trigger source."""
     src = source or FlumeSource(seed=seed)
     trig = trigger or SoftwareTrigger()

@@ -194,8 +194,9 @@ class BoardTrigger(TriggerSource):
             self._thread.join(2)
 
 
-def start_board_train(link: Any, fps_hz: float, width_us: int = 1000, max_pulses: int = 0,
-                      stop_first: bool = True) -> float:
+def start_board_train(
+    link: Any, fps_hz: float, width_us: int = 1000, max_pulses: int = 0, stop_first: bool = True
+) -> float:
     """Arm the board and start its camera trigger now (TRIGGER enable 2); returns the achieved rate (Hz).
 
     The board picks its timer values (thesis eq. 2.12) and refuses a pulse width not shorter than the
@@ -212,9 +213,11 @@ def start_board_train(link: Any, fps_hz: float, width_us: int = 1000, max_pulses
     try:
         data = link.request(p.Cmd.TRIGGER, payload)
     except CommandRefused as exc:
-        raise DriverError(f"trigger {fps_hz:g} Hz, pulse {width_us} µs refused by the board: "
-                          f"{p.Result(exc.result).name} (pulse width must be shorter than the "
-                          f"period {1e6 / fps_hz:g} µs)") from None
+        raise DriverError(
+            f"trigger {fps_hz:g} Hz, pulse {width_us} µs refused by the board: "
+            f"{p.Result(exc.result).name} (pulse width must be shorter than the "
+            f"period {1e6 / fps_hz:g} µs)"
+        ) from None
     _, _, mhz, _ = struct.unpack("<HHII", data)
     return float(mhz) / 1000.0
 

@@ -51,8 +51,9 @@ class _Feed:
 
 
 class TriggeredPair:
-    def __init__(self, cameras: Sequence[Camera], grab_slice_s: float = 0.05, keep: int = 64,
-                 late_s: float = 0.3) -> None:
+    def __init__(
+        self, cameras: Sequence[Camera], grab_slice_s: float = 0.05, keep: int = 64, late_s: float = 0.3
+    ) -> None:
         if len(cameras) != 2 or cameras[0].name == cameras[1].name:
             raise CameraError(f"a triggered pair needs two distinct cameras, got {[c.name for c in cameras]}")
         self.names = [c.name for c in cameras]
@@ -69,8 +70,10 @@ class TriggeredPair:
             f.camera.start()
             f.last_progress = now
         self._halt.clear()
-        self._threads = [threading.Thread(target=self._drain, args=(f,), name=f"{f.camera.name}-drain", daemon=True)
-                         for f in self._feeds]
+        self._threads = [
+            threading.Thread(target=self._drain, args=(f,), name=f"{f.camera.name}-drain", daemon=True)
+            for f in self._feeds
+        ]
         for t in self._threads:
             t.start()
 
@@ -113,9 +116,13 @@ class TriggeredPair:
             while True:
                 pending = [f for f in self._feeds if count not in f.good and f.watermark < count]
                 if not pending:  # a camera past ``count`` without it: its incomplete frame may still come (Aravis
-                    unexplained = [f for f in self._feeds if count not in f.good  # hands over a frame missing
-                                   and count not in getattr(f.camera, "incomplete_ids", ())  # packets after
-                                   and f.watermark < count + 2]  # its successor), until two newer ones came
+                    unexplained = [
+                        f
+                        for f in self._feeds
+                        if count not in f.good  # hands over a frame missing
+                        and count not in getattr(f.camera, "incomplete_ids", ())  # packets after
+                        and f.watermark < count + 2
+                    ]  # its successor), until two newer ones came
                     now = time.monotonic()
                     passed_at = now if passed_at is None else passed_at
                     if not unexplained or now - passed_at >= self.late_s:
@@ -129,9 +136,11 @@ class TriggeredPair:
                 left = end - time.monotonic()
                 if left <= 0:
                     f = pending[0]
-                    raise CameraStopped(f"camera {f.camera.name} delivered no frame for trigger {count} within "
-                                        f"{timeout_s:g} s (last frame: trigger {f.watermark}; "
-                                        f"{f.camera.statistics().as_dict()})")
+                    raise CameraStopped(
+                        f"camera {f.camera.name} delivered no frame for trigger {count} within "
+                        f"{timeout_s:g} s (last frame: trigger {f.watermark}; "
+                        f"{f.camera.statistics().as_dict()})"
+                    )
                 self._cond.wait(min(left, 0.1))
             got = [f.good.pop(count, None) for f in self._feeds]
             for f in self._feeds:
@@ -165,8 +174,12 @@ class TriggeredPair:
         out: dict[str, dict[str, Any]] = {}
         with self._cond:
             for f in self._feeds:
-                out[f.camera.name] = {**f.camera.statistics().as_dict(), "pairs_lost": dict(f.lost),
-                                      "overrun": f.overrun, "last_trigger": f.watermark}
+                out[f.camera.name] = {
+                    **f.camera.statistics().as_dict(),
+                    "pairs_lost": dict(f.lost),
+                    "overrun": f.overrun,
+                    "last_trigger": f.watermark,
+                }
         for f in self._feeds:  # the transport's own view (Aravis: frames missing whole, no free buffer, …)
             stream = getattr(f.camera, "stream_statistics", None)
             if callable(stream):

@@ -124,9 +124,13 @@ def calibrate_stereo(
             raise CalibrationError(
                 f"{len(bad)} of the {len(keep)} pairs left exceed the maximum pair error {max_pair_error_px:g} px, "
                 f"leaving {len(keep) - len(bad)} (need ≥ 3): pairs {listing}"
-                + (f"; already dropped {', '.join(f'{i} ({dropped_err[i]:.3f} px)' for i in rejected)}"
-                   if rejected else "")
-                + ". Raise --max-pair-error-px or calibrate on all of them with --keep-all")
+                + (
+                    f"; already dropped {', '.join(f'{i} ({dropped_err[i]:.3f} px)' for i in rejected)}"
+                    if rejected
+                    else ""
+                )
+                + ". Raise --max-pair-error-px or calibrate on all of them with --keep-all"
+            )
         worst = max(bad, key=lambda j: errors[idx[j]])  # one at a time: a bad pair inflates the others' errors
         dropped_err[idx[worst]] = float(errors[idx[worst]])
         rejected.append(idx[worst])

@@ -79,9 +79,11 @@ def orientation_warnings(rig: StereoRig) -> list[str]:
     for c in rig.cameras:
         d = float(c.depth(np.zeros((1, 3)))[0])
         if d < 0:
-            out.append(f"{c.name}: the world origin lies {-d:.0f} mm behind the camera (negative depth): the file's "
-                       "v axis probably counts up from the bottom (DLTdv1–7, Argus, easyWand); read it with "
-                       "--pixel-origin bottom-left --image-height H (H in px)")
+            out.append(
+                f"{c.name}: the world origin lies {-d:.0f} mm behind the camera (negative depth): the file's "
+                "v axis probably counts up from the bottom (DLTdv1–7, Argus, easyWand); read it with "
+                "--pixel-origin bottom-left --image-height H (H in px)"
+            )
     return out
 
 
@@ -334,8 +336,9 @@ def write_calibrations(rig: StereoRig, paths: list[Path], created: dict[str, obj
     suffixes = {".json", ".yml", ".yaml", ".xml", ".csv"}
     for o in outs:
         if o.suffix.lower() not in suffixes:
-            raise CalibrationError(f"{o}: cannot tell the format from suffix {o.suffix!r}; use .json .yml .xml .csv "
-                                   "(nothing written)")
+            raise CalibrationError(
+                f"{o}: cannot tell the format from suffix {o.suffix!r}; use .json .yml .xml .csv (nothing written)"
+            )
         if not (o.parent if str(o.parent) else Path(".")).is_dir():
             raise CalibrationError(f"{o}: folder {o.parent} does not exist (nothing written)")
         if o.suffix.lower() != ".json" and o.suffix.lower() != ".csv":
@@ -354,8 +357,9 @@ def write_calibrations(rig: StereoRig, paths: list[Path], created: dict[str, obj
         for t in temps:
             t.unlink(missing_ok=True)
         if isinstance(exc, (CalibrationError, OSError)):
-            raise CalibrationError(f"{outs[len(temps) - 1]}: {exc} (nothing written: {', '.join(map(str, outs))})") \
-                from exc
+            raise CalibrationError(
+                f"{outs[len(temps) - 1]}: {exc} (nothing written: {', '.join(map(str, outs))})"
+            ) from exc
         raise
     for t, o in zip(temps, outs, strict=True):
         os.replace(t, o)

@@ -106,8 +106,7 @@ def peaking_overlay(
     gray = to_display8(image)
     mask = _peaking_mask8(image, threshold)
     keep = cv2.bitwise_and(gray, cv2.bitwise_not(mask))
-    chans = [keep if c == 0 else cv2.bitwise_or(keep, cv2.bitwise_and(mask, np.full_like(mask, c)))
-             for c in color_bgr]
+    chans = [keep if c == 0 else cv2.bitwise_or(keep, cv2.bitwise_and(mask, np.full_like(mask, c))) for c in color_bgr]
     return np.asarray(cv2.merge(chans), dtype=np.uint8)
 
 

@@ -30,7 +30,10 @@ from ..errors import FlumeError
 
 #: Four sticker markers on the float's deck (body frame, mm from the hinge): not collinear, ≥ 30 mm apart.
 DECK_MARKERS: tuple[tuple[float, float, float], ...] = (
-    (-45.0, -30.0, 18.0), (50.0, -25.0, 22.0), (40.0, 35.0, 15.0), (-35.0, 30.0, 25.0),
+    (-45.0, -30.0, 18.0),
+    (50.0, -25.0, 22.0),
+    (40.0, 35.0, 15.0),
+    (-35.0, 30.0, 25.0),
 )
 
 

@@ -138,8 +138,9 @@ class PlannedWave(RegularWave):
 
     def __post_init__(self) -> None:
         if self.duration_s <= 0 or self.ramp_s < 0 or 2 * self.ramp_s > self.duration_s + 1e-9:
-            raise FlumeError(f"planned wave: duration {self.duration_s} s must be > 0 s and hold both "
-                             f"{self.ramp_s} s ramps")
+            raise FlumeError(
+                f"planned wave: duration {self.duration_s} s must be > 0 s and hold both {self.ramp_s} s ramps"
+            )
 
     @property
     def group_celerity_mm_s(self) -> float:
@@ -167,8 +168,13 @@ class PlannedWave(RegularWave):
 
     def describe(self) -> dict[str, object]:
         d = super().describe()
-        d.update(type="planned", start_x_mm=self.start_x_mm, start_t_s=self.start_t_s, ramp_s=self.ramp_s,
-                 duration_s=self.duration_s)
+        d.update(
+            type="planned",
+            start_x_mm=self.start_x_mm,
+            start_t_s=self.start_t_s,
+            ramp_s=self.ramp_s,
+            duration_s=self.duration_s,
+        )
         return d
 
 

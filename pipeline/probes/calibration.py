@@ -50,12 +50,17 @@ def point_means(samples: list[np.ndarray], settle_fraction: float = 0.25) -> np.
         s = np.asarray(s, dtype=float)
         if s.size == 0:
             raise ProbeCalibrationError(f"calibration point {i} has no samples")
-        out.append(s[int(s.size * settle_fraction):].mean())
+        out.append(s[int(s.size * settle_fraction) :].mean())
     return np.array(out)
 
 
-def fit(probe: str, position_mm: np.ndarray, reading: np.ndarray, passes: list[str] | None = None,
-        meta: dict[str, Any] | None = None) -> ProbeCalibration:
+def fit(
+    probe: str,
+    position_mm: np.ndarray,
+    reading: np.ndarray,
+    passes: list[str] | None = None,
+    meta: dict[str, Any] | None = None,
+) -> ProbeCalibration:
     """Least-squares line through (level = −position, reading); positions in mm, shapes (N,)."""
     pos = np.asarray(position_mm, dtype=float)
     y = np.asarray(reading, dtype=float)
@@ -80,9 +85,20 @@ def fit(probe: str, position_mm: np.ndarray, reading: np.ndarray, passes: list[s
     for lv, r, ps in zip(level, resid_mm, passes, strict=True):
         if ps == "down" and round(lv, 6) in up:
             hyst = max(hyst, abs(r - up[round(lv, 6)]))
-    return ProbeCalibration(probe, float(gain), float(offset), r2, int(pos.size), level.tolist(), y.tolist(),
-                            resid_mm.tolist(), list(passes), float(hyst), float(np.sqrt(np.mean(resid_mm**2))),
-                            meta=meta or {})
+    return ProbeCalibration(
+        probe,
+        float(gain),
+        float(offset),
+        r2,
+        int(pos.size),
+        level.tolist(),
+        y.tolist(),
+        resid_mm.tolist(),
+        list(passes),
+        float(hyst),
+        float(np.sqrt(np.mean(resid_mm**2))),
+        meta=meta or {},
+    )
 
 
 class RoutinePoint(Protocol):
@@ -101,12 +117,18 @@ class RoutineSettings(Protocol):
     def passes(self) -> list[str]: ...
 
 
-def fit_points(probe: str, points: list[RoutinePoint], settings: RoutineSettings, settle: float,
-               source: str) -> ProbeCalibration:
+def fit_points(
+    probe: str, points: list[RoutinePoint], settings: RoutineSettings, settle: float, source: str
+) -> ProbeCalibration:
     """Fit a routine's points (dwell means after the ``settle`` fraction of each dwell): the one fit of
     ``tankside probe calibrate`` and the Probes page; ``source`` (the board's port) is kept in the metadata."""
-    return fit(probe, np.array([pt.position_mm for pt in points]), point_means([pt.samples for pt in points], settle),
-               settings.passes(), meta={"port": source, "settings": vars(settings), "settle_fraction": settle})
+    return fit(
+        probe,
+        np.array([pt.position_mm for pt in points]),
+        point_means([pt.samples for pt in points], settle),
+        settings.passes(),
+        meta={"port": source, "settings": vars(settings), "settle_fraction": settle},
+    )
 
 
 def apply(cal: ProbeCalibration, reading: np.ndarray) -> np.ndarray:

@@ -58,8 +58,7 @@ def fit_still_plane(
     ok = np.isfinite(xm) & np.isfinite(ym) & np.isfinite(zm)
     if ok.sum() < 3:
         raise AnalysisError(
-            f"no still frames: only {int(ok.sum())} nodes measured in the first "
-            f"{still_frames} frames (need >= 3)"
+            f"no still frames: only {int(ok.sum())} nodes measured in the first {still_frames} frames (need >= 3)"
         )
     a_mat = np.column_stack([xm[ok], ym[ok], np.ones(ok.sum())])
     coef, *_ = np.linalg.lstsq(a_mat, zm[ok], rcond=None)
@@ -143,9 +142,7 @@ def compute_elevation(
     fluctuation exceeds ``still_tolerance_mm``) or hold fewer than 3 measured nodes.
     """
     if not (x.shape == y.shape == z.shape) or z.ndim != 3:
-        raise AnalysisError(
-            f"x, y, z must share one (time, row, col) shape, got {x.shape}, {y.shape}, {z.shape}"
-        )
+        raise AnalysisError(f"x, y, z must share one (time, row, col) shape, got {x.shape}, {y.shape}, {z.shape}")
     if t_s.shape != (z.shape[0],):
         raise AnalysisError(f"time axis of {t_s.shape} does not match {z.shape[0]} frames")
     (a, b, c), rms = fit_still_plane(x, y, z, still_frames)

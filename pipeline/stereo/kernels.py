@@ -520,8 +520,9 @@ def verify_nodes_into(sel, uv, reason, Hpix_inv, Hlat_inv, cols, tol, reject, ou
 
 
 @_jit
-def track_camera(image, last_uv, model_uv, w, h, win, iterations, prm, ref, cons, Hpix_inv, Hlat_inv, cols, tol,
-                 reject, out):
+def track_camera(
+    image, last_uv, model_uv, w, h, win, iterations, prm, ref, cons, Hpix_inv, Hlat_inv, cols, tol, reject, out
+):
     """A camera's whole tracking step without lens distortion in one call: :func:`track_windows` then
     :func:`verify_nodes_into` into ``out`` (n, 2) (filled with NaN by the caller).
 
@@ -828,8 +829,11 @@ def neighbour_outliers(z, R, k_sigma, k_grow, floor, filters, variances):
         for c in range(cols):
             if bad[r, c] or not math.isfinite(u[r, c]) or abs(u[r, c]) <= k_grow * sigma or abs(dev[r, c]) <= floor:
                 continue
-            if (r > 0 and bad[r - 1, c]) or (r < rows - 1 and bad[r + 1, c]) or (c > 0 and bad[r, c - 1]) or (
-                c < cols - 1 and bad[r, c + 1]
+            if (
+                (r > 0 and bad[r - 1, c])
+                or (r < rows - 1 and bad[r + 1, c])
+                or (c > 0 and bad[r, c - 1])
+                or (c < cols - 1 and bad[r, c + 1])
             ):
                 grown[r, c] = True
     return grown, sigma
@@ -882,8 +886,20 @@ def warm_up(dtypes: tuple[type, ...] = (np.uint8, np.uint16), step_path: bool = 
         plane_lattice(U, np.eye(3), np.eye(3))
     h, v = full_neighbourhood_filter(2)
     neighbour_outliers(np.zeros((5, 5)), 2, 3.5, 2.5, 0.05, h, v)
-    finish_pair(U, U, U.copy(), U.copy(), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), 3,
-                P, P, 1.0, np.empty((1, 3)), np.empty(1))
+    finish_pair(
+        U,
+        U,
+        U.copy(),
+        U.copy(),
+        np.zeros(1, dtype=np.int64),
+        np.zeros(1, dtype=np.int64),
+        3,
+        P,
+        P,
+        1.0,
+        np.empty((1, 3)),
+        np.empty(1),
+    )
 
 
 FloatArray = NDArray[np.float64]

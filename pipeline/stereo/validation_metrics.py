@@ -77,5 +77,10 @@ def profile_deviation(measured: np.ndarray, truth: np.ndarray) -> ProfileDeviati
         raise AnalysisError("no measured point to compare with the profile")
     dxy = np.hypot(d[:, 0], d[:, 1])
     dz = np.abs(d[:, 2])
-    return ProfileDeviation(float(dxy.max()), float(np.sqrt(np.mean(dxy**2))), float(dz.max()),
-                            float(np.sqrt(np.mean(dz**2))), int(d.shape[0]))
+    return ProfileDeviation(
+        float(dxy.max()),
+        float(np.sqrt(np.mean(dxy**2))),
+        float(dz.max()),
+        float(np.sqrt(np.mean(dz**2))),
+        int(d.shape[0]),
+    )

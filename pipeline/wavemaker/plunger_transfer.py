@@ -21,8 +21,9 @@ from tankside.pipeline.errors import WaveformError
 from tankside.pipeline.waves.dispersion import wavenumber
 
 
-def theory_height_mm(stroke_mm: float, freq_hz: float, depth_mm: float, wedge_angle_deg: float,
-                     waterline_width_mm: float) -> float:
+def theory_height_mm(
+    stroke_mm: float, freq_hz: float, depth_mm: float, wedge_angle_deg: float, waterline_width_mm: float
+) -> float:
     """Wave height H (mm) of stroke S (mm) by eq. 2.17."""
     if stroke_mm < 0:
         raise WaveformError(f"stroke {stroke_mm} mm must be >= 0 mm")
@@ -31,8 +32,9 @@ def theory_height_mm(stroke_mm: float, freq_hz: float, depth_mm: float, wedge_an
     return 2.0 * k * tan * (stroke_mm**2 + stroke_mm * waterline_width_mm)
 
 
-def theory_stroke_mm(height_mm: float, freq_hz: float, depth_mm: float, wedge_angle_deg: float,
-                     waterline_width_mm: float) -> float:
+def theory_stroke_mm(
+    height_mm: float, freq_hz: float, depth_mm: float, wedge_angle_deg: float, waterline_width_mm: float
+) -> float:
     """Stroke S (mm) that gives wave height H (mm) by eq. 2.17 (positive root of the quadratic)."""
     k = float(wavenumber(freq_hz, depth_mm))
     tan = math.tan(math.radians(wedge_angle_deg))
@@ -71,8 +73,9 @@ class TransferTable:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(path.suffix + ".tmp")
-        tmp.write_text(json.dumps({"columns": ["freq_hz", "depth_mm", "height_per_stroke"],
-                                   "points": self.points}, indent=1))
+        tmp.write_text(
+            json.dumps({"columns": ["freq_hz", "depth_mm", "height_per_stroke"], "points": self.points}, indent=1)
+        )
         tmp.replace(path)
 
     @classmethod

@@ -42,10 +42,22 @@ def load_transfer(data_dir: Path) -> pt.TransferTable:
 
 
 def make_trajectory(
-    wave_type: str, rig: WavemakerRig, table: pt.TransferTable, *, freq: float | None = None,
-    amp: float | None = None, wave_height: float | None = None, cycles: int = 3, ramp: int = 0,
-    hs: float | None = None, tp: float | None = None, gamma: float = 3.3, duration: float | None = None,
-    seed: int = 1, csv_path: Path | None = None, transfer: str = "table",
+    wave_type: str,
+    rig: WavemakerRig,
+    table: pt.TransferTable,
+    *,
+    freq: float | None = None,
+    amp: float | None = None,
+    wave_height: float | None = None,
+    cycles: int = 3,
+    ramp: int = 0,
+    hs: float | None = None,
+    tp: float | None = None,
+    gamma: float = 3.3,
+    duration: float | None = None,
+    seed: int = 1,
+    csv_path: Path | None = None,
+    transfer: str = "table",
 ) -> tuple[wf.Trajectory, dict[str, Any] | None]:
     """The plunger trajectory of one waveform request: ``freq`` Hz, ``amp`` (plunger) mm, ``wave_height`` mm via
     the transfer (``"table"``: measured H/S, ``"theory"``: eq. 2.17), ``hs`` mm, ``tp`` s, ``duration`` s.
@@ -61,9 +73,12 @@ def make_trajectory(
         if transfer == "theory":
             s = pt.theory_stroke_mm(h_mm, f, rig.depth_mm, rig.wedge_angle_deg, rig.waterline_width_mm)
             if not (s > 0 and math.isfinite(h_mm / s)):
-                need(f"wave height {h_mm:g} mm at {f:g} Hz: the theory transfer (eq. 2.17) gives no usable "
-                     f"plunger stroke ({s:g} mm); use a larger height or the measured transfer table",
-                     "wave_height", "transfer")
+                need(
+                    f"wave height {h_mm:g} mm at {f:g} Hz: the theory transfer (eq. 2.17) gives no usable "
+                    f"plunger stroke ({s:g} mm); use a larger height or the measured transfer table",
+                    "wave_height",
+                    "transfer",
+                )
             return h_mm / s
         if transfer != "table":
             need(f"transfer {transfer!r}: choose table or theory", "transfer")

@@ -40,8 +40,15 @@ class WavemakerRig:
     def __post_init__(self) -> None:
         if not (isinstance(self.microstepping, int) and 1 <= self.microstepping <= 32):
             raise WaveformError(f"micro-stepping {self.microstepping} is outside the driver range 1..32")
-        for name in ("lead_mm_per_rev", "max_speed_mm_s", "max_frequency_hz", "max_accel_mm_s2",
-                     "max_step_rate_hz", "depth_mm", "waterline_width_mm"):
+        for name in (
+            "lead_mm_per_rev",
+            "max_speed_mm_s",
+            "max_frequency_hz",
+            "max_accel_mm_s2",
+            "max_step_rate_hz",
+            "depth_mm",
+            "waterline_width_mm",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise WaveformError(f"rig {name} = {v} must be finite and > 0")

@@ -31,8 +31,10 @@ from tankside.pipeline.wavemaker.rig import WavemakerRig
 from tankside.pipeline.wavemaker.waveforms import Trajectory
 
 MAX_SEGMENT_STEPS = 65535
-METHODS = {"step-time": "step-time (exact amplitude, thesis eq. 2.22-2.23)",
-           "pulse-rate": "pulse-rate (tone, exact frequency, thesis eq. 2.18-2.21 and 2.24-2.25)"}
+METHODS = {
+    "step-time": "step-time (exact amplitude, thesis eq. 2.22-2.23)",
+    "pulse-rate": "pulse-rate (tone, exact frequency, thesis eq. 2.18-2.21 and 2.24-2.25)",
+}
 
 
 @dataclass
@@ -138,8 +140,14 @@ def check_trajectory(traj: Trajectory, rig: WavemakerRig, dt_s: float | None = N
         ("travel_max_mm", traj.position, rig.travel_max_mm, "mm", "plunger position", 1.0),
         ("travel_min_mm", traj.position, rig.travel_min_mm, "mm", "plunger position", -1.0),
         ("max_speed_mm_s", lambda tt: np.abs(traj.velocity(tt)), rig.max_speed_mm_s, "mm/s", "plunger speed", 1.0),
-        ("max_accel_mm_s2", lambda tt: np.abs(traj.acceleration(tt)), rig.max_accel_mm_s2, "mm/s^2",
-         "plunger acceleration", 1.0),
+        (
+            "max_accel_mm_s2",
+            lambda tt: np.abs(traj.acceleration(tt)),
+            rig.max_accel_mm_s2,
+            "mm/s^2",
+            "plunger acceleration",
+            1.0,
+        ),
     )
     for name, fn, limit, unit, what, sign in checks:
         over = np.nonzero(sign * fn(t) > sign * limit)[0]
@@ -231,8 +239,13 @@ def _segments(t_us: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, ...]:
     return t_us[ends], lengths, dirs[starts], interval[starts], pos[ends]
 
 
-def plan(traj: Trajectory, rig: WavemakerRig, method: str = "step-time", pieces: int = 200,
-         waveform_params: dict[str, Any] | None = None) -> StepPlan:
+def plan(
+    traj: Trajectory,
+    rig: WavemakerRig,
+    method: str = "step-time",
+    pieces: int = 200,
+    waveform_params: dict[str, Any] | None = None,
+) -> StepPlan:
     """Plan the steps of ``traj`` on ``rig``; raises :class:`PlanLimitError` before producing anything
     that exceeds a limit (frequency, travel, speed, acceleration, step rate)."""
     if method not in METHODS:
@@ -265,9 +278,14 @@ def plan(traj: Trajectory, rig: WavemakerRig, method: str = "step-time", pieces:
     travel = np.nonzero((seg_p * ds > rig.travel_max_mm + 1e-12) | (seg_p * ds < rig.travel_min_mm - 1e-12))[0]
     if travel.size:
         i = int(travel[0])
-        raise PlanLimitError("travel_max_mm" if seg_p[i] > 0 else "travel_min_mm", float(seg_p[i] * ds),
-                             rig.travel_max_mm if seg_p[i] > 0 else rig.travel_min_mm, "mm", seg_t[i] / 1e6,
-                             "plunger position")
+        raise PlanLimitError(
+            "travel_max_mm" if seg_p[i] > 0 else "travel_min_mm",
+            float(seg_p[i] * ds),
+            rig.travel_max_mm if seg_p[i] > 0 else rig.travel_min_mm,
+            "mm",
+            seg_t[i] / 1e6,
+            "plunger position",
+        )
     header: dict[str, Any] = {
         "tankside": "wavemaker plan v1",
         "waveform": traj.kind,

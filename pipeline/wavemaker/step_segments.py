@@ -273,8 +273,12 @@ def _ramp(y: np.ndarray, min_us: int, order: int, tol_us: int, err: list[float])
     target = 0.5 * (lo + hi)
     for interval in (round(target * 65536), math.ceil(lo * 65536), math.floor(hi * 65536)):
         seg = Segment(n, 1, interval, delta, jerk, e)
-        if lo * 65536 <= interval <= hi * 65536 and 0 < interval < 1 << 32 and validate(seg) is None \
-                and min_interval_us(seg) >= min_us:
+        if (
+            lo * 65536 <= interval <= hi * 65536
+            and 0 < interval < 1 << 32
+            and validate(seg) is None
+            and min_interval_us(seg) >= min_us
+        ):
             return seg  # within the band in floating point; _longest checks the chosen one exactly
     return None
 
@@ -335,8 +339,9 @@ def _longest(y_all: np.ndarray, m: int, limit: int, tol_us: int, guess: int) -> 
     return best
 
 
-def fit(t_us: np.ndarray, dirs: np.ndarray, tol_us: int = TOLERANCE_US,
-        min_interval: int | None = None) -> list[Segment]:
+def fit(
+    t_us: np.ndarray, dirs: np.ndarray, tol_us: int = TOLERANCE_US, min_interval: int | None = None
+) -> list[Segment]:
     """Segments that play steps at ``t_us`` (µs from START, int, increasing) in directions ``dirs``
     (+1/−1): greedy (each segment as long as it can be), every step within ``tol_us`` of its time,
     every step count and direction as planned (so the same positions, the same travel limits), and

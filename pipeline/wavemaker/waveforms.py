@@ -68,8 +68,9 @@ def _envelope(t: Arr, total: float, ramp: float) -> tuple[Arr, Arr, Arr]:
     return e, d1, d2
 
 
-def periodic(kind: str, freq_hz: float, harmonics_mm: list[float], cycles: int, ramp_cycles: int,
-             params: dict[str, Any]) -> Trajectory:
+def periodic(
+    kind: str, freq_hz: float, harmonics_mm: list[float], cycles: int, ramp_cycles: int, params: dict[str, Any]
+) -> Trajectory:
     """x(t) = E(t) Σ_n b_n (1 − cos nωt) over ``cycles + 2 ramp_cycles`` periods."""
     if not (freq_hz > 0 and math.isfinite(freq_hz)):
         raise WaveformError(f"frequency {freq_hz} Hz must be finite and > 0 Hz")
@@ -105,22 +106,48 @@ def regular(freq_hz: float, amp_mm: float, cycles: int, ramp_cycles: int = 0) ->
     """Regular wave: plunger motion amplitude ``amp_mm`` (stroke 2·amp), ``x = a (1 − cos ωt)``."""
     if not (amp_mm > 0 and math.isfinite(amp_mm)):
         raise WaveformError(f"amplitude {amp_mm} mm must be finite and > 0 mm")
-    return periodic("regular", freq_hz, [amp_mm], cycles, ramp_cycles,
-                    {"freq_hz": freq_hz, "amp_mm": amp_mm, "cycles": cycles, "ramp_cycles": ramp_cycles})
+    return periodic(
+        "regular",
+        freq_hz,
+        [amp_mm],
+        cycles,
+        ramp_cycles,
+        {"freq_hz": freq_hz, "amp_mm": amp_mm, "cycles": cycles, "ramp_cycles": ramp_cycles},
+    )
 
 
-def stokes(freq_hz: float, height_mm: float, depth_mm: float, cycles: int, ramp_cycles: int,
-           height_per_stroke: float) -> Trajectory:
+def stokes(
+    freq_hz: float, height_mm: float, depth_mm: float, cycles: int, ramp_cycles: int, height_per_stroke: float
+) -> Trajectory:
     """Fifth-order Stokes wave (Fenton 1985) of height H; the plunger follows η(t) scaled by 1/(H/S)."""
     wave = stokes5.solve(height_mm, 1.0 / freq_hz, depth_mm)
     c, e, k = wave.coeffs, wave.eps, wave.k_rad_mm
-    a = [(e + e**3 * c["B31"] - e**5 * (c["B53"] + c["B55"])) / k, (e**2 * c["B22"] + e**4 * c["B42"]) / k,
-         (-(e**3) * c["B31"] + e**5 * c["B53"]) / k, e**4 * c["B44"] / k, e**5 * c["B55"] / k]
+    a = [
+        (e + e**3 * c["B31"] - e**5 * (c["B53"] + c["B55"])) / k,
+        (e**2 * c["B22"] + e**4 * c["B42"]) / k,
+        (-(e**3) * c["B31"] + e**5 * c["B53"]) / k,
+        e**4 * c["B44"] / k,
+        e**5 * c["B55"] / k,
+    ]
     # start at the trough (θ = π): η(π + ωt) − η(π) = Σ −(−1)^n a_n (1 − cos nωt)
     b = [-((-1) ** n) * a[n - 1] / height_per_stroke for n in range(1, 6)]
-    return periodic("stokes5", freq_hz, b, cycles, ramp_cycles,
-                    {"freq_hz": freq_hz, "wave_height_mm": height_mm, "depth_mm": depth_mm, "cycles": cycles,
-                     "ramp_cycles": ramp_cycles, "k_rad_mm": k, "eps": e, "height_per_stroke": height_per_stroke})
+    return periodic(
+        "stokes5",
+        freq_hz,
+        b,
+        cycles,
+        ramp_cycles,
+        {
+            "freq_hz": freq_hz,
+            "wave_height_mm": height_mm,
+            "depth_mm": depth_mm,
+            "cycles": cycles,
+            "ramp_cycles": ramp_cycles,
+            "k_rad_mm": k,
+            "eps": e,
+            "height_per_stroke": height_per_stroke,
+        },
+    )
 
 
 def from_samples(kind: str, t_s: Arr, x_mm: Arr, params: dict[str, Any]) -> Trajectory:
@@ -139,8 +166,9 @@ def from_samples(kind: str, t_s: Arr, x_mm: Arr, params: dict[str, Any]) -> Traj
     return Trajectory(kind, float(t[-1]), (lambda tt: sp(tt), lambda tt: d1(tt), lambda tt: d2(tt)), params)
 
 
-def solitary(height_mm: float, depth_mm: float, wedge_angle_deg: float, waterline_width_mm: float,
-             fs_hz: float = 500.0) -> Trajectory:
+def solitary(
+    height_mm: float, depth_mm: float, wedge_angle_deg: float, waterline_width_mm: float, fs_hz: float = 500.0
+) -> Trajectory:
     """Solitary wave, Goring-style: the plunger's displaced volume per unit width
     ``V(s) = tanθ (s² + s b)`` follows the volume carried by ``η = H sech²(K(ct − X0))``,
     ``dV/dt = c η``, ``K = √(3H / 4d³)``, ``c = √(g(d + H))``; X0 puts η(0) at 0.1 % of H."""
@@ -157,13 +185,26 @@ def solitary(height_mm: float, depth_mm: float, wedge_angle_deg: float, waterlin
     b = waterline_width_mm
     s = (-b + np.sqrt(b * b + 4 * vol / tan)) / 2
     s -= s[0]
-    return from_samples("solitary", t, s, {"wave_height_mm": height_mm, "depth_mm": depth_mm,
-                                           "stroke_mm": float(s[-1]), "celerity_mm_s": c})
+    return from_samples(
+        "solitary",
+        t,
+        s,
+        {"wave_height_mm": height_mm, "depth_mm": depth_mm, "stroke_mm": float(s[-1]), "celerity_mm_s": c},
+    )
 
 
-def jonswap(hs_mm: float, tp_s: float, duration_s: float, seed: int, transfer: TransferTable, depth_mm: float,
-            gamma: float = 3.3, f_max_hz: float = 6.0, ramp_s: float | None = None,
-            fs_hz: float = 100.0) -> Trajectory:
+def jonswap(
+    hs_mm: float,
+    tp_s: float,
+    duration_s: float,
+    seed: int,
+    transfer: TransferTable,
+    depth_mm: float,
+    gamma: float = 3.3,
+    f_max_hz: float = 6.0,
+    ramp_s: float | None = None,
+    fs_hz: float = 100.0,
+) -> Trajectory:
     """Irregular sea: JONSWAP (Hm0 = hs, Tp, γ) synthesised with random phases, each component's
     plunger amplitude = wave amplitude / (H/S)(f); raised-cosine taper of ``ramp_s`` (default 2 Tp)."""
     if duration_s <= 0 or tp_s <= 0 or hs_mm <= 0:
@@ -180,8 +221,12 @@ def jonswap(hs_mm: float, tp_s: float, duration_s: float, seed: int, transfer: T
     e = _envelope(t, duration_s, ramp)[0]
     x = x * e
     x[0] = 0.0
-    return from_samples("jonswap", t, x, {"hs_mm": hs_mm, "tp_s": tp_s, "gamma": gamma, "duration_s": duration_s,
-                                          "seed": seed, "ramp_s": ramp})
+    return from_samples(
+        "jonswap",
+        t,
+        x,
+        {"hs_mm": hs_mm, "tp_s": tp_s, "gamma": gamma, "duration_s": duration_s, "seed": seed, "ramp_s": ramp},
+    )
 
 
 def from_csv(path: str | Path) -> Trajectory:

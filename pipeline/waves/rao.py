@@ -45,9 +45,7 @@ def rao_map(
     xw, yw = np.asarray(x0_with, float), np.asarray(y0_with, float)
     xo, yo = np.asarray(x0_without, float), np.asarray(y0_without, float)
     if not (aw.shape == pw.shape == xw.shape == yw.shape):
-        raise AnalysisError(
-            f"with-run arrays disagree in shape: {aw.shape}, {pw.shape}, {xw.shape}, {yw.shape}"
-        )
+        raise AnalysisError(f"with-run arrays disagree in shape: {aw.shape}, {pw.shape}, {xw.shape}, {yw.shape}")
     if not (ao.shape == po.shape == xo.shape == yo.shape):
         raise AnalysisError(f"without-run arrays disagree in shape: {ao.shape}, {po.shape}, {xo.shape}")
     same = aw.shape == ao.shape

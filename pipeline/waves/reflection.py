@@ -50,9 +50,7 @@ def reflection_times(
     ``reflected_fraction`` is Γ = (t_rec − t_ref)/t_rec (eq. 2.33) when ``record_s`` is given.
     """
     if not 0 <= roi_x0_mm < roi_x1_mm <= flume_length_mm:
-        raise AnalysisError(
-            f"ROI {roi_x0_mm:g}..{roi_x1_mm:g} mm must lie inside the flume 0..{flume_length_mm:g} mm"
-        )
+        raise AnalysisError(f"ROI {roi_x0_mm:g}..{roi_x1_mm:g} mm must lie inside the flume 0..{flume_length_mm:g} mm")
     if celerity == "group":
         c = float(group_celerity(freq_hz, depth_mm))
     elif celerity == "phase":
@@ -104,8 +102,12 @@ def neighbourhood_repair(eta: np.ndarray, threshold_mm: float) -> tuple[np.ndarr
     _, r, c = eta.shape
     pad = np.pad(eta, ((0, 0), (1, 1), (1, 1)), constant_values=np.nan)
     neigh = np.stack(
-        [pad[:, 1 + dr : 1 + dr + r, 1 + dc : 1 + dc + c] for dr in (-1, 0, 1) for dc in (-1, 0, 1)
-         if (dr, dc) != (0, 0)],
+        [
+            pad[:, 1 + dr : 1 + dr + r, 1 + dc : 1 + dc + c]
+            for dr in (-1, 0, 1)
+            for dc in (-1, 0, 1)
+            if (dr, dc) != (0, 0)
+        ],
         axis=0,
     )
     valid = np.isfinite(neigh)

@@ -45,8 +45,15 @@ def _solve(z: np.ndarray, x_mm: np.ndarray, k: float) -> tuple[complex, complex,
     return complex(sol[0]), complex(sol[1]), cond
 
 
-def separate(series: np.ndarray, x_mm: np.ndarray, fs_hz: float, depth_mm: float,
-             band_hz: tuple[float, float], min_sin: float = 0.2, max_cond: float = 5.0) -> Separation:
+def separate(
+    series: np.ndarray,
+    x_mm: np.ndarray,
+    fs_hz: float,
+    depth_mm: float,
+    band_hz: tuple[float, float],
+    min_sin: float = 0.2,
+    max_cond: float = 5.0,
+) -> Separation:
     """Separate incident and reflected amplitude per FFT bin inside ``band_hz``.
 
     ``series`` (T, N) mm at probes ``x_mm`` (N,); N = 2 uses Goda–Suzuki's two-point test of

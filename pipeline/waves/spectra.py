@@ -104,9 +104,7 @@ def random_phase_series(
         raise SpectrumError(f"duration {duration_s} s and sample rate {fs_hz} Hz must be > 0")
     active = s > 0
     if np.any(f[active] > fs_hz / 2.0):
-        raise SpectrumError(
-            f"frequency {f[active].max():.4g} Hz with energy exceeds Nyquist {fs_hz / 2.0:.4g} Hz"
-        )
+        raise SpectrumError(f"frequency {f[active].max():.4g} Hz with energy exceeds Nyquist {fs_hz / 2.0:.4g} Hz")
     n = round(duration_s * fs_hz)
     t = np.arange(n) / fs_hz
     rng = np.random.default_rng(seed)
@@ -185,8 +183,14 @@ def check_gravity(g_m_s2: float) -> float:
     return g
 
 
-def gravity_products(f_hz: np.ndarray, S: np.ndarray, tp_s: float, g_m_s2: float = STANDARD_GRAVITY_M_S2,
-                     depth_mm: float | None = None, rho_kg_m3: float = 1025.0) -> dict[str, float | str]:
+def gravity_products(
+    f_hz: np.ndarray,
+    S: np.ndarray,
+    tp_s: float,
+    g_m_s2: float = STANDARD_GRAVITY_M_S2,
+    depth_mm: float | None = None,
+    rho_kg_m3: float = 1025.0,
+) -> dict[str, float | str]:
     """What gravity enters, for a variance spectrum S (mm²/Hz) on f (Hz): the wavelength at Tp (mm, linear
     dispersion at ``depth_mm``, deep water when None) and the energy flux J = ρ g Σ S(f) c_g(f) Δf (W/m, as
     MHKiT's ``energy_flux``; deep water c_g = g / (4π f)).  ``g_m_s2`` is stated back."""
@@ -212,13 +216,24 @@ def gravity_products(f_hz: np.ndarray, S: np.ndarray, tp_s: float, g_m_s2: float
         cg[pos] = group_celerity(f[pos], depth_mm, g_mm) / 1000.0
         water = f"depth {depth_mm:g} mm"
     flux = float(rho_kg_m3 * g * np.sum(s_m2 * cg * trapezoid_weights(f)))
-    return {"g_m_s2": g, "wavelength_tp_mm": float(wavelength_mm), "energy_flux_w_per_m": flux,
-            "rho_kg_m3": float(rho_kg_m3), "water": water}
+    return {
+        "g_m_s2": g,
+        "wavelength_tp_mm": float(wavelength_mm),
+        "energy_flux_w_per_m": flux,
+        "rho_kg_m3": float(rho_kg_m3),
+        "water": water,
+    }
 
 
-def series_spectrum(t_s: np.ndarray, eta_mm: np.ndarray, segment_s: float | None = None,
-                    g_m_s2: float = STANDARD_GRAVITY_M_S2, depth_mm: float | None = None,
-                    rho_kg_m3: float = 1025.0, min_periods_per_segment: float = 2.0) -> dict[str, object]:
+def series_spectrum(
+    t_s: np.ndarray,
+    eta_mm: np.ndarray,
+    segment_s: float | None = None,
+    g_m_s2: float = STANDARD_GRAVITY_M_S2,
+    depth_mm: float | None = None,
+    rho_kg_m3: float = 1025.0,
+    min_periods_per_segment: float = 2.0,
+) -> dict[str, object]:
     """Welch spectrum and parameters of a plain, uniformly sampled elevation record (a probe or a buoy): no
     still-water frames needed (the record's mean is taken off each segment).
 
@@ -232,8 +247,10 @@ def series_spectrum(t_s: np.ndarray, eta_mm: np.ndarray, segment_s: float | None
         raise SpectrumError(f"a series needs ≥ 8 samples of time and value (got {t.size} and {x.size})")
     bad = np.flatnonzero(~(np.isfinite(t) & np.isfinite(x)))
     if bad.size:
-        raise SpectrumError(f"sample {int(bad[0])} (t {t[bad[0]]:g} s) is not a number: a spectrum needs a gap-free "
-                            f"record ({bad.size} such samples)")
+        raise SpectrumError(
+            f"sample {int(bad[0])} (t {t[bad[0]]:g} s) is not a number: a spectrum needs a gap-free "
+            f"record ({bad.size} such samples)"
+        )
     dt = np.diff(t)
     if np.any(dt <= 0):
         k = int(np.argmax(dt <= 0))
@@ -242,19 +259,31 @@ def series_spectrum(t_s: np.ndarray, eta_mm: np.ndarray, segment_s: float | None
     off = np.abs(dt / step - 1)
     if np.any(off > 0.01):
         k = int(np.argmax(off))
-        raise SpectrumError(f"the series is not uniformly sampled: step {dt[k]:.6g} s before sample {k + 1} "
-                            f"(t {t[k + 1]:g} s) vs the median {step:.6g} s (limit ±1 %); resample it first")
+        raise SpectrumError(
+            f"the series is not uniformly sampled: step {dt[k]:.6g} s before sample {k + 1} "
+            f"(t {t[k + 1]:g} s) vs the median {step:.6g} s (limit ±1 %); resample it first"
+        )
     fs = 1.0 / step
     f, s = welch_spectrum(x, fs, segment_s)
     p = spectral_parameters(f, s)
     seg = (x.size // 2 if segment_s is None else round(segment_s * fs)) / fs
     if seg < min_periods_per_segment * p.tp_s:
-        raise SpectrumError(f"Welch segments of {seg:.4g} s hold {seg / p.tp_s:.2g} peak periods (Tp {p.tp_s:.4g} s); "
-                            f"need ≥ {min_periods_per_segment:g}: a longer record or a longer --segment")
+        raise SpectrumError(
+            f"Welch segments of {seg:.4g} s hold {seg / p.tp_s:.2g} peak periods (Tp {p.tp_s:.4g} s); "
+            f"need ≥ {min_periods_per_segment:g}: a longer record or a longer --segment"
+        )
     n_seg = int((x.size - round(seg * fs)) // (round(seg * fs) // 2) + 1)
-    out: dict[str, object] = {"hm0_mm": p.hm0_mm, "tp_s": p.tp_s, "te_s": p.te_s, "tm02_s": p.tm02_s,
-                              "fs_hz": fs, "duration_s": float(t[-1] - t[0] + step), "segment_s": seg,
-                              "n_segments": n_seg, "n_samples": int(x.size)}
+    out: dict[str, object] = {
+        "hm0_mm": p.hm0_mm,
+        "tp_s": p.tp_s,
+        "te_s": p.te_s,
+        "tm02_s": p.tm02_s,
+        "fs_hz": fs,
+        "duration_s": float(t[-1] - t[0] + step),
+        "segment_s": seg,
+        "n_segments": n_seg,
+        "n_samples": int(x.size),
+    }
     out.update(gravity_products(f, s, p.tp_s, g_m_s2, depth_mm, rho_kg_m3))
     out.update({"frequency_hz": f.tolist(), "density_mm2_hz": s.tolist()})
     return out

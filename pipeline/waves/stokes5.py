@@ -32,14 +32,26 @@ def coefficients(kd: float) -> dict[str, float]:
     return {
         "B22": coth * (1 + 2 * S) / (2 * (1 - S)),
         "B31": -3 * (1 + 3 * S + 3 * S**2 + 2 * S**3) / (8 * (1 - S) ** 3),
-        "B42": coth * (6 - 26 * S - 182 * S**2 - 204 * S**3 - 25 * S**4 + 26 * S**5)
-        / (6 * (3 + 2 * S) * (1 - S) ** 4),
-        "B44": coth * (24 + 92 * S + 122 * S**2 + 66 * S**3 + 67 * S**4 + 34 * S**5)
+        "B42": coth * (6 - 26 * S - 182 * S**2 - 204 * S**3 - 25 * S**4 + 26 * S**5) / (6 * (3 + 2 * S) * (1 - S) ** 4),
+        "B44": coth
+        * (24 + 92 * S + 122 * S**2 + 66 * S**3 + 67 * S**4 + 34 * S**5)
         / (24 * (3 + 2 * S) * (1 - S) ** 4),
-        "B53": 9 * (132 + 17 * S - 2216 * S**2 - 5897 * S**3 - 6292 * S**4 - 2687 * S**5 + 194 * S**6
-                    + 467 * S**7 + 82 * S**8) / (128 * (3 + 2 * S) * (4 + S) * (1 - S) ** 6),
-        "B55": 5 * (300 + 1579 * S + 3176 * S**2 + 2949 * S**3 + 1188 * S**4 + 675 * S**5 + 1326 * S**6
-                    + 827 * S**7 + 130 * S**8) / (384 * (3 + 2 * S) * (4 + S) * (1 - S) ** 6),
+        "B53": 9
+        * (132 + 17 * S - 2216 * S**2 - 5897 * S**3 - 6292 * S**4 - 2687 * S**5 + 194 * S**6 + 467 * S**7 + 82 * S**8)
+        / (128 * (3 + 2 * S) * (4 + S) * (1 - S) ** 6),
+        "B55": 5
+        * (
+            300
+            + 1579 * S
+            + 3176 * S**2
+            + 2949 * S**3
+            + 1188 * S**4
+            + 675 * S**5
+            + 1326 * S**6
+            + 827 * S**7
+            + 130 * S**8
+        )
+        / (384 * (3 + 2 * S) * (4 + S) * (1 - S) ** 6),
         "C0": c0,
         "C2": c0 * (2 + 7 * S**2) / (4 * (1 - S) ** 2),
         "C4": c0 * (4 + 32 * S - 116 * S**2 - 400 * S**3 - 71 * S**4 + 146 * S**5) / (32 * (1 - S) ** 5),
@@ -60,11 +72,13 @@ class StokesWave:
     def eta(self, theta: np.ndarray) -> np.ndarray:
         """Elevation (mm) about the mean level at phase θ (rad); crest at θ = 0."""
         c, e, th = self.coeffs, self.eps, np.asarray(theta, dtype=float)
-        k_eta = (e * np.cos(th) + e**2 * c["B22"] * np.cos(2 * th)
-                 + e**3 * c["B31"] * (np.cos(th) - np.cos(3 * th))
-                 + e**4 * (c["B42"] * np.cos(2 * th) + c["B44"] * np.cos(4 * th))
-                 + e**5 * (-(c["B53"] + c["B55"]) * np.cos(th) + c["B53"] * np.cos(3 * th)
-                           + c["B55"] * np.cos(5 * th)))
+        k_eta = (
+            e * np.cos(th)
+            + e**2 * c["B22"] * np.cos(2 * th)
+            + e**3 * c["B31"] * (np.cos(th) - np.cos(3 * th))
+            + e**4 * (c["B42"] * np.cos(2 * th) + c["B44"] * np.cos(4 * th))
+            + e**5 * (-(c["B53"] + c["B55"]) * np.cos(th) + c["B53"] * np.cos(3 * th) + c["B55"] * np.cos(5 * th))
+        )
         return np.asarray(k_eta / self.k_rad_mm)
 
 
@@ -84,8 +98,10 @@ def solve(height_mm: float, period_s: float, depth_mm: float) -> StokesWave:
     res = np.array([residual(k) for k in ks])
     ok = np.isfinite(res[:-1]) & np.isfinite(res[1:]) & (np.sign(res[:-1]) != np.sign(res[1:]))
     if not ok.any():
-        raise WaveformError(f"no fifth-order Stokes solution for H {height_mm} mm, T {period_s} s, "
-                            f"d {depth_mm} mm (too steep or too shallow)")
+        raise WaveformError(
+            f"no fifth-order Stokes solution for H {height_mm} mm, T {period_s} s, "
+            f"d {depth_mm} mm (too steep or too shallow)"
+        )
     i = int(np.nonzero(ok)[0][0])
     k = float(brentq(residual, ks[i], ks[i + 1], xtol=1e-14))
     c = coefficients(k * depth_mm)
@@ -93,7 +109,9 @@ def solve(height_mm: float, period_s: float, depth_mm: float) -> StokesWave:
     length = 2 * math.pi / k
     ursell = height_mm * length**2 / depth_mm**3
     if k * height_mm / 2 > 0.3 or ursell > URSELL_MAX:
-        raise WaveformError(f"Stokes fifth order is outside its validity: kH/2 = {k * height_mm / 2:.3f} "
-                            f"(limit 0.3), Ursell number HL²/d³ = {ursell:.1f} (limit {URSELL_MAX:g}; "
-                            "a cnoidal or solitary wave fits this long, high wave)")
+        raise WaveformError(
+            f"Stokes fifth order is outside its validity: kH/2 = {k * height_mm / 2:.3f} "
+            f"(limit 0.3), Ursell number HL²/d³ = {ursell:.1f} (limit {URSELL_MAX:g}; "
+            "a cnoidal or solitary wave fits this long, high wave)"
+        )
     return StokesWave(height_mm, period_s, depth_mm, k, eps, c)

@@ -90,8 +90,10 @@ class DecayQuality:
 
     def as_dict(self) -> dict[str, object]:
         """JSON-ready (a figure that is not finite, e.g. range/noise of a noiseless trace, is None)."""
-        return {k: ((float(v) if np.isfinite(v) else None) if isinstance(v, float | np.floating) else v)
-                for k, v in self.__dict__.items()}
+        return {
+            k: ((float(v) if np.isfinite(v) else None) if isinstance(v, float | np.floating) else v)
+            for k, v in self.__dict__.items()
+        }
 
 
 class DecayRefused(WecError):
@@ -197,7 +199,7 @@ def _auto_start(t: Array, v: Array, prominence: float) -> float:
         return float(t[0])
     k = int(np.argmax(np.abs(np.diff(pv))))
     gaps = np.diff(pt)
-    half = float(np.median(gaps[k + 1:])) if k + 1 < len(gaps) else float(np.median(gaps))
+    half = float(np.median(gaps[k + 1 :])) if k + 1 < len(gaps) else float(np.median(gaps))
     if gaps[k] > 1.3 * half and k + 1 < len(pt):
         k += 1
     return max(float(t[0]), float(pt[k]) - 0.25 * half)
@@ -268,8 +270,16 @@ def free_decay(
     return res
 
 
-def _decay_from(t: Array, v: Array, start_s: float, auto_start: bool, sigma: float, min_prominence: float | None,
-                max_peaks: int | None, g: DecayGate) -> DecayResult:
+def _decay_from(
+    t: Array,
+    v: Array,
+    start_s: float,
+    auto_start: bool,
+    sigma: float,
+    min_prominence: float | None,
+    max_peaks: int | None,
+    g: DecayGate,
+) -> DecayResult:
     """:func:`free_decay` from ``start_s`` on (the gate applied)."""
     sel = t >= start_s
     t, v = t[sel], v[sel]
@@ -296,8 +306,10 @@ def _decay_from(t: Array, v: Array, start_s: float, auto_start: bool, sigma: flo
         raise DecayRefused(
             f"not a free decay: {len(pt)} extrema with prominence ≥ {prom:.4g} found above the noise floor "
             f"({g.noise_ranges:g} × noise RMS {sigma:.3g}) after {start_s:.4g} s; need ≥ {max(3, g.min_extrema)}"
-            + ("" if min_prominence is not None else " (give --prominence to change the threshold)"), None,
-            ["extrema"])
+            + ("" if min_prominence is not None else " (give --prominence to change the threshold)"),
+            None,
+            ["extrema"],
+        )
     ranges = np.abs(np.diff(pv))
     tr = pt[:-1]
     w = ranges / ranges.max()
@@ -324,12 +336,23 @@ def _decay_from(t: Array, v: Array, start_s: float, auto_start: bool, sigma: flo
         se_a = max(se_a, float(np.sqrt(np.sum(resid**2) / (len(tr) - 2) / np.sum((tr - tr.mean()) ** 2))))
     zeta_unc = se_a / a if a > 0 else float("inf")
     model_r2 = _model_r2(t, v, float(pt[0]), float(pt[-1]), max(a, 1e-6), 1.0 / td) if td > 0 else 0.0
-    q = DecayQuality(extrema=len(pt), cycles=(len(pt) - 1) / 2.0, envelope_r2=env_r2, growing_ranges=growing,
-                     range_ratio=ratio, half_period_cv=cv, model_r2=model_r2, zeta_uncertainty=zeta_unc,
-                     noise_rms=sigma,
-                     smallest_range_to_noise=float(ranges.min() / sigma) if sigma > 0 else float("inf"),
-                     dropped_extrema=dropped, start_s=float(start_s), start_auto=auto_start, prominence=prom,
-                     prominence_auto=min_prominence is None)
+    q = DecayQuality(
+        extrema=len(pt),
+        cycles=(len(pt) - 1) / 2.0,
+        envelope_r2=env_r2,
+        growing_ranges=growing,
+        range_ratio=ratio,
+        half_period_cv=cv,
+        model_r2=model_r2,
+        zeta_uncertainty=zeta_unc,
+        noise_rms=sigma,
+        smallest_range_to_noise=float(ranges.min() / sigma) if sigma > 0 else float("inf"),
+        dropped_extrema=dropped,
+        start_s=float(start_s),
+        start_auto=auto_start,
+        prominence=prom,
+        prominence_auto=min_prominence is None,
+    )
     failed: list[str] = []
     if len(pt) < g.min_extrema:
         failed.append(f"{len(pt)} extrema ({q.cycles:g} cycles), need ≥ {g.min_extrema}")
@@ -344,14 +367,22 @@ def _decay_from(t: Array, v: Array, start_s: float, auto_start: bool, sigma: flo
     if model_r2 < g.min_model_r2:
         failed.append(f"a damped sinusoid explains {model_r2:.3f} of the variance (need ≥ {g.min_model_r2:g})")
     if a > 0 and zeta_unc > g.max_zeta_uncertainty:
-        failed.append(f"the damping ratio is uncertain by ±{zeta_unc:.0%} (1σ, from noise RMS {sigma:.3g} over "
-                      f"{len(ranges)} swings; limit {g.max_zeta_uncertainty:.0%})")
+        failed.append(
+            f"the damping ratio is uncertain by ±{zeta_unc:.0%} (1σ, from noise RMS {sigma:.3g} over "
+            f"{len(ranges)} swings; limit {g.max_zeta_uncertainty:.0%})"
+        )
     if failed:
         raise DecayRefused(
-            "not a free decay: " + "; ".join(failed)
+            "not a free decay: "
+            + "; ".join(failed)
             + f" [{len(pt)} extrema from {pt[0]:.4g} to {pt[-1]:.4g} s, start {start_s:.4g} s"
-            + (" (found)" if auto_start else "") + f", prominence {prom:.4g}, noise RMS {sigma:.3g}"
-            + (f", {dropped} extrema below the noise floor dropped" if dropped else "") + "]", q, failed)
+            + (" (found)" if auto_start else "")
+            + f", prominence {prom:.4g}, noise RMS {sigma:.3g}"
+            + (f", {dropped} extrema below the noise floor dropped" if dropped else "")
+            + "]",
+            q,
+            failed,
+        )
     delta = a * td
     zeta = delta / np.sqrt(4 * np.pi**2 + delta**2)
     fd = 1.0 / td
@@ -390,8 +421,9 @@ def response_amplitude(t_s: Array, x: Array, freq_hz: float, window: tuple[float
     return harmonic_amplitude_share(t_s, x, freq_hz, window)[0]
 
 
-def harmonic_amplitude_share(t_s: Array, x: Array, freq_hz: float,
-                             window: tuple[float, float] | None = None) -> tuple[float, float]:
+def harmonic_amplitude_share(
+    t_s: Array, x: Array, freq_hz: float, window: tuple[float, float] | None = None
+) -> tuple[float, float]:
     """Amplitude A (units of x) of the harmonic at ``freq_hz`` over ``window`` (s), and the share of the trace's
     variance about its mean that it explains, (A²/2) / (A²/2 + r²) with r the fit's RMS residual: near 1 for a
     regular wave, near 0 for still water, noise or a free decay."""
@@ -422,9 +454,12 @@ def dominant_frequency(t_s: Array, x: Array, fmin_hz: float = 0.0) -> float:
         raise WecError(f"no harmonic above {fmin_hz:g} Hz in a {t[-1] - t[0]:.3g} s trace")
     k = int(np.argmax(p))
     bin_hz = 1.0 / (t[-1] - t[0])
-    best = minimize_scalar(lambda c: float(harmonic_fit(v.reshape(-1, 1, 1), t, c).fit_residual[0, 0]),
-                           bounds=(max(f[k] - bin_hz, 0.5 * f[k]), f[k] + bin_hz), method="bounded",
-                           options={"xatol": 1e-6})
+    best = minimize_scalar(
+        lambda c: float(harmonic_fit(v.reshape(-1, 1, 1), t, c).fit_residual[0, 0]),
+        bounds=(max(f[k] - bin_hz, 0.5 * f[k]), f[k] + bin_hz),
+        method="bounded",
+        options={"xatol": 1e-6},
+    )
     return float(best.x)
 
 

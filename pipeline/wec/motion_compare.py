@@ -64,8 +64,9 @@ def _uniform(t: Array, v: Array, dt: float) -> tuple[Array, Array]:
     return np.interp(g, t, v), w
 
 
-def find_lag(t_ref: Array, q: Array, t_meas: Array, s: Array, max_lag_s: float | None = None,
-             min_overlap: float = 0.25) -> LagEstimate:
+def find_lag(
+    t_ref: Array, q: Array, t_meas: Array, s: Array, max_lag_s: float | None = None, min_overlap: float = 0.25
+) -> LagEstimate:
     """Lag (s) of s behind q over the whole overlap of the two clocks, coarse to fine.
 
     Coarse: the Pearson correlation of the traces over their overlap at every shift of a common grid (the
@@ -194,10 +195,16 @@ class Comparison:
         }
         if self.lag is not None:
             r = self.lag.correlation
-            d.update({"lag_correlation": r if np.isfinite(r) else None, "lag_confidence": self.lag.confidence,
-                      "lag_candidates_s": self.lag.candidates_s, "lag_overlap_s": self.lag.overlap_s,
-                      "lag_runner_up_s": self.lag.runner_up_s,
-                      "lag_runner_up_correlation": self.lag.runner_up_correlation})
+            d.update(
+                {
+                    "lag_correlation": r if np.isfinite(r) else None,
+                    "lag_confidence": self.lag.confidence,
+                    "lag_candidates_s": self.lag.candidates_s,
+                    "lag_overlap_s": self.lag.overlap_s,
+                    "lag_runner_up_s": self.lag.runner_up_s,
+                    "lag_runner_up_correlation": self.lag.runner_up_correlation,
+                }
+            )
         return d
 
 
@@ -229,9 +236,11 @@ def compare_traces(
     elif lag_s is None:
         est = find_lag(tq, qq, ts, ss, max_lag_s)
         if est.correlation < MIN_LAG_CORRELATION:
-            raise WecError(f"the traces do not show one motion: their best correlation is {est.correlation:.3f} "
-                           f"(at a lag of {est.lag_s:.4g} s over {est.overlap_s:.3g} s), below "
-                           f"{MIN_LAG_CORRELATION}; check the quantity, the body and the files")
+            raise WecError(
+                f"the traces do not show one motion: their best correlation is {est.correlation:.3f} "
+                f"(at a lag of {est.lag_s:.4g} s over {est.overlap_s:.3g} s), below "
+                f"{MIN_LAG_CORRELATION}; check the quantity, the body and the files"
+            )
         lag = est.lag_s
     else:
         lag = float(lag_s)

@@ -35,9 +35,7 @@ def analyze(
     out: Path = typer.Option(..., "--out", help="PRODUCTS.nc to write."),
     still_frames: int = typer.Option(50, "--still-frames", help="Frames of still water at the start."),
     window: str | None = typer.Option(None, "--window", help="Fit window t0:t1 in s (default: see --help)."),
-    still_tolerance: float = typer.Option(
-        0.5, "--still-tolerance", help="Max RMS motion of still frames, mm."
-    ),
+    still_tolerance: float = typer.Option(0.5, "--still-tolerance", help="Max RMS motion of still frames, mm."),
     detrend: str = typer.Option("still", "--detrend", help="still, none, mean or linear (per node)."),
     sigma_t: float = typer.Option(0.0, "--sigma-t", help="Temporal Gaussian sigma, frames (0 = off)."),
     sigma_xy: float = typer.Option(0.0, "--sigma-xy", help="Spatial Gaussian sigma, nodes (0 = off)."),
@@ -57,15 +55,28 @@ def analyze(
     from tankside.sessions.products import wave_analysis as core
 
     try:
-        ds = core.analyze_file(run, freq, still_frames=still_frames, window=_parse_window(window),
-                               still_tolerance_mm=still_tolerance, detrend=detrend, sigma_t=sigma_t,
-                               sigma_xy=sigma_xy, flume_length_mm=flume_length, depth_mm=depth,
-                               t_start_s=t_start, superpose=superpose, repair_threshold_mm=repair_threshold)
+        ds = core.analyze_file(
+            run,
+            freq,
+            still_frames=still_frames,
+            window=_parse_window(window),
+            still_tolerance_mm=still_tolerance,
+            detrend=detrend,
+            sigma_t=sigma_t,
+            sigma_xy=sigma_xy,
+            flume_length_mm=flume_length,
+            depth_mm=depth,
+            t_start_s=t_start,
+            superpose=superpose,
+            repair_threshold_mm=repair_threshold,
+        )
         core.write(ds, out)
     except (PipelineError, SessionsError) as exc:
         raise fail(exc) from exc
-    typer.echo(f"wrote {out} (window {ds.attrs['window_s']} s, median amplitude "
-               f"{float(np.nanmedian(ds['amplitude'].values)):.3f} mm)")
+    typer.echo(
+        f"wrote {out} (window {ds.attrs['window_s']} s, median amplitude "
+        f"{float(np.nanmedian(ds['amplitude'].values)):.3f} mm)"
+    )
 
 
 def rao(
@@ -83,8 +94,9 @@ def rao(
 
     try:
         poly = core.parse_outline(outline)
-        ds = core.rao_files(with_run, without_run, freq, window=_parse_window(window),
-                            still_frames=still_frames, outline=poly)
+        ds = core.rao_files(
+            with_run, without_run, freq, window=_parse_window(window), still_frames=still_frames, outline=poly
+        )
         if png is not None:
             from tankside.sessions.products.figures import rao_figure
 
@@ -98,8 +110,11 @@ def rao(
 
 
 def spectrum(
-    run: Path = typer.Argument(..., help="Reconstructed run (NetCDF), or a plain time series (CSV: t_s and one "
-                               "column ending in _mm or _m, e.g. a probe or buoy record)."),
+    run: Path = typer.Argument(
+        ...,
+        help="Reconstructed run (NetCDF), or a plain time series (CSV: t_s and one "
+        "column ending in _mm or _m, e.g. a probe or buoy record).",
+    ),
     node: str | None = typer.Option(None, "--node", help="ROW,COL of a grid node."),
     mean: bool = typer.Option(False, "--mean", help="Spectrum of the field-mean elevation."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON with the parameters and arrays."),
@@ -107,10 +122,14 @@ def spectrum(
     window: str | None = typer.Option(None, "--window", help="Analysis window t0:t1 in s."),
     segment: float | None = typer.Option(None, "--segment", help="Welch segment length, s."),
     column: str | None = typer.Option(None, "--column", help="CSV value column (when there are several)."),
-    g: float = typer.Option(9.80665, "--g", help="Gravity, m/s² (wavelength at Tp, energy flux); stated in the "
-                            "output. Validation data often uses 9.81."),
-    depth: float | None = typer.Option(None, "--depth", help="Water depth, mm (finite-depth dispersion; "
-                                       "default deep water)."),
+    g: float = typer.Option(
+        9.80665,
+        "--g",
+        help="Gravity, m/s² (wavelength at Tp, energy flux); stated in the output. Validation data often uses 9.81.",
+    ),
+    depth: float | None = typer.Option(
+        None, "--depth", help="Water depth, mm (finite-depth dispersion; default deep water)."
+    ),
     rho: float = typer.Option(1025.0, "--rho", help="Water density for the energy flux, kg/m³."),
 ) -> None:
     """Welch spectrum of one node, of the field mean, or of a plain time series, with Hm0, Tp, Te and Tm02.
@@ -132,27 +151,39 @@ def spectrum(
             if win is not None:
                 sel = (t >= win[0] - 1e-9) & (t <= win[1] + 1e-9)
                 if sel.sum() < 8:
-                    raise PipelineErrorText(f"--window {window} s holds {int(sel.sum())} samples of the record "
-                                            f"{t[0]:g}:{t[-1]:g} s; need ≥ 8")
+                    raise PipelineErrorText(
+                        f"--window {window} s holds {int(sel.sum())} samples of the record "
+                        f"{t[0]:g}:{t[-1]:g} s; need ≥ 8"
+                    )
                 t, eta = t[sel], eta[sel]
-            res = {"source": str(run), "series": name, "window_s": [float(t[0]), float(t[-1])],
-                   **series_spectrum(t, eta, segment, g_m_s2=g, depth_mm=depth, rho_kg_m3=rho)}
+            res = {
+                "source": str(run),
+                "series": name,
+                "window_s": [float(t[0]), float(t[-1])],
+                **series_spectrum(t, eta, segment, g_m_s2=g, depth_mm=depth, rho_kg_m3=rho),
+            }
         else:
             if node is not None and mean:
                 raise PipelineErrorText("give either --node ROW,COL or --mean, not both")
-            res = core.spectrum_file(run, node=node, still_frames=still_frames,
-                                     window=_parse_window(window), segment_s=segment)
-            res.update(gravity_products(np.asarray(res["frequency_hz"]), np.asarray(res["density_mm2_hz"]),
-                                        res["tp_s"], g, depth, rho))
+            res = core.spectrum_file(
+                run, node=node, still_frames=still_frames, window=_parse_window(window), segment_s=segment
+            )
+            res.update(
+                gravity_products(
+                    np.asarray(res["frequency_hz"]), np.asarray(res["density_mm2_hz"]), res["tp_s"], g, depth, rho
+                )
+            )
     except (PipelineError, SessionsError) as exc:
         raise fail(exc) from exc
     if as_json:
         typer.echo(json.dumps(res))
     else:
-        typer.echo(f"{res['source']} ({res['series']}): Hm0 {res['hm0_mm']:.3f} mm, Tp {res['tp_s']:.3f} s, "
-                   f"Te {res['te_s']:.3f} s, Tm02 {res['tm02_s']:.3f} s; wavelength at Tp "
-                   f"{res['wavelength_tp_mm']:.1f} mm ({res['water']}), energy flux {res['energy_flux_w_per_m']:.4g} "
-                   f"W/m (g {res['g_m_s2']:g} m/s², ρ {res['rho_kg_m3']:g} kg/m³)")
+        typer.echo(
+            f"{res['source']} ({res['series']}): Hm0 {res['hm0_mm']:.3f} mm, Tp {res['tp_s']:.3f} s, "
+            f"Te {res['te_s']:.3f} s, Tm02 {res['tm02_s']:.3f} s; wavelength at Tp "
+            f"{res['wavelength_tp_mm']:.1f} mm ({res['water']}), energy flux {res['energy_flux_w_per_m']:.4g} "
+            f"W/m (g {res['g_m_s2']:g} m/s², ρ {res['rho_kg_m3']:g} kg/m³)"
+        )
 
 
 def bench_analysis(
@@ -166,8 +197,10 @@ def bench_analysis(
     if as_json:
         typer.echo(json.dumps(res))
     else:
-        typer.echo(f"analysis of a {res['frames']}-frame {res['grid']} run: best {res['best_s']:.3f} s, "
-                   f"median {res['median_s']:.3f} s over {res['repeats']} runs (target < 1 s)")
+        typer.echo(
+            f"analysis of a {res['frames']}-frame {res['grid']} run: best {res['best_s']:.3f} s, "
+            f"median {res['median_s']:.3f} s over {res['repeats']} runs (target < 1 s)"
+        )
 
 
 def register(app: typer.Typer) -> None:
@@ -176,4 +209,3 @@ def register(app: typer.Typer) -> None:
     app.command("rao")(rao)
     app.command("spectrum")(spectrum)
     app.command("bench-analysis")(bench_analysis)
-

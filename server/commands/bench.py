@@ -20,8 +20,12 @@ def bench_reconstruct(
     baseline_pairs: int = typer.Option(20, "--baseline-pairs", min=1, help="Pairs for the HoughCircles baseline."),
     png_pairs: int = typer.Option(0, "--png-pairs", min=0, help="Also time PNG decode vs reconstruct on N pairs."),
     live_fps: float = typer.Option(
-        0.0, "--live-fps", min=0, max=1000, help="Also pace the pairs at this rate (Hz) as a dots-mode recording "
-        "does and report the cores used (the thesis' rate: 125); 0 = off."
+        0.0,
+        "--live-fps",
+        min=0,
+        max=1000,
+        help="Also pace the pairs at this rate (Hz) as a dots-mode recording "
+        "does and report the cores used (the thesis' rate: 125); 0 = off.",
     ),
     live_s: float = typer.Option(10.0, "--live-s", min=0.1, help="Seconds of the paced live run."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
@@ -29,8 +33,7 @@ def bench_reconstruct(
     """Reconstruction speed and accuracy against the ground truth, with the Hough baseline side by side."""
     from tankside.sessions.bench.reconstruct import run_benchmark
 
-    r = run_benchmark(pairs=pairs, baseline_pairs=baseline_pairs, png_pairs=png_pairs, live_fps=live_fps,
-                      live_s=live_s)
+    r = run_benchmark(pairs=pairs, baseline_pairs=baseline_pairs, png_pairs=png_pairs, live_fps=live_fps, live_s=live_s)
     if as_json:
         typer.echo(json.dumps(r))
         return
@@ -72,36 +75,63 @@ def bench_soak(
     runs: int = typer.Option(20, "--runs", min=0, help="Wave recordings started one after another."),
     plan: str = typer.Option("regular", "--plan", help="regular (2 Hz, 3 mm, 16 cycles) | jonswap (60 s)."),
     fps: float = typer.Option(100.0, "--fps", min=1, max=1000, help="Recording frame rate, Hz."),
-    probe_routines: int = typer.Option(0, "--probe-routines", min=0, help="53-point probe calibrations after "
-                                       "the runs."),
+    probe_routines: int = typer.Option(
+        0, "--probe-routines", min=0, help="53-point probe calibrations after the runs."
+    ),
     busy: int = typer.Option(2, "--busy", min=0, help="Processes that keep a CPU busy meanwhile."),
-    pollers: int = typer.Option(10, "--pollers", min=0, help="Clients polling /api/runs, /api/devices, "
-                                "/api/record."),
-    readers: int = typer.Option(0, "--readers", min=0, help="Clients reading maps, series and NetCDF exports of "
-                                "the first run while the others record."),
-    browser: bool = typer.Option(False, "--browser/--no-browser", help="Headless Chromium with the Record page "
-                                 "and the 3D view open throughout."),
-    drive: str = typer.Option("api", "--drive", help="api: runs started through the API; browser: by clicks "
-                              "in the Record and Probes pages and the header's E-STOP (implies a browser)."),
+    pollers: int = typer.Option(10, "--pollers", min=0, help="Clients polling /api/runs, /api/devices, /api/record."),
+    readers: int = typer.Option(
+        0,
+        "--readers",
+        min=0,
+        help="Clients reading maps, series and NetCDF exports of the first run while the others record.",
+    ),
+    browser: bool = typer.Option(
+        False, "--browser/--no-browser", help="Headless Chromium with the Record page and the 3D view open throughout."
+    ),
+    drive: str = typer.Option(
+        "api",
+        "--drive",
+        help="api: runs started through the API; browser: by clicks "
+        "in the Record and Probes pages and the header's E-STOP (implies a browser).",
+    ),
     estop: bool = typer.Option(True, "--estop/--no-estop", help="Finish with a recording e-stopped 2 s in."),
-    prerender: bool = typer.Option(True, "--prerender/--no-prerender", help="Simulated cameras render each run "
-                                   "before it starts (they take no CPU while it records, as real cameras)."),
+    prerender: bool = typer.Option(
+        True,
+        "--prerender/--no-prerender",
+        help="Simulated cameras render each run before it starts (they take no CPU while it records, as real cameras).",
+    ),
     keep: Path = typer.Option(None, "--keep", help="Keep the station's data directory here."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """A real station under load, driven through its API: run outcomes, board faults, 5xx, queue level, e-stop."""
     from ..soak import SoakSettings, run_soak
 
-    r = run_soak(SoakSettings(runs=runs, plan=plan, fps=fps, probe_routines=probe_routines, busy=busy,
-                              pollers=pollers, readers=readers, browser=browser, drive=drive, estop=estop, keep=keep,
-                              prerender=prerender))
+    r = run_soak(
+        SoakSettings(
+            runs=runs,
+            plan=plan,
+            fps=fps,
+            probe_routines=probe_routines,
+            busy=busy,
+            pollers=pollers,
+            readers=readers,
+            browser=browser,
+            drive=drive,
+            estop=estop,
+            keep=keep,
+            prerender=prerender,
+        )
+    )
     if as_json:
         typer.echo(json.dumps(r))
         return
-    typer.echo(f"{r['complete']}/{r['runs']} runs complete, {r['plan_played']} played their whole plan "
-               f"({r['plan_s']:.1f} s plans), faults {r['faults']}, "
-               f"5xx {r['http_5xx']}, station alive {r['station_alive']}, worst queue {r['worst_queue_s']} s, "
-               f"e-stop {r['estop']}, probes {r['probe_routines']}")
+    typer.echo(
+        f"{r['complete']}/{r['runs']} runs complete, {r['plan_played']} played their whole plan "
+        f"({r['plan_s']:.1f} s plans), faults {r['faults']}, "
+        f"5xx {r['http_5xx']}, station alive {r['station_alive']}, worst queue {r['worst_queue_s']} s, "
+        f"e-stop {r['estop']}, probes {r['probe_routines']}"
+    )
 
 
 @bench_app.command("markers")
@@ -116,9 +146,11 @@ def bench_markers(
     if as_json:
         typer.echo(json.dumps(r))
         return
-    typer.echo(f"frames: {r['pairs']} pairs {r['image_size'][0]}x{r['image_size'][1]} px, {r['markers']} markers\n"
-               f"speed : {r['pairs_per_s']:.1f} pairs/s steady state ({r['cpu_ms_per_pair']:.2f} ms CPU per pair); "
-               f"first pair (full-frame search, epipolar match) {r['first_pair_ms']:.0f} ms\n"
-               f"accuracy: 3D RMSE {r['rmse_mm'] * 1000:.1f} µm, max {r['max_error_mm'] * 1000:.1f} µm, "
-               f"{r['measured_percent']:.1f} % measured, {r['swaps']} identity swaps, pitch RMSE "
-               f"{r['pitch_rmse_deg']:.4f}°")
+    typer.echo(
+        f"frames: {r['pairs']} pairs {r['image_size'][0]}x{r['image_size'][1]} px, {r['markers']} markers\n"
+        f"speed : {r['pairs_per_s']:.1f} pairs/s steady state ({r['cpu_ms_per_pair']:.2f} ms CPU per pair); "
+        f"first pair (full-frame search, epipolar match) {r['first_pair_ms']:.0f} ms\n"
+        f"accuracy: 3D RMSE {r['rmse_mm'] * 1000:.1f} µm, max {r['max_error_mm'] * 1000:.1f} µm, "
+        f"{r['measured_percent']:.1f} % measured, {r['swaps']} identity swaps, pitch RMSE "
+        f"{r['pitch_rmse_deg']:.4f}°"
+    )

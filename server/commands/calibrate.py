@@ -131,8 +131,12 @@ def plate(
 
 @cal_app.command("stereo")
 def stereo(
-    left: str = typer.Option(..., "--left", help="Left checkerboard images: a folder (every OpenCV-readable image, "
-                             "PNG/TIFF/JPEG/BMP…, in name order) or a quoted pattern such as 'data/left*.jpg'."),
+    left: str = typer.Option(
+        ...,
+        "--left",
+        help="Left checkerboard images: a folder (every OpenCV-readable image, "
+        "PNG/TIFF/JPEG/BMP…, in name order) or a quoted pattern such as 'data/left*.jpg'.",
+    ),
     right: str = typer.Option(..., "--right", help="Right checkerboard images (same poses, same order)."),
     board: str = typer.Option(..., "--board", help="Inner corners as COLSxROWS, e.g. 9x6."),
     square: float = typer.Option(..., "--square", help="Square size in mm."),
@@ -141,8 +145,11 @@ def stereo(
         -1, "--world-pair", help="Pair whose board defines the world frame (-1: left camera)."
     ),
     out: list[Path] = typer.Option(..., "--out", help=OUT_HELP),
-    keep_all: bool = typer.Option(False, "--keep-all", help="Use every pair with corners, even above "
-                                  "--max-pair-error-px (they are listed as warnings)."),
+    keep_all: bool = typer.Option(
+        False,
+        "--keep-all",
+        help="Use every pair with corners, even above --max-pair-error-px (they are listed as warnings).",
+    ),
 ) -> None:
     """Checkerboard stereo calibration with OpenCV, rejecting bad pairs (thesis §2.4.1).
 
@@ -160,31 +167,49 @@ def stereo(
         lf, rf = image_pairs(left, right)
         L = [read_image(p) for p in lf]
         R = [read_image(p) for p in rf]
-        res = calibrate_stereo(L, R, (c, r), square, max_pair_error, None if world_pair < 0 else world_pair,
-                               keep_all=keep_all)
+        res = calibrate_stereo(
+            L, R, (c, r), square, max_pair_error, None if world_pair < 0 else world_pair, keep_all=keep_all
+        )
     except (ValueError, PipelineError, SessionsError) as e:
         raise fail(str(e)) from None
     for i, err in enumerate(res.pair_errors_px):
         mark = "rejected" if i in res.rejected else ("no corners" if i in res.no_corners else "used")
         if i in res.over_cut:
             mark = "used (above the cut, --keep-all)"
-        typer.echo(f"pair {i:3d} ({lf[i].name}, {rf[i].name}): "
-                   f"{'-' if not np.isfinite(err) else f'{err:.4f} px'} {mark}")
+        typer.echo(
+            f"pair {i:3d} ({lf[i].name}, {rf[i].name}): {'-' if not np.isfinite(err) else f'{err:.4f} px'} {mark}"
+        )
     if res.rejected:
-        typer.echo(f"warning: dropped {len(res.rejected)} pair(s) above --max-pair-error-px {max_pair_error:g} px: "
-                   + ", ".join(f"{i} ({lf[i].name}, {e:.3f} px)" for i, e in res.rejected_errors_px.items())
-                   + f"; recalibrated on {len(res.used)}", err=True)
+        typer.echo(
+            f"warning: dropped {len(res.rejected)} pair(s) above --max-pair-error-px {max_pair_error:g} px: "
+            + ", ".join(f"{i} ({lf[i].name}, {e:.3f} px)" for i, e in res.rejected_errors_px.items())
+            + f"; recalibrated on {len(res.used)}",
+            err=True,
+        )
     if res.over_cut:
-        typer.echo(f"warning: {len(res.over_cut)} pair(s) used above --max-pair-error-px {max_pair_error:g} px "
-                   "(--keep-all): " + ", ".join(f"{i} ({res.pair_errors_px[i]:.3f} px)" for i in res.over_cut),
-                   err=True)
+        typer.echo(
+            f"warning: {len(res.over_cut)} pair(s) used above --max-pair-error-px {max_pair_error:g} px "
+            "(--keep-all): " + ", ".join(f"{i} ({res.pair_errors_px[i]:.3f} px)" for i in res.over_cut),
+            err=True,
+        )
     if res.no_corners:
         typer.echo(f"warning: no {board} corners in pair(s) " + ", ".join(str(i) for i in res.no_corners), err=True)
     typer.echo(f"stereo RMS {res.rms_px:.4f} px over {len(res.used)} pairs, baseline {res.baseline_mm:.2f} mm")
     try:
-        _write_all(res.rig, out, {"method": "checkerboard stereo", "board": board, "square_mm": square,
-                                  "rms_px": res.rms_px, "pairs_used": res.used, "pairs_dropped": res.rejected,
-                                  "max_pair_error_px": max_pair_error, "keep_all": keep_all})
+        _write_all(
+            res.rig,
+            out,
+            {
+                "method": "checkerboard stereo",
+                "board": board,
+                "square_mm": square,
+                "rms_px": res.rms_px,
+                "pairs_used": res.used,
+                "pairs_dropped": res.rejected,
+                "max_pair_error_px": max_pair_error,
+                "keep_all": keep_all,
+            },
+        )
     except PipelineError as e:
         raise fail(str(e)) from None
 
@@ -211,8 +236,12 @@ def convert(
 @cal_app.command("show")
 def show(
     src: Path = typer.Argument(..., help="Calibration file."),
-    pixel_origin: str = typer.Option("opencv", "--pixel-origin", help="Pixel convention of a DLT CSV input: opencv "
-                                     "(top-left 0,0), matlab (top-left 1,1: DLTdv8), bottom-left (DLTdv1–7, Argus)."),
+    pixel_origin: str = typer.Option(
+        "opencv",
+        "--pixel-origin",
+        help="Pixel convention of a DLT CSV input: opencv "
+        "(top-left 0,0), matlab (top-left 1,1: DLTdv8), bottom-left (DLTdv1–7, Argus).",
+    ),
     image_height: int = typer.Option(0, "--image-height", help="Image height in px (bottom-left origin)."),
 ) -> None:
     """Print each camera's centre, focal length and orientation (warning when a camera looks away from the
@@ -221,8 +250,10 @@ def show(
 
     try:
         rig = read_calibration(src, pixel_origin=pixel_origin, image_height=image_height or None)
-        typer.echo(f"{src}: {detect_format(src)}, {len(rig)} camera(s)"
-                   + (f", pixel origin {pixel_origin}" if detect_format(src) == "dlt-csv" else ""))
+        typer.echo(
+            f"{src}: {detect_format(src)}, {len(rig)} camera(s)"
+            + (f", pixel origin {pixel_origin}" if detect_format(src) == "dlt-csv" else "")
+        )
         for c in rig.cameras:
             K, R, _ = c.decompose()
             view = np.degrees(np.arccos(np.clip(-R[2, 2], -1, 1)))

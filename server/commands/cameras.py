@@ -93,9 +93,15 @@ def grab_cmd(
         cam.close()
     fps_measured = (got - 1) / (t_last - t_first) if got > 1 and t_last > t_first else 0.0
     result = {
-        "frames_delivered": stats.delivered, "frames_dropped": stats.dropped, "frames_incomplete": stats.incomplete,
-        "frames_written": got, "fps_measured": round(fps_measured, 3), "exposure_us": s.exposure_us,
-        "gain": s.gain_db, "frame_rate_hz": s.frame_rate_hz, "out": str(out),
+        "frames_delivered": stats.delivered,
+        "frames_dropped": stats.dropped,
+        "frames_incomplete": stats.incomplete,
+        "frames_written": got,
+        "fps_measured": round(fps_measured, 3),
+        "exposure_us": s.exposure_us,
+        "gain": s.gain_db,
+        "frame_rate_hz": s.frame_rate_hz,
+        "out": str(out),
     }
     if as_json:
         typer.echo(json.dumps(result))

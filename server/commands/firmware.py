@@ -30,7 +30,9 @@ def bench_cmd(
     if as_json:
         typer.echo(report.to_json())
         return
-    typer.echo(f"{report.board}: max {report.max_step_rate_hz:.0f} steps/s, worst {report.worst_late_us:.2f} µs late, "
-               f"mean {report.mean_late_us:.3f} µs; queue {report.queue_capacity_segments} segments = "
-               f"{report.queue_seconds_at_max_rate:.2f} s of the fastest plan; flash {report.flash_bytes} B, "
-               f"RAM {report.ram_bytes} B")
+    typer.echo(
+        f"{report.board}: max {report.max_step_rate_hz:.0f} steps/s, worst {report.worst_late_us:.2f} µs late, "
+        f"mean {report.mean_late_us:.3f} µs; queue {report.queue_capacity_segments} segments = "
+        f"{report.queue_seconds_at_max_rate:.2f} s of the fastest plan; flash {report.flash_bytes} B, "
+        f"RAM {report.ram_bytes} B"
+    )

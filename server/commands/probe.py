@@ -10,8 +10,9 @@ import typer
 
 from .common import DATA_HELP, data_dir, fail
 
-probe_app = typer.Typer(help="Wave probes: auto-calibration (53 points), calibration history, streaming.",
-                        no_args_is_help=True)
+probe_app = typer.Typer(
+    help="Wave probes: auto-calibration (53 points), calibration history, streaming.", no_args_is_help=True
+)
 
 
 def register(app: typer.Typer) -> None:
@@ -21,8 +22,12 @@ def register(app: typer.Typer) -> None:
 @probe_app.command("calibrate")
 def calibrate_cmd(
     probe: str = typer.Option(..., "--probe", help="Probe name, e.g. P1."),
-    port: str = typer.Option(None, "--port", help="sim | serial device of the board driving the probe rail "
-                             "(default: the rig TOML's [serial] port; sim without one)."),
+    port: str = typer.Option(
+        None,
+        "--port",
+        help="sim | serial device of the board driving the probe rail "
+        "(default: the rig TOML's [serial] port; sim without one).",
+    ),
     usb: str = typer.Option(None, "--usb", help="Board by USB identity VID:PID[:SERIAL]."),
     config: Path = typer.Option(None, "--config", help="Rig TOML ([serial] board), as the station uses it."),
     step_mm: float = typer.Option(4.0, "--step-mm", help="Rail move per step, mm."),
@@ -65,12 +70,25 @@ def calibrate_cmd(
     finally:
         board.close()
     if as_json:
-        typer.echo(json.dumps({"probe": probe, "gain": cal.gain, "offset": cal.offset, "r2": cal.r2,
-                               "points": cal.points, "hysteresis_mm": cal.hysteresis_mm,
-                               "residual_rms_mm": cal.residual_rms_mm, "file": str(path)}))
+        typer.echo(
+            json.dumps(
+                {
+                    "probe": probe,
+                    "gain": cal.gain,
+                    "offset": cal.offset,
+                    "r2": cal.r2,
+                    "points": cal.points,
+                    "hysteresis_mm": cal.hysteresis_mm,
+                    "residual_rms_mm": cal.residual_rms_mm,
+                    "file": str(path),
+                }
+            )
+        )
     else:
-        typer.echo(f"{probe}: gain {cal.gain:.6g} per mm, offset {cal.offset:.6g}, R² {cal.r2:.6f}, "
-                   f"{cal.points} points, hysteresis {cal.hysteresis_mm:.4f} mm -> {path}")
+        typer.echo(
+            f"{probe}: gain {cal.gain:.6g} per mm, offset {cal.offset:.6g}, R² {cal.r2:.6f}, "
+            f"{cal.points} points, hysteresis {cal.hysteresis_mm:.4f} mm -> {path}"
+        )
 
 
 @probe_app.command("show")
@@ -99,18 +117,24 @@ def show_cmd(
 
 @probe_app.command("stream")
 def stream_cmd(
-    port: str = typer.Option(None, "--port", help="sim | serial device of the board with the probe ADC "
-                             "(default: the rig TOML's [serial] port; sim without one)."),
+    port: str = typer.Option(
+        None,
+        "--port",
+        help="sim | serial device of the board with the probe ADC "
+        "(default: the rig TOML's [serial] port; sim without one).",
+    ),
     usb: str = typer.Option(None, "--usb", help="Board by USB identity VID:PID[:SERIAL]."),
     config: Path = typer.Option(None, "--config", help="Rig TOML ([serial] board), as the station uses it."),
     seconds: float = typer.Option(..., "--seconds", help="Board time to stream, s."),
     rate_hz: int = typer.Option(100, "--rate-hz", help="Samples per second per channel (1..2000)."),
     channels: str = typer.Option("0", "--channels", help="Probe ADC channels, comma-separated (e.g. 0,1)."),
     sim_speed: float = typer.Option(1.0, "--sim-speed", help="Simulator time scale (--port sim only)."),
-    sim_wave: str = typer.Option(None, "--sim-wave", help="MM:HZ, a regular wave at the simulated probe "
-                                 "(--port sim only; default a still tank)."),
-    as_json: bool = typer.Option(False, "--json", help="Print samples ([board_time_s, counts…] rows), rate_hz, "
-                                 "channels."),
+    sim_wave: str = typer.Option(
+        None, "--sim-wave", help="MM:HZ, a regular wave at the simulated probe (--port sim only; default a still tank)."
+    ),
+    as_json: bool = typer.Option(
+        False, "--json", help="Print samples ([board_time_s, counts…] rows), rate_hz, channels."
+    ),
 ) -> None:
     """Stream raw probe ADC counts from the board, sampled on board time (PROBE_STREAM)."""
     from ...drivers.errors import DriverError
@@ -145,5 +169,7 @@ def stream_cmd(
     if as_json:
         typer.echo(json.dumps({**s.as_dict(), "measured_rate_hz": round(measured, 6)}))
     else:
-        typer.echo(f"{len(t)} samples of channels {list(s.channels)} at {s.rate_hz:.6g} Hz (period {s.period_us} µs), "
-                   f"board time {t[0]:.6f}..{t[-1]:.6f} s")
+        typer.echo(
+            f"{len(t)} samples of channels {list(s.channels)} at {s.rate_hz:.6g} Hz (period {s.period_us} µs), "
+            f"board time {t[0]:.6f}..{t[-1]:.6f} s"
+        )

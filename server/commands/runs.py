@@ -14,8 +14,9 @@ from .common import fail
 
 runs_app = typer.Typer(help="The run archive: list runs, export them.", no_args_is_help=True)
 DATA_HELP = "Data directory (archive database and run files); env TANKSIDE_DATA, default ./data."
-DB_HELP = ("SQLAlchemy URL of the archive index (PostgreSQL…); env TANKSIDE_DATABASE_URL, "
-           "default SQLite in the data dir.")
+DB_HELP = (
+    "SQLAlchemy URL of the archive index (PostgreSQL…); env TANKSIDE_DATABASE_URL, default SQLite in the data dir."
+)
 
 
 def register(app: typer.Typer) -> None:
@@ -27,26 +28,41 @@ def register(app: typer.Typer) -> None:
 def _archive(data: str | None, url: str | None) -> Any:
     from tankside.sessions.archive.index import Archive
 
-    return Archive(Path(data or os.environ.get("TANKSIDE_DATA") or "data"),
-                   url or os.environ.get("TANKSIDE_DATABASE_URL") or None)
+    return Archive(
+        Path(data or os.environ.get("TANKSIDE_DATA") or "data"), url or os.environ.get("TANKSIDE_DATABASE_URL") or None
+    )
 
 
 def record(
     session: str = typer.Option(..., "--session", help="Session name (created if new)."),
-    plan: Path = typer.Option(None, "--plan", help="PLAN.csv from 'tankside wavemaker plan' (none: the "
-                              "wavemaker stays still, e.g. a free-decay test with --body decay)."),
-    duration: str = typer.Option(..., "--duration", help="Recording duration, s; or 'reflection': stop when the "
-                                 "wall reflection reaches the region of interest (the session's flume length, "
-                                 "region and depth; see --flume-length, --roi, --depth)."),
-    flume_length: float = typer.Option(None, "--flume-length", help="Store on the session: wavemaker-to-wall "
-                                       "length, mm."),
-    roi: str = typer.Option(None, "--roi", help="Store on the session: measured region along the flume X0:X1, mm "
-                            "from the wavemaker."),
+    plan: Path = typer.Option(
+        None,
+        "--plan",
+        help="PLAN.csv from 'tankside wavemaker plan' (none: the "
+        "wavemaker stays still, e.g. a free-decay test with --body decay).",
+    ),
+    duration: str = typer.Option(
+        ...,
+        "--duration",
+        help="Recording duration, s; or 'reflection': stop when the "
+        "wall reflection reaches the region of interest (the session's flume length, "
+        "region and depth; see --flume-length, --roi, --depth).",
+    ),
+    flume_length: float = typer.Option(
+        None, "--flume-length", help="Store on the session: wavemaker-to-wall length, mm."
+    ),
+    roi: str = typer.Option(
+        None, "--roi", help="Store on the session: measured region along the flume X0:X1, mm from the wavemaker."
+    ),
     depth: float = typer.Option(None, "--depth", help="Store on the session: still-water depth, mm."),
-    config: Path = typer.Option(None, "--config", help="Rig TOML: the board ([serial] port), limits "
-                                "([wavemaker]) and cameras this run uses, as the station does (none: the "
-                                "simulated rig); [[cameras]] with driver = \"aravis\" record through GenICam "
-                                "cameras triggered by the board (calibration and [grid] from the file)."),
+    config: Path = typer.Option(
+        None,
+        "--config",
+        help="Rig TOML: the board ([serial] port), limits "
+        "([wavemaker]) and cameras this run uses, as the station does (none: the "
+        'simulated rig); [[cameras]] with driver = "aravis" record through GenICam '
+        "cameras triggered by the board (calibration and [grid] from the file).",
+    ),
     sim_speed: float = typer.Option(1.0, "--sim-speed", help="Firmware simulator time scale ([serial] port sim)."),
     mode: str = typer.Option("raw", "--mode", help="raw (every frame) | dots (centroids + decimated raw frames)."),
     fps: float = typer.Option(100.0, "--fps", help="Trigger frame rate, Hz."),
@@ -56,14 +72,26 @@ def record(
     grid: str = typer.Option("9x14", "--grid", help="Simulated projected grid ROWSxCOLS."),
     decimate: int = typer.Option(10, "--decimate", help="Dots mode: keep raw frames every N frames."),
     camera_process: bool = typer.Option(False, "--camera-process", help="Simulated cameras in a child process."),
-    cameras: str = typer.Option("flume", "--cameras", help="flume (virtual flume with a still-water pre-roll) | "
-                                "drivers (the camera drivers' simulated pair, periodic wave)."),
-    prerender: bool = typer.Option(None, "--prerender/--no-prerender", help="Simulated cameras: cache the "
-                                   "still-water pre-roll and one wave period before the run so rendering never "
-                                   "limits the recorder (default: above 640×480 px)."),
-    body: str = typer.Option("", "--body", help="Simulated rig: watch sticker markers on a pitching float instead "
-                             "of the dot grid: decay (released from 8° after the pre-roll) | regular (pitches "
-                             "at the plan's wave frequency)."),
+    cameras: str = typer.Option(
+        "flume",
+        "--cameras",
+        help="flume (virtual flume with a still-water pre-roll) | "
+        "drivers (the camera drivers' simulated pair, periodic wave).",
+    ),
+    prerender: bool = typer.Option(
+        None,
+        "--prerender/--no-prerender",
+        help="Simulated cameras: cache the "
+        "still-water pre-roll and one wave period before the run so rendering never "
+        "limits the recorder (default: above 640×480 px).",
+    ),
+    body: str = typer.Option(
+        "",
+        "--body",
+        help="Simulated rig: watch sticker markers on a pitching float instead "
+        "of the dot grid: decay (released from 8° after the pre-roll) | regular (pitches "
+        "at the plan's wave frequency).",
+    ),
     operator: str = typer.Option("", "--operator", help="Operator name stored with the run."),
     data: str = typer.Option(None, "--data-dir", help=DATA_HELP),
     url: str = typer.Option(None, "--database-url", help=DB_HELP),
@@ -92,11 +120,14 @@ def record(
     if genicam:
         drivers = [c.driver for c in cfg.cameras[:2]]
         if drivers != ["aravis", "aravis"]:
-            raise fail(f"{config}: a GenICam recording needs the first two [[cameras]] with driver = \"aravis\" "
-                        f"(got {drivers})")
+            raise fail(
+                f'{config}: a GenICam recording needs the first two [[cameras]] with driver = "aravis" (got {drivers})'
+            )
         if cameras != "flume" or body or camera_process or prerender is not None:
-            raise fail("--cameras, --body, --camera-process and --prerender are for the simulated cameras; "
-                        f"{config} names GenICam cameras")
+            raise fail(
+                "--cameras, --body, --camera-process and --prerender are for the simulated cameras; "
+                f"{config} names GenICam cameras"
+            )
     if not sim_speed > 0:
         raise fail(f"--sim-speed {sim_speed:g} must be > 0")
     try:
@@ -128,13 +159,26 @@ def record(
         if flume:
             archive.get_or_create_session(session, water_depth_mm=50.0)
             archive.update_session(session, **flume)
-        req = SimRunRequest(session, plan, settings, spec, operator=operator, camera_process=camera_process,
-                            stop=stop, prerender=prerender)
+        req = SimRunRequest(
+            session,
+            plan,
+            settings,
+            spec,
+            operator=operator,
+            camera_process=camera_process,
+            stop=stop,
+            prerender=prerender,
+        )
         source = genicam_source(cfg, board) if genicam else sim_driver_source if cameras == "drivers" else None
         devices = board.run_devices(wavemaker=plan is not None, cameras=source)
         recorders: list[Any] = []
-        row = record_run(archive, req, devices, on_progress=_progress_printer() if not as_json else None,
-                         on_recorder=recorders.append)
+        row = record_run(
+            archive,
+            req,
+            devices,
+            on_progress=_progress_printer() if not as_json else None,
+            on_recorder=recorders.append,
+        )
         rec = run_record(row, session)
         if recorders and recorders[0].camera_stats:  # per camera: delivered, incomplete, dropped, pairs lost
             rec["cameras"] = recorders[0].camera_stats
@@ -147,8 +191,10 @@ def record(
     if as_json:
         typer.echo(json.dumps(rec))
     else:
-        typer.echo(f"run {rec['id']} {rec['state']}: {rec['frames_recorded']} frames, {rec['frames_dropped']} dropped"
-                   + (f" — {rec['reason']}" if rec["reason"] else ""))
+        typer.echo(
+            f"run {rec['id']} {rec['state']}: {rec['frames_recorded']} frames, {rec['frames_dropped']} dropped"
+            + (f" — {rec['reason']}" if rec["reason"] else "")
+        )
     if rec["state"] != "complete":
         raise typer.Exit(1)
 
@@ -209,8 +255,10 @@ def list_runs(
         typer.echo(json.dumps(recs))
         return
     for r in recs:
-        typer.echo(f"{r['id']:>5} {r['session']:<20} {r['state']:<12} {r['frames_recorded']:>7} frames "
-                   f"{r['frames_dropped']:>5} dropped  {r['started'] or '-'}  {', '.join(r['products'])}")
+        typer.echo(
+            f"{r['id']:>5} {r['session']:<20} {r['state']:<12} {r['frames_recorded']:>7} frames "
+            f"{r['frames_dropped']:>5} dropped  {r['started'] or '-'}  {', '.join(r['products'])}"
+        )
 
 
 @runs_app.command("bench-record")
@@ -223,8 +271,12 @@ def bench_record(
     writers: int = typer.Option(2, "--writers", min=1, help="Store writer threads."),
     preroll: float = typer.Option(0.5, "--preroll", min=0.0, help="Still-water pre-roll of the paced run, s."),
     burst: float = typer.Option(5.0, "--burst", min=0.5, help="Unpaced capacity measurement, s."),
-    recon_threads: int = typer.Option(None, "--recon-threads", min=1, help="Live reconstruction's detection "
-                                      "threads (default: the reconstruction config's)."),
+    recon_threads: int = typer.Option(
+        None,
+        "--recon-threads",
+        min=1,
+        help="Live reconstruction's detection threads (default: the reconstruction config's).",
+    ),
     data: str = typer.Option(None, "--data-dir", help=DATA_HELP),
     write_limit: bool = typer.Option(False, "--write-limit", help="Store the measured rate; the recorder enforces it."),
 ) -> None:
@@ -233,8 +285,19 @@ def bench_record(
 
     d = Path(data or os.environ.get("TANKSIDE_DATA") or "data")
     d.mkdir(parents=True, exist_ok=True)
-    out = run_record_bench(width, height, fps, duration, mode, burst_s=burst, writers=writers, data_dir=d,
-                           write_limit=write_limit, preroll_s=preroll, recon_threads=recon_threads)
+    out = run_record_bench(
+        width,
+        height,
+        fps,
+        duration,
+        mode,
+        burst_s=burst,
+        writers=writers,
+        data_dir=d,
+        write_limit=write_limit,
+        preroll_s=preroll,
+        recon_threads=recon_threads,
+    )
     typer.echo(json.dumps(out))
 
 
@@ -263,8 +326,9 @@ def export_run(
 
 def reprocess(
     session: str = typer.Option(..., "--session", help="Session whose runs are re-processed."),
-    scheduler: str = typer.Option(None, "--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786 "
-                                  "(default: a local cluster)."),
+    scheduler: str = typer.Option(
+        None, "--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786 (default: a local cluster)."
+    ),
     workers: int = typer.Option(2, "--workers", min=1, help="Local cluster worker processes."),
     force: bool = typer.Option(False, "--force", help="Redo runs whose products are current."),
     connect_timeout: float = typer.Option(10.0, "--connect-timeout", help="Seconds to reach --scheduler."),
@@ -289,6 +353,7 @@ def reprocess(
         bar.start()
     t0 = time.perf_counter()
     try:
+
         def progress(done: int, total: int, res: dict[str, Any]) -> None:
             if bar is not None:
                 bar.update(task, completed=done, total=total)
@@ -300,9 +365,17 @@ def reprocess(
         if bar is not None:
             bar.stop()
         archive.close()
-    summary = {"session": session, "runs": len(results), "processed": sum(not r["skipped"] for r in results),
-               "skipped": sum(r["skipped"] for r in results), "seconds": time.perf_counter() - t0,
-               "workers": workers if scheduler is None else None, "scheduler": scheduler}
-    typer.echo(json.dumps(summary) if as_json else
-               f"{summary['processed']} runs processed, {summary['skipped']} already current "
-               f"({summary['seconds']:.1f} s)")
+    summary = {
+        "session": session,
+        "runs": len(results),
+        "processed": sum(not r["skipped"] for r in results),
+        "skipped": sum(r["skipped"] for r in results),
+        "seconds": time.perf_counter() - t0,
+        "workers": workers if scheduler is None else None,
+        "scheduler": scheduler,
+    }
+    typer.echo(
+        json.dumps(summary)
+        if as_json
+        else f"{summary['processed']} runs processed, {summary['skipped']} already current ({summary['seconds']:.1f} s)"
+    )

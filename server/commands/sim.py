@@ -32,24 +32,50 @@ def _fail(msg: str, code: int = 2) -> typer.Exit:
     return typer.Exit(code)
 
 
-def rig_toml(serials: list[str], width: int, height: int, rows: int, cols: int, calibration: Path,
-             trigger_in: str, packet_size: int = 8192) -> str:
+def rig_toml(
+    serials: list[str],
+    width: int,
+    height: int,
+    rows: int,
+    cols: int,
+    calibration: Path,
+    trigger_in: str,
+    packet_size: int = 8192,
+) -> str:
     """A rig TOML recording through these cameras and the simulated board wired to them."""
-    lines = ["# Written by `tankside sim gige`: record through its virtual-flume GigE Vision cameras.",
-             f'calibration = "{calibration}"', "", "[grid]", f"rows = {rows}", f"cols = {cols}", ""]
+    lines = [
+        "# Written by `tankside sim gige`: record through its virtual-flume GigE Vision cameras.",
+        f'calibration = "{calibration}"',
+        "",
+        "[grid]",
+        f"rows = {rows}",
+        f"cols = {cols}",
+        "",
+    ]
     for i, s in enumerate(serials[:2]):
-        lines += ["[[cameras]]", f'name = "cam{i}"', 'driver = "aravis"', f'device_id = "{s}"',
-                  f"width_px = {width}", f"height_px = {height}",
-                  'trigger_source = "Software"  # the fake camera fires on TriggerSoftware: the trigger cable',
-                  f"packet_size = {packet_size}  # loopback carries jumbo GVSP packets", ""]
+        lines += [
+            "[[cameras]]",
+            f'name = "cam{i}"',
+            'driver = "aravis"',
+            f'device_id = "{s}"',
+            f"width_px = {width}",
+            f"height_px = {height}",
+            'trigger_source = "Software"  # the fake camera fires on TriggerSoftware: the trigger cable',
+            f"packet_size = {packet_size}  # loopback carries jumbo GVSP packets",
+            "",
+        ]
     lines += ["[serial]", 'port = "sim"', f'sim_trigger_out = ["{trigger_in}"]', ""]
     return "\n".join(lines)
 
 
 @sim_app.command("gige")
 def gige(
-    serial: list[str] = typer.Option(..., "--serial", help="Camera serial (1..15 characters); repeat for more "
-                                     "cameras: the first shows the left view, the second the right, and so on."),
+    serial: list[str] = typer.Option(
+        ...,
+        "--serial",
+        help="Camera serial (1..15 characters); repeat for more "
+        "cameras: the first shows the left view, the second the right, and so on.",
+    ),
     fps: float = typer.Option(25.0, "--fps", help="Free-run frame rate, Hz (trigger mode: one frame per pulse)."),
     width: int = typer.Option(320, "--width", help="Sensor width, px."),
     height: int = typer.Option(240, "--height", help="Sensor height, px."),
@@ -61,8 +87,12 @@ def gige(
     phases: int = typer.Option(32, "--phases", help="Rendered instants per wave period."),
     trigger_port: int = typer.Option(0, "--trigger-port", help="UDP port of the trigger input (0: any free one)."),
     seed: int = typer.Option(1, "--seed", help="Seed of the lost packets and the sensor noise."),
-    calibration_out: Path = typer.Option(None, "--calibration-out", help="Write the scene's stereo calibration "
-                                         "(JSON) here (default: beside --rig-out, else beside the frame bank)."),
+    calibration_out: Path = typer.Option(
+        None,
+        "--calibration-out",
+        help="Write the scene's stereo calibration "
+        "(JSON) here (default: beside --rig-out, else beside the frame bank).",
+    ),
     rig_out: Path = typer.Option(None, "--rig-out", help="Write a rig TOML for these cameras here."),
 ) -> None:
     """Run virtual-flume GigE Vision cameras until stopped (see the module docstring)."""
@@ -78,19 +108,31 @@ def gige(
     if not (16 <= width <= 8192 and 16 <= height <= 8192):
         raise _fail(f"--width/--height {width}×{height} px must be within 16-8192 px")
     if not (0 < freq <= 20 and 0 <= amplitude <= 100 and wave_start >= 0):
-        raise _fail(f"wave {freq:g} Hz / {amplitude:g} mm / start {wave_start:g} s: need 0 < freq <= 20 Hz, "
-                    "0 <= amplitude <= 100 mm, start >= 0 s")
+        raise _fail(
+            f"wave {freq:g} Hz / {amplitude:g} mm / start {wave_start:g} s: need 0 < freq <= 20 Hz, "
+            "0 <= amplitude <= 100 mm, start >= 0 s"
+        )
     config = GigeSimConfig(tuple(serial), fps=fps, lost_ratio=lost_ratio, trigger_port=trigger_port, seed=seed)
     try:
         config.check()
     except CameraError as exc:
         raise _fail(str(exc)) from None
-    spec = SimRigSpec(width=width, height=height, rows=rows, cols=cols, amplitude_mm=amplitude, freq_hz=freq,
-                      wave_start_s=wave_start, seed=seed)
+    spec = SimRigSpec(
+        width=width,
+        height=height,
+        rows=rows,
+        cols=cols,
+        amplitude_mm=amplitude,
+        freq_hz=freq,
+        wave_start_s=wave_start,
+        seed=seed,
+    )
     renderer = spec.renderer()
     bank = default_bank_path()
-    cal = (calibration_out or (rig_out.with_suffix(".calibration.json") if rig_out is not None
-                               else bank.with_suffix(".calibration.json"))).resolve()
+    cal = (
+        calibration_out
+        or (rig_out.with_suffix(".calibration.json") if rig_out is not None else bank.with_suffix(".calibration.json"))
+    ).resolve()
     write_json(renderer.scene.rig(), cal)
     stop = threading.Event()
     for s in (signal.SIGTERM, signal.SIGINT):
@@ -106,11 +148,25 @@ def gige(
         if rig_out is not None:
             rig = rig_out.resolve()
             rig.write_text(rig_toml(list(serial), width, height, rows, cols, cal, sim.trigger_in), encoding="utf-8")
-        typer.echo(json.dumps({"ready": True, "devices": devices, "serials": list(serial),
-                               "trigger_in": sim.trigger_in, "cameras": sim.ready["cameras"],
-                               "lost_ratio": lost_ratio, "calibration": str(cal), "rig": str(rig) if rig else None,
-                               "bank": info.as_dict(), "cache_warm": warm, "pid": os.getpid(),
-                               "simulator_pid": sim.pid}), nl=True)
+        typer.echo(
+            json.dumps(
+                {
+                    "ready": True,
+                    "devices": devices,
+                    "serials": list(serial),
+                    "trigger_in": sim.trigger_in,
+                    "cameras": sim.ready["cameras"],
+                    "lost_ratio": lost_ratio,
+                    "calibration": str(cal),
+                    "rig": str(rig) if rig else None,
+                    "bank": info.as_dict(),
+                    "cache_warm": warm,
+                    "pid": os.getpid(),
+                    "simulator_pid": sim.pid,
+                }
+            ),
+            nl=True,
+        )
         while not stop.wait(0.2):
             if sim.proc.poll() is not None:
                 raise _fail(f"camera simulator exited ({sim.proc.returncode}): {' '.join(sim.stderr_tail[-3:])}", 1)

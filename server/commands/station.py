@@ -32,9 +32,7 @@ def _config(config: Path | None, data: Path | None, **station: object) -> RigCon
 
 
 def serve(
-    config: Path | None = typer.Option(
-        None, "--config", help="Rig configuration TOML (default: simulated rig)."
-    ),
+    config: Path | None = typer.Option(None, "--config", help="Rig configuration TOML (default: simulated rig)."),
     host: str | None = typer.Option(None, "--host", help="Address to bind (default 127.0.0.1)."),
     port: int | None = typer.Option(None, "--port", help="HTTP port (default 8000)."),
     data: Path | None = typer.Option(None, "--data", help="Data directory (database, runs)."),

@@ -18,8 +18,17 @@ def register(app: typer.Typer) -> None:
 
 
 #: The CLI option of each quantity a refused waveform request names (``RequestError.fields``).
-OPTION_OF = {"freq": "--freq", "amp": "--amp", "wave_height": "--wave-height", "hs": "--hs", "tp": "--tp",
-             "duration": "--duration", "csv_path": "--csv", "transfer": "--transfer", "wave_type": "--type"}
+OPTION_OF = {
+    "freq": "--freq",
+    "amp": "--amp",
+    "wave_height": "--wave-height",
+    "hs": "--hs",
+    "tp": "--tp",
+    "duration": "--duration",
+    "csv_path": "--csv",
+    "transfer": "--transfer",
+    "wave_type": "--type",
+}
 
 
 @wm_app.command("plan")
@@ -55,9 +64,22 @@ def plan_cmd(
     try:
         rig = WavemakerRig.from_toml(config, microstepping=microstepping)
         traj, params = make_trajectory(
-            wave_type, rig, load_transfer(data_dir(data)), freq=freq, amp=amp, wave_height=wave_height,
-            cycles=cycles, ramp=ramp, hs=hs, tp=tp, gamma=gamma, duration=duration, seed=seed,
-            csv_path=csv_path, transfer=transfer)
+            wave_type,
+            rig,
+            load_transfer(data_dir(data)),
+            freq=freq,
+            amp=amp,
+            wave_height=wave_height,
+            cycles=cycles,
+            ramp=ramp,
+            hs=hs,
+            tp=tp,
+            gamma=gamma,
+            duration=duration,
+            seed=seed,
+            csv_path=csv_path,
+            transfer=transfer,
+        )
         t1 = time.perf_counter()
         result = ss.plan(traj, rig, method=method, pieces=pieces, waveform_params=params)
         t2 = time.perf_counter()
@@ -68,20 +90,35 @@ def plan_cmd(
     result.write_csv(out)
     t3 = time.perf_counter()
     h = result.header
-    typer.echo(f"{out}: {len(result.t_us)} segments, {h['total_steps']} steps, {h['duration_us'] / 1e6:.6f} s, "
-               f"method {h['method']}")
+    typer.echo(
+        f"{out}: {len(result.t_us)} segments, {h['total_steps']} steps, {h['duration_us'] / 1e6:.6f} s, "
+        f"method {h['method']}"
+    )
     if "period_error_max" in h:
         typer.echo(f"period error {h['period_error_max']}")
     if bench:
-        typer.echo(json.dumps({"waveform_s": t1 - t0, "plan_s": t2 - t1, "write_s": t3 - t2, "total_s": t3 - t0,
-                               "segments": len(result.t_us), "steps": h["total_steps"]}))
+        typer.echo(
+            json.dumps(
+                {
+                    "waveform_s": t1 - t0,
+                    "plan_s": t2 - t1,
+                    "write_s": t3 - t2,
+                    "total_s": t3 - t0,
+                    "segments": len(result.t_us),
+                    "steps": h["total_steps"],
+                }
+            )
+        )
 
 
 @wm_app.command("run")
 def run_cmd(
     plan_file: Path = typer.Argument(..., help="PLAN.csv written by 'tankside wavemaker plan'."),
-    port: str = typer.Option(None, "--port", help="sim | serial device such as /dev/ttyACM0 (default: the rig "
-                             "TOML's [serial] port; sim without one)."),
+    port: str = typer.Option(
+        None,
+        "--port",
+        help="sim | serial device such as /dev/ttyACM0 (default: the rig TOML's [serial] port; sim without one).",
+    ),
     usb: str = typer.Option(None, "--usb", help="Open the board by USB identity VID:PID[:SERIAL] (hex)."),
     config: Path = typer.Option(None, "--config", help="Rig TOML ([serial] board, [wavemaker] limits)."),
     trigger_fps: float = typer.Option(125.0, "--trigger-fps", help="Camera trigger frame rate, Hz (0 = off)."),
@@ -127,15 +164,24 @@ def run_cmd(
         raise fail(exc, 1) from exc
     finally:
         board.close()
-    out = {"port": info.port, "firmware": info.firmware, "executed_steps": rep.executed_steps,
-           "planned_steps": plan.total_steps, "final_position_steps": rep.final_position_steps,
-           "start_us": rep.start_us, "last_step_us": rep.last_step_us, "trigger_pulses": rep.trigger_pulses,
-           "trigger": None if rep.trigger is None else rep.trigger.__dict__}
+    out = {
+        "port": info.port,
+        "firmware": info.firmware,
+        "executed_steps": rep.executed_steps,
+        "planned_steps": plan.total_steps,
+        "final_position_steps": rep.final_position_steps,
+        "start_us": rep.start_us,
+        "last_step_us": rep.last_step_us,
+        "trigger_pulses": rep.trigger_pulses,
+        "trigger": None if rep.trigger is None else rep.trigger.__dict__,
+    }
     if as_json:
         typer.echo(json.dumps(out))
     else:
-        typer.echo(f"ran {rep.executed_steps}/{plan.total_steps} steps on {info.port} (firmware {info.firmware}); "
-                   f"last step at {(rep.last_step_us - rep.start_us) / 1e6:.6f} s; trigger pulses {rep.trigger_pulses}")
+        typer.echo(
+            f"ran {rep.executed_steps}/{plan.total_steps} steps on {info.port} (firmware {info.firmware}); "
+            f"last step at {(rep.last_step_us - rep.start_us) / 1e6:.6f} s; trigger pulses {rep.trigger_pulses}"
+        )
 
 
 @wm_app.command("transfer")

@@ -28,11 +28,13 @@ def register(app: typer.Typer) -> None:
 
 def rao(
     motions: list[Path] = typer.Argument(None, help="Motion traces: TRACKS.nc, TRACE.csv or QTM TSV (one per test)."),
-    probe: list[Path] = typer.Option(None, "--probe", help="Incoming-wave probe CSV (t_s + a _mm column), one per "
-                                     "MOTION, in order."),
+    probe: list[Path] = typer.Option(
+        None, "--probe", help="Incoming-wave probe CSV (t_s + a _mm column), one per MOTION, in order."
+    ),
     run: list[int] = typer.Option(None, "--run", help="Recorded run id (its tracks.nc, front probe, plan frequency)."),
-    freq: list[float] = typer.Option(None, "--freq", help="Wave frequency per test, Hz (default: the plan's, else "
-                                     "the probe's dominant frequency)."),
+    freq: list[float] = typer.Option(
+        None, "--freq", help="Wave frequency per test, Hz (default: the plan's, else the probe's dominant frequency)."
+    ),
     config: list[str] = typer.Option(None, "--config", help="Damping configuration per test (e.g. '6 holes')."),
     quantity: str | None = typer.Option(None, "--quantity", help="Motion quantity of TRACKS/TSV (pitch, distance…)."),
     column: str | None = typer.Option(None, "--column", help="Motion CSV column."),
@@ -63,13 +65,20 @@ def rao(
     tests: list[RaoTest] = []
     try:
         for i, (m, p) in enumerate(zip(motions, probe, strict=True)):
-            tests.append(RaoTest(name=str(m), motion=load_trace(m, quantity, column=column, zero=zero),
-                                 probe=load_trace(p, column=probe_column), freq_hz=freq[i] if freq else None,
-                                 config=config[i] if config else "", freq_from="given"))
+            tests.append(
+                RaoTest(
+                    name=str(m),
+                    motion=load_trace(m, quantity, column=column, zero=zero),
+                    probe=load_trace(p, column=probe_column),
+                    freq_hz=freq[i] if freq else None,
+                    config=config[i] if config else "",
+                    freq_from="given",
+                )
+            )
         if run:
-            tests += _run_tests(run, data, quantity, probe_column, config[len(motions):] if config else None, zero)
+            tests += _run_tests(run, data, quantity, probe_column, config[len(motions) :] if config else None, zero)
             if freq:
-                for t, f in zip(tests[len(motions):], freq[len(motions):], strict=True):
+                for t, f in zip(tests[len(motions) :], freq[len(motions) :], strict=True):
                     t.freq_hz, t.freq_from = f, "given"
         rows = rao_table(tests, win, scale)
         if plot is not None:
@@ -84,13 +93,16 @@ def rao(
     typer.echo(f"{'config':<14}{'f (Hz)':>9}{'motion':>11}{'wave (mm)':>11}{'RAO':>12}   full scale 1:{scale:g}")
     for r in rows:
         fs = r["full_scale"]
-        typer.echo(f"{r['config'] or '-':<14}{r['freq_hz']:>9.4f}{r['motion_amplitude']:>9.4g} {r['motion_unit']:<2}"
-                   f"{r['wave_amplitude_mm']:>10.4g}{r['rao']:>9.4g} {r['rao_unit']}   T {fs['period_s']:.3g} s, "
-                   f"RAO {fs['rao']:.4g} {fs['rao_unit']}  ({r['test']})")
+        typer.echo(
+            f"{r['config'] or '-':<14}{r['freq_hz']:>9.4f}{r['motion_amplitude']:>9.4g} {r['motion_unit']:<2}"
+            f"{r['wave_amplitude_mm']:>10.4g}{r['rao']:>9.4g} {r['rao_unit']}   T {fs['period_s']:.3g} s, "
+            f"RAO {fs['rao']:.4g} {fs['rao_unit']}  ({r['test']})"
+        )
 
 
-def _run_tests(ids: list[int], data: Path, quantity: str | None, probe: str | None,
-               configs: list[str] | None, zero: str = "first") -> list[RaoTest]:
+def _run_tests(
+    ids: list[int], data: Path, quantity: str | None, probe: str | None, configs: list[str] | None, zero: str = "first"
+) -> list[RaoTest]:
     from tankside.sessions.archive.index import Archive
     from tankside.sessions.wec.rao import run_test
 

@@ -53,12 +53,22 @@ def sea_states(
         made = []
         for k, r in enumerate(rows, 1):
             try:
-                traj, params = make_trajectory("jonswap", rig, table, hs=r["hs_model_m"] * 1000.0, tp=r["tp_model_s"],
-                                               gamma=gamma, duration=duration, seed=seed)
+                traj, params = make_trajectory(
+                    "jonswap",
+                    rig,
+                    table,
+                    hs=r["hs_model_m"] * 1000.0,
+                    tp=r["tp_model_s"],
+                    gamma=gamma,
+                    duration=duration,
+                    seed=seed,
+                )
                 made.append(ss.plan(traj, rig, waveform_params=params))
             except PipelineError as exc:
-                raise fail(f"sea state {k} (Hs {r['hs_full_m']:g} m, Tp {r['tp_full_s']:g} s full scale; "
-                            f"{r['hs_model_m'] * 1000:.4g} mm, {r['tp_model_s']:.4g} s model): {exc}") from None
+                raise fail(
+                    f"sea state {k} (Hs {r['hs_full_m']:g} m, Tp {r['tp_full_s']:g} s full scale; "
+                    f"{r['hs_model_m'] * 1000:.4g} mm, {r['tp_model_s']:.4g} s model): {exc}"
+                ) from None
         for k, (r, plan) in enumerate(zip(rows, made, strict=True), 1):
             r["plan"] = str(plans / f"seastate_{k:02d}.csv")
             plan.write_csv(Path(r["plan"]))
@@ -66,8 +76,12 @@ def sea_states(
         typer.echo(json.dumps({"scale": scale, "sea_states": rows}))
         return
     typer.echo(f"{'':<8}" + "".join(f"{k:>9}" for k in range(1, len(rows) + 1)))
-    for key, label in (("hs_model_m", "H_m (m)"), ("hs_full_m", "H_f (m)"), ("tp_model_s", "T_m (s)"),
-                       ("tp_full_s", "T_f (s)")):
+    for key, label in (
+        ("hs_model_m", "H_m (m)"),
+        ("hs_full_m", "H_f (m)"),
+        ("tp_model_s", "T_m (s)"),
+        ("tp_full_s", "T_f (s)"),
+    ):
         typer.echo(f"{label:<8}" + "".join(f"{r[key]:>9.3f}" for r in rows))
     for r in rows:
         if "plan" in r:

@@ -179,10 +179,13 @@ class LiveCameras:
         self._stop = threading.Event()
         self._lent = threading.Event()  # set while a recording has the cameras
         self._parked = {n: threading.Event() for n in self.previews}  # worker n is not using its camera
-        self._threads = [threading.Thread(target=self._work, args=(p,), name=f"preview-{n}", daemon=True)
-                         for n, p in self.previews.items()]
-        self._threads.append(threading.Thread(target=self.source.warm, args=(2, self._stop), name="flume-warm",
-                                              daemon=True))
+        self._threads = [
+            threading.Thread(target=self._work, args=(p,), name=f"preview-{n}", daemon=True)
+            for n, p in self.previews.items()
+        ]
+        self._threads.append(
+            threading.Thread(target=self.source.warm, args=(2, self._stop), name="flume-warm", daemon=True)
+        )
         for t in self._threads:
             t.start()
 
@@ -289,16 +292,29 @@ class LiveCameras:
         s = f.settings
         advice = suggest_exposure(img[::4, ::4], s.exposure_us, min_us=20.0, max_us=1e6)
         meta = {
-            "type": "frame", "camera": f.camera, "frame_id": f.frame_id, "trigger_count": f.trigger_count,
+            "type": "frame",
+            "camera": f.camera,
+            "frame_id": f.frame_id,
+            "trigger_count": f.trigger_count,
             "t_capture_unix": time.time() - (time.monotonic() - f.timestamp_s),
-            "t_sent_unix": time.time(), "width": int(bgr.shape[1]), "height": int(bgr.shape[0]),
-            "focus": fm, "focus_best": p.history.best, "focus_history": [v for _, v in p.history.values][-100:],
-            "histogram": histogram(img[::2, ::2], bins=64).tolist(), "saturated": saturated_fraction(img),
-            "mean_dn": float(img[::4, ::4].mean()), "suggested_exposure_us": advice.suggested_us,
-            "warning": advice.warning, "peaking": p.peaking, "peaking_threshold": p.peaking_threshold,
-            "focus_roi": None if p.focus_roi is None else list(p.focus_roi), "focus_roi_error": roi_error,
+            "t_sent_unix": time.time(),
+            "width": int(bgr.shape[1]),
+            "height": int(bgr.shape[0]),
+            "focus": fm,
+            "focus_best": p.history.best,
+            "focus_history": [v for _, v in p.history.values][-100:],
+            "histogram": histogram(img[::2, ::2], bins=64).tolist(),
+            "saturated": saturated_fraction(img),
+            "mean_dn": float(img[::4, ::4].mean()),
+            "suggested_exposure_us": advice.suggested_us,
+            "warning": advice.warning,
+            "peaking": p.peaking,
+            "peaking_threshold": p.peaking_threshold,
+            "focus_roi": None if p.focus_roi is None else list(p.focus_roi),
+            "focus_roi_error": roi_error,
             "settings": s.as_dict(),
-            "statistics": p.camera.statistics().as_dict(), "preview_skipped": p.skipped,
+            "statistics": p.camera.statistics().as_dict(),
+            "preview_skipped": p.skipped,
         }
         with p.cond:
             p.seq += 1
@@ -321,8 +337,9 @@ class LiveCameras:
             for cam in self.sim_cameras():
                 cam.stop_acquisition()
                 cam.use_trigger(trigger)
-                s = cam.configure(trigger_mode="on", trigger_source="Line0" if board else "Software",
-                                  frame_rate_hz=rate_hz)
+                s = cam.configure(
+                    trigger_mode="on", trigger_source="Line0" if board else "Software", frame_rate_hz=rate_hz
+                )
                 out[cam.name] = s.as_dict()
             old, self.trigger = self.trigger, trigger
             self.trigger_source = "board" if board else "software"

@@ -209,8 +209,16 @@ class ProbeCal(TypedDict):
 
 
 EVENTS: dict[str, Any] = {  # type field -> its TypedDict
-    "hello": Hello, "health": Health, "lease": Lease, "run": Run, "record.progress": RecordProgress,
-    "alarm": Alarm, "alarm_ack": AlarmAck, "heartbeat": Heartbeat, "wavemaker": Wavemaker, "probe_cal": ProbeCal,
+    "hello": Hello,
+    "health": Health,
+    "lease": Lease,
+    "run": Run,
+    "record.progress": RecordProgress,
+    "alarm": Alarm,
+    "alarm_ack": AlarmAck,
+    "heartbeat": Heartbeat,
+    "wavemaker": Wavemaker,
+    "probe_cal": ProbeCal,
 }
 _logged: set[str] = set()  # problems already logged (an event sent ten times a second is logged once)
 

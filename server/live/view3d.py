@@ -64,8 +64,9 @@ def _check_grid(x: Any, y: Any, z: Any, what: str = "surface") -> tuple[Array, A
     return arrs[0], arrs[1], arrs[2]
 
 
-def _mesh(x: Array, y: Array, z: Array, colour_values: Array, limit: float, cmap: str = "coolwarm",
-          lo: float | None = None) -> trimesh.Trimesh:
+def _mesh(
+    x: Array, y: Array, z: Array, colour_values: Array, limit: float, cmap: str = "coolwarm", lo: float | None = None
+) -> trimesh.Trimesh:
     v, f, _ = grid_mesh(x, y, z)
     f = np.concatenate([f, f[:, ::-1]])  # both windings: visible from above and below
     return trimesh.Trimesh(
@@ -121,30 +122,53 @@ class SceneView:
         s.add_line_segments("/tank/waterline", waterline(cfg) * M_PER_MM, (30, 110, 220), thickness=0.004)
         wm = tank_edges(cfg)[0, 0, 0]  # the wavemaker's end
         w, h = cfg.tank.width_mm, cfg.tank.water_depth_mm
-        face = np.array([[[wm, -w / 2, 0], [wm, w / 2, 0]], [[wm, -w / 2, -h], [wm, w / 2, -h]],
-                         [[wm, -w / 2, -h], [wm, -w / 2, 0]], [[wm, w / 2, -h], [wm, w / 2, 0]]])
+        face = np.array(
+            [
+                [[wm, -w / 2, 0], [wm, w / 2, 0]],
+                [[wm, -w / 2, -h], [wm, w / 2, -h]],
+                [[wm, -w / 2, -h], [wm, -w / 2, 0]],
+                [[wm, w / 2, -h], [wm, w / 2, 0]],
+            ]
+        )
         s.add_line_segments("/tank/wavemaker", face * M_PER_MM, (160, 30, 160), thickness=0.008)
-        s.add_label("/labels/wavemaker", "wavemaker (x = 0 of the flume)", position=(wm * M_PER_MM, 0.0, 0.06),
-                    anchor="bottom-center")
-        s.add_line_segments("/region/outline", box_outline(self.region, 0.5) * M_PER_MM, (0, 150, 70),
-                            thickness=0.004)
+        s.add_label(
+            "/labels/wavemaker",
+            "wavemaker (x = 0 of the flume)",
+            position=(wm * M_PER_MM, 0.0, 0.06),
+            anchor="bottom-center",
+        )
+        s.add_line_segments("/region/outline", box_outline(self.region, 0.5) * M_PER_MM, (0, 150, 70), thickness=0.004)
         (x0, y0), (x1, _y1) = self.region
-        s.add_label("/labels/region", "measured region (both cameras)", position=(x0 * M_PER_MM, y0 * M_PER_MM,
-                                                                                  0.0), anchor="top-left")
+        s.add_label(
+            "/labels/region",
+            "measured region (both cameras)",
+            position=(x0 * M_PER_MM, y0 * M_PER_MM, 0.0),
+            anchor="top-left",
+        )
         for i, (px, py) in enumerate(probe_positions()):
             name = f"probe{i}"
-            s.add_line_segments(f"/probes/{name}", np.array([[[px, py, -h], [px, py, 80.0]]]) * M_PER_MM,
-                                (20, 20, 20), thickness=0.006)
-            s.add_label(f"/labels/{name}", name, position=(px * M_PER_MM, py * M_PER_MM, 0.085),
-                        anchor="bottom-center")
+            s.add_line_segments(
+                f"/probes/{name}", np.array([[[px, py, -h], [px, py, 80.0]]]) * M_PER_MM, (20, 20, 20), thickness=0.006
+            )
+            s.add_label(f"/labels/{name}", name, position=(px * M_PER_MM, py * M_PER_MM, 0.085), anchor="bottom-center")
         bar_y = y0 - 30.0
-        bar = np.array([[[x0, bar_y, 0], [x0 + 100.0, bar_y, 0]], [[x0, bar_y - 8, 0], [x0, bar_y + 8, 0]],
-                        [[x0 + 100, bar_y - 8, 0], [x0 + 100, bar_y + 8, 0]]])
+        bar = np.array(
+            [
+                [[x0, bar_y, 0], [x0 + 100.0, bar_y, 0]],
+                [[x0, bar_y - 8, 0], [x0, bar_y + 8, 0]],
+                [[x0 + 100, bar_y - 8, 0], [x0 + 100, bar_y + 8, 0]],
+            ]
+        )
         s.add_line_segments("/scale/bar", bar * M_PER_MM, (0, 0, 0), thickness=0.006)
-        s.add_label("/labels/scale", "100 mm", position=((x0 + 50) * M_PER_MM, (bar_y - 10) * M_PER_MM, 0.0),
-                    anchor="top-center")
-        s.add_label("/labels/x", "x → (down the flume)", position=(x1 * M_PER_MM, bar_y * M_PER_MM, 0.0),
-                    anchor="center-left")
+        s.add_label(
+            "/labels/scale",
+            "100 mm",
+            position=((x0 + 50) * M_PER_MM, (bar_y - 10) * M_PER_MM, 0.0),
+            anchor="top-center",
+        )
+        s.add_label(
+            "/labels/x", "x → (down the flume)", position=(x1 * M_PER_MM, bar_y * M_PER_MM, 0.0), anchor="center-left"
+        )
 
     def show_cameras(self, rig: StereoRig) -> None:
         """Draw a frustum and a label per camera at its calibrated pose (OpenCV camera axes, as viser's)."""
@@ -166,8 +190,9 @@ class SceneView:
                 wxyz=viser.transforms.SO3.from_matrix(R.T).wxyz,
                 position=centre * M_PER_MM,
             )
-            self.server.scene.add_label(f"/labels/{name}", f"{name} ({w}×{h} px)", position=centre * M_PER_MM,
-                                        anchor="bottom-center")
+            self.server.scene.add_label(
+                f"/labels/{name}", f"{name} ({w}×{h} px)", position=centre * M_PER_MM, anchor="bottom-center"
+            )
 
     # --- viewers -----------------------------------------------------------------------
     def _connect(self, client: Any) -> None:
@@ -252,8 +277,13 @@ class SceneView:
         n = len(a["times"])
         folder = g.add_folder(f"{a['title']}: {n} frames, {a['times'][-1] - a['times'][0]:.2f} s")
         with folder:
-            slider = g.add_slider("Run time (s)", float(a["times"][0]), float(a["times"][-1]),
-                                  float(np.median(np.diff(a["times"]))) if n > 1 else 1.0, float(a["times"][0]))
+            slider = g.add_slider(
+                "Run time (s)",
+                float(a["times"][0]),
+                float(a["times"][-1]),
+                float(np.median(np.diff(a["times"]))) if n > 1 else 1.0,
+                float(a["times"][0]),
+            )
             play = g.add_button("Play")
         v.frame, v.playing = 0, False
 
@@ -311,8 +341,7 @@ class SceneView:
                     v.playing = False
 
     # --- RAO maps ----------------------------------------------------------------------
-    def show_rao_map(self, name: str, x: Any, y: Any, value: Any, outline_xy: Any = None,
-                     label: str = "RAO") -> None:
+    def show_rao_map(self, name: str, x: Any, y: Any, value: Any, outline_xy: Any = None, label: str = "RAO") -> None:
         """An RAO (or amplitude) map: ``value`` (rows, cols) drawn as a mesh at Z = 0, coloured (viridis) from
         its smallest to its largest value (a uniform map gets one colour, and the legend says so);
         ``outline_xy`` (N, 2) mm is the structure's outline, drawn closed."""
@@ -322,15 +351,16 @@ class SceneView:
         flat = np.where(np.isfinite(value), 0.0, np.nan)
         mesh = _mesh(x, y, flat, value, hi if hi > lo else lo + 1.0, "viridis", lo)
         self.server.scene.add_mesh_trimesh(f"/rao/{name}/map", mesh)
-        self._rao_legend.content = (f"**{label} `{name}`** (viridis): {lo:.3g} … {hi:.3g}" if hi - lo > 1e-9 * max(
-            abs(hi), 1.0) else f"**{label} `{name}`**: {lo:.3g} everywhere")
+        self._rao_legend.content = (
+            f"**{label} `{name}`** (viridis): {lo:.3g} … {hi:.3g}"
+            if hi - lo > 1e-9 * max(abs(hi), 1.0)
+            else f"**{label} `{name}`**: {lo:.3g} everywhere"
+        )
         if outline_xy is not None:
             o = np.asarray(outline_xy, dtype=np.float64).reshape(-1, 2)
             pts = np.c_[o, np.full(len(o), 1.0)]  # 1 mm above the map
             seg = np.stack([pts, np.roll(pts, -1, axis=0)], axis=1)
-            self.server.scene.add_line_segments(
-                f"/rao/{name}/outline", seg * M_PER_MM, (0, 0, 0), thickness=0.004
-            )
+            self.server.scene.add_line_segments(f"/rao/{name}/outline", seg * M_PER_MM, (0, 0, 0), thickness=0.004)
 
     # --- state -------------------------------------------------------------------------
     def status(self) -> dict[str, Any]:

@@ -61,8 +61,9 @@ def lock_view(view: SceneView) -> str | None:
 
     def guarded(connection: Any, request: Any) -> Any:
         if not hmac.compare_digest(request.headers.get(SECRET_HEADER, ""), secret):
-            return connection.respond(http.HTTPStatus.FORBIDDEN,
-                                      "the 3D view is reached through the station, at /viser/\n")
+            return connection.respond(
+                http.HTTPStatus.FORBIDDEN, "the 3D view is reached through the station, at /viser/\n"
+            )
         return inner(connection, request) if inner is not None else None
 
     server.process_request = guarded

@@ -114,14 +114,23 @@ def login(
     )
     response.set_cookie(CSRF_COOKIE, p.csrf, max_age=max_age, samesite="strict", secure=secure, path="/")
     if device is None:
-        response.set_cookie(DEVICE_COOKIE, devices.issue(p.name), max_age=DEVICE_COOKIE_DAYS * 86400,
-                            httponly=True, samesite="strict", secure=secure, path=LOGIN_PATH)
+        response.set_cookie(
+            DEVICE_COOKIE,
+            devices.issue(p.name),
+            max_age=DEVICE_COOKIE_DAYS * 86400,
+            httponly=True,
+            samesite="strict",
+            secure=secure,
+            path=LOGIN_PATH,
+        )
     audit_error = audit(st.db, p.name, "login", client=client, role=p.role)
     out = _me(p, st)
     problems = []
     if p.in_memory:
-        problems.append("this sign-in could not be stored (the station's database or disk is full): it lasts "
-                        "until you sign out or the station restarts")
+        problems.append(
+            "this sign-in could not be stored (the station's database or disk is full): it lasts "
+            "until you sign out or the station restarts"
+        )
     if audit_error:
         problems.append(audit_error)
     if problems:

@@ -45,15 +45,23 @@ def _session_presets(a: Archive, name: str) -> dict[str, Any]:
 
 
 @router.get("/cameras/presets")
-def get_presets(session: str = Query(min_length=1, max_length=128), _: Principal = Depends(current_user),
-                a: Archive = Depends(get_archive)) -> dict[str, Any]:
+def get_presets(
+    session: str = Query(min_length=1, max_length=128),
+    _: Principal = Depends(current_user),
+    a: Archive = Depends(get_archive),
+) -> dict[str, Any]:
     return {"session": session, "presets": _session_presets(a, session)}
 
 
 @router.post("/cameras/presets/save")
-def save_preset(body: PresetRequest, request: Request, p: Principal = Depends(require_control),
-                st: Station = Depends(get_station), a: Archive = Depends(get_archive),
-                live: LiveCameras = Depends(cameras_dep)) -> dict[str, Any]:
+def save_preset(
+    body: PresetRequest,
+    request: Request,
+    p: Principal = Depends(require_control),
+    st: Station = Depends(get_station),
+    a: Archive = Depends(get_archive),
+    live: LiveCameras = Depends(cameras_dep),
+) -> dict[str, Any]:
     if not live.cameras:
         raise HTTPException(409, "no camera to save a preset from")
     a.get_or_create_session(body.session)  # a new session from the Setup page: presets come before any run
@@ -64,9 +72,14 @@ def save_preset(body: PresetRequest, request: Request, p: Principal = Depends(re
 
 
 @router.post("/cameras/presets/apply")
-def apply_preset(body: PresetRequest, request: Request, p: Principal = Depends(require_control),
-                 st: Station = Depends(get_station), a: Archive = Depends(get_archive),
-                 live: LiveCameras = Depends(cameras_dep)) -> dict[str, Any]:
+def apply_preset(
+    body: PresetRequest,
+    request: Request,
+    p: Principal = Depends(require_control),
+    st: Station = Depends(get_station),
+    a: Archive = Depends(get_archive),
+    live: LiveCameras = Depends(cameras_dep),
+) -> dict[str, Any]:
     presets = _session_presets(a, body.session)
     plan = {n: camera_preset(presets, n) for n in live.cameras}
     plan = {n: v for n, v in plan.items() if v}

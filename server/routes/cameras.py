@@ -67,11 +67,18 @@ def _preview(live: LiveCameras, name: str) -> Preview:
 
 def _state(p: Preview) -> dict[str, Any]:
     c = p.camera
-    return {"name": c.name, "info": c.describe().as_dict(), "settings": c.settings().as_dict(),
-            "statistics": c.statistics().as_dict(), "health": c.health(), "peaking": p.peaking,
-            "peaking_threshold": p.peaking_threshold, "focus_best": p.history.best,
-            "focus_roi": None if p.focus_roi is None else list(p.focus_roi),
-            "peaking_threshold_max": max_peaking_threshold(c.settings().pixel_format)}
+    return {
+        "name": c.name,
+        "info": c.describe().as_dict(),
+        "settings": c.settings().as_dict(),
+        "statistics": c.statistics().as_dict(),
+        "health": c.health(),
+        "peaking": p.peaking,
+        "peaking_threshold": p.peaking_threshold,
+        "focus_best": p.history.best,
+        "focus_roi": None if p.focus_roi is None else list(p.focus_roi),
+        "peaking_threshold_max": max_peaking_threshold(c.settings().pixel_format),
+    }
 
 
 @router.get("/cameras")
@@ -91,9 +98,14 @@ class TriggerRequest(BaseModel):
 
 
 @router.post("/cameras/trigger")
-def set_trigger(body: TriggerRequest, request: Request, p: Principal = Depends(require_control),
-                st: Station = Depends(get_station), live: LiveCameras = Depends(cameras_dep),
-                board: Board = Depends(get_board)) -> dict[str, Any]:
+def set_trigger(
+    body: TriggerRequest,
+    request: Request,
+    p: Principal = Depends(require_control),
+    st: Station = Depends(get_station),
+    live: LiveCameras = Depends(cameras_dep),
+    board: Board = Depends(get_board),
+) -> dict[str, Any]:
     """Switch the simulated cameras' trigger between the rig controller's pulses and the software pacer."""
     if body.source not in ("board", "software"):
         raise HTTPException(400, f"trigger source {body.source!r} is not one of 'board', 'software'")
@@ -126,8 +138,7 @@ def set_trigger(body: TriggerRequest, request: Request, p: Principal = Depends(r
             except DriverError as exc:
                 raise HTTPException(503, f"rig controller: {exc}") from None
         settings = live.use_trigger(SoftwareTrigger(rate_hz=rate), rate)
-    st.db.audit(p.name, "camera.trigger", target="cameras", client=client_of(request), source=body.source,
-                fps_hz=rate)
+    st.db.audit(p.name, "camera.trigger", target="cameras", client=client_of(request), source=body.source, fps_hz=rate)
     return {"trigger": live.trigger_state(), "settings": settings}
 
 
@@ -141,8 +152,14 @@ class SettingsRequest(BaseModel):
 
 
 @router.post("/cameras/{name}/settings")
-def change_settings(name: str, body: SettingsRequest, request: Request, p: Principal = Depends(require_control),
-                    st: Station = Depends(get_station), live: LiveCameras = Depends(cameras_dep)) -> dict[str, Any]:
+def change_settings(
+    name: str,
+    body: SettingsRequest,
+    request: Request,
+    p: Principal = Depends(require_control),
+    st: Station = Depends(get_station),
+    live: LiveCameras = Depends(cameras_dep),
+) -> dict[str, Any]:
     pv = _preview(live, name)
     changes = body.model_dump(exclude_none=True)
     try:
@@ -174,13 +191,17 @@ def check_threshold(name: str, value: float, pixel_format: str) -> None:
     if value <= 0:
         raise HTTPException(400, f"{name}: peaking threshold {value:g} DN/px must be above 0 DN/px")
     if value > top:
-        raise HTTPException(400, f"{name}: peaking threshold {value:g} DN/px exceeds the maximum {top:g} DN/px "
-                                 f"(the largest Sobel magnitude of {pixel_format})")
+        raise HTTPException(
+            400,
+            f"{name}: peaking threshold {value:g} DN/px exceeds the maximum {top:g} DN/px "
+            f"(the largest Sobel magnitude of {pixel_format})",
+        )
 
 
 @router.post("/cameras/{name}/peaking")
-def peaking(name: str, body: PeakingRequest, _: Principal = Depends(current_user),
-            live: LiveCameras = Depends(cameras_dep)) -> dict[str, Any]:
+def peaking(
+    name: str, body: PeakingRequest, _: Principal = Depends(current_user), live: LiveCameras = Depends(cameras_dep)
+) -> dict[str, Any]:
     """Peaking on/off and its threshold (DN/px of the camera's image, (0, 4·√2·full scale])."""
     pv = _preview(live, name)
     if body.threshold is not None:
@@ -206,8 +227,11 @@ def check_focus_roi(name: str, roi: list[int], width: int, height: int) -> tuple
     if x < 0 or y < 0:
         raise HTTPException(400, f"{name}: focus ROI origin x={x} y={y} px is below the minimum 0 px")
     if x + w > width or y + h > height:
-        raise HTTPException(400, f"{name}: focus ROI x={x} y={y} {w}x{h} px exceeds the image {width}x{height} px "
-                                 f"(right edge {x + w} px, bottom {y + h} px)")
+        raise HTTPException(
+            400,
+            f"{name}: focus ROI x={x} y={y} {w}x{h} px exceeds the image {width}x{height} px "
+            f"(right edge {x + w} px, bottom {y + h} px)",
+        )
     return x, y, w, h
 
 
@@ -215,8 +239,9 @@ MIN_ROI_PX = 16
 
 
 @router.post("/cameras/{name}/focus")
-def focus_roi(name: str, body: FocusRoiRequest, _: Principal = Depends(current_user),
-              live: LiveCameras = Depends(cameras_dep)) -> dict[str, Any]:
+def focus_roi(
+    name: str, body: FocusRoiRequest, _: Principal = Depends(current_user), live: LiveCameras = Depends(cameras_dep)
+) -> dict[str, Any]:
     """Where the focus metric (eq. 2.13) is computed: ``roi`` px of the camera's image, ``null`` = whole frame.
 
     The history and best value restart (values of different ROIs are not comparable)."""
@@ -254,14 +279,20 @@ def sync_check(_: Principal = Depends(current_user), live: LiveCameras = Depends
     (fa, ra), (fb, rb) = readings
     offset_ms = 1000 * inter_camera_offset(ra, rb)
     same = fa.trigger_count is not None and fa.trigger_count == fb.trigger_count
-    return {"cameras": [fa.camera, fb.camera], "trigger_counts": [fa.trigger_count, fb.trigger_count],
-            "times_s": [ra.time_s, rb.time_s], "offset_ms": offset_ms,
-            # pass: both frames of one trigger, and their LED clocks within one tick (1 ms) of each other
-            "tolerance_ms": SYNC_TOLERANCE_MS, "passed": bool(same and abs(offset_ms) <= SYNC_TOLERANCE_MS),
-            "same_trigger": same,
-            "exposures_us": [fa.settings.exposure_us, fb.settings.exposure_us],
-            "note": "" if max(fa.settings.exposure_us, fb.settings.exposure_us) <= 1000 else
-            "the LEDs count during the exposure: use exposures ≤ 1000 µs for millisecond resolution"}
+    return {
+        "cameras": [fa.camera, fb.camera],
+        "trigger_counts": [fa.trigger_count, fb.trigger_count],
+        "times_s": [ra.time_s, rb.time_s],
+        "offset_ms": offset_ms,
+        # pass: both frames of one trigger, and their LED clocks within one tick (1 ms) of each other
+        "tolerance_ms": SYNC_TOLERANCE_MS,
+        "passed": bool(same and abs(offset_ms) <= SYNC_TOLERANCE_MS),
+        "same_trigger": same,
+        "exposures_us": [fa.settings.exposure_us, fb.settings.exposure_us],
+        "note": ""
+        if max(fa.settings.exposure_us, fb.settings.exposure_us) <= 1000
+        else "the LEDs count during the exposure: use exposures ≤ 1000 µs for millisecond resolution",
+    }
 
 
 @router.websocket("/cameras/{name}/live")

@@ -55,12 +55,8 @@ def take_control(
     except LeaseConflict as exc:
         raise HTTPException(409, str(exc)) from None
     if previous is not None:
-        st.db.audit(
-            p.name, "control.handover", target=previous, client=client_of(request), reason=body.reason
-        )
-        st.publish(
-            {"type": "alarm", "level": "info", "text": f"control handed over from {previous} to {p.name}"}
-        )
+        st.db.audit(p.name, "control.handover", target=previous, client=client_of(request), reason=body.reason)
+        st.publish({"type": "alarm", "level": "info", "text": f"control handed over from {previous} to {p.name}"})
     else:
         st.db.audit(p.name, "control.take", client=client_of(request))
     st.publish({"type": "lease", **st.lease.snapshot()})
@@ -88,8 +84,10 @@ def emergency_stop(
     Answers 200 once the devices are stopped, even when the audit log cannot be written (disk full): that
     failure is reported separately (``audit_error``) and raised as an alarm."""
     result = st.estop(p.name)
-    out: dict[str, Any] = {"stopped": result,
-                           "stopped_after_ms": {k: round(v, 2) for k, v in st.registry.last_stop_ms.items()}}
+    out: dict[str, Any] = {
+        "stopped": result,
+        "stopped_after_ms": {k: round(v, 2) for k, v in st.registry.last_stop_ms.items()},
+    }
     why = audit(st.db, p.name, "estop", client=client_of(request), result=result)  # never raises
     if why:  # the stop has happened; a full disk must not turn it into an error
         out["audit_error"] = f"the e-stop was not written to the audit log: {why}"
@@ -126,8 +124,9 @@ def alarms(_: Principal = Depends(current_user), st: Station = Depends(get_stati
 
 
 @router.post("/alarms/{alarm_id}/ack")
-def ack_alarm(alarm_id: int = Path(ge=1, le=2**63 - 1), p: Principal = Depends(operator),
-              st: Station = Depends(get_station)) -> dict[str, Any]:
+def ack_alarm(
+    alarm_id: int = Path(ge=1, le=2**63 - 1), p: Principal = Depends(operator), st: Station = Depends(get_station)
+) -> dict[str, Any]:
     """Acknowledge an alarm (technician or admin; no lease needed): every page shows who and when."""
     got = st.hub.ack(alarm_id, p.name) if st.hub is not None else None
     if got is None:

@@ -41,8 +41,13 @@ def missing_vendor_files(node_modules: Path | None = None) -> list[Path]:
 async def _check_vendor(app: Any) -> AsyncIterator[None]:
     missing = missing_vendor_files()
     if missing:
-        log.warning("web pages: %d vendor file(s) missing (%s): plots will be unavailable; run `npm ci` in %s "
-                    "(make run does it)", len(missing), ", ".join(map(str, missing)), NODE_MODULES.parent)
+        log.warning(
+            "web pages: %d vendor file(s) missing (%s): plots will be unavailable; run `npm ci` in %s "
+            "(make run does it)",
+            len(missing),
+            ", ".join(map(str, missing)),
+            NODE_MODULES.parent,
+        )
     yield
 
 

@@ -47,8 +47,9 @@ class CalibrateRequest(BaseModel):
     settle: float = Field(default=0.25, ge=0, lt=1)
 
     def settings(self) -> CalibrationSettings:
-        return CalibrationSettings(self.step_mm, self.n_up, self.n_down, self.n_up2, self.move_s, self.dwell_s,
-                                   self.sample_hz)
+        return CalibrationSettings(
+            self.step_mm, self.n_up, self.n_down, self.n_up2, self.move_s, self.dwell_s, self.sample_hz
+        )
 
 
 def _state(board: Board) -> dict[str, Any]:
@@ -71,17 +72,30 @@ def _calibrate(st: Station, board: Board, req: CalibrateRequest) -> None:
 
     def on_point(pt: CalPoint) -> None:
         reading = float(pc.point_means([pt.samples], req.settle)[0])
-        s["points"].append({"index": pt.index, "position_mm": pt.position_mm, "reading": reading,
-                            "pass": passes[pt.index] if pt.index < len(passes) else "?",
-                            "samples": int(pt.samples.size)})
+        s["points"].append(
+            {
+                "index": pt.index,
+                "position_mm": pt.position_mm,
+                "reading": reading,
+                "pass": passes[pt.index] if pt.index < len(passes) else "?",
+                "samples": int(pt.samples.size),
+            }
+        )
         _publish(st, board)
 
     rail.set_busy(f"calibrating probe {req.probe}")
     try:
         points = ProbeCalibrator(board.link, settings).run(on_point=on_point)
         cal = pc.fit_points(req.probe, points, settings, req.settle, board.link.info.port if board.link.info else "")
-        _publish(st, board, state="fitted", fit=_fit_json(cal), _cal=cal, finished_at=time.time(),
-                 message=f"{len(points)} points fitted: accept or redo")
+        _publish(
+            st,
+            board,
+            state="fitted",
+            fit=_fit_json(cal),
+            _cal=cal,
+            finished_at=time.time(),
+            message=f"{len(points)} points fitted: accept or redo",
+        )
     except (BoardFault, DeviceStopped) as exc:
         _publish(st, board, state="stopped", finished_at=time.time(), message=str(exc))
     except (DriverError, PipelineError) as exc:
@@ -106,17 +120,32 @@ def _start(st: Station, board: Board, req: CalibrateRequest) -> dict[str, Any]:
     s = _state(board)
     rev = s.get("rev", 0)
     s.clear()
-    s.update(rev=rev, state="running", probe=req.probe, request=req.model_dump(), points=[],
-             expected=req.settings().points, fit=None, started_at=time.time(), finished_at=None,
-             duration_s=req.settings().duration_s, message=f"calibrating {req.probe}",
-             time_scale=board.link.info.time_scale if board.link and board.link.info else 1.0)
+    s.update(
+        rev=rev,
+        state="running",
+        probe=req.probe,
+        request=req.model_dump(),
+        points=[],
+        expected=req.settings().points,
+        fit=None,
+        started_at=time.time(),
+        finished_at=None,
+        duration_s=req.settings().duration_s,
+        message=f"calibrating {req.probe}",
+        time_scale=board.link.info.time_scale if board.link and board.link.info else 1.0,
+    )
     board.start_job("probe calibration", lambda: _calibrate(st, board, req))
     return _public(_publish(st, board))
 
 
 @router.post("/calibrate")
-def calibrate(req: CalibrateRequest, request: Request, who: Principal = Depends(require_control),
-              st: Station = Depends(get_station), board: Board = Depends(get_board)) -> dict[str, Any]:
+def calibrate(
+    req: CalibrateRequest,
+    request: Request,
+    who: Principal = Depends(require_control),
+    st: Station = Depends(get_station),
+    board: Board = Depends(get_board),
+) -> dict[str, Any]:
     if board.busy:
         raise HTTPException(409, f"the rig controller is busy with a {board.job_kind}; wait or stop it")
     out = _start(st, board, req)
@@ -125,15 +154,18 @@ def calibrate(req: CalibrateRequest, request: Request, who: Principal = Depends(
 
 
 @router.post("/home")
-def home(request: Request, who: Principal = Depends(require_control), st: Station = Depends(get_station),
-         board: Board = Depends(get_board)) -> dict[str, Any]:
+def home(
+    request: Request,
+    who: Principal = Depends(require_control),
+    st: Station = Depends(get_station),
+    board: Board = Depends(get_board),
+) -> dict[str, Any]:
     """Home the probe rail (after a fault, say); 409 while e-stopped or while the board is busy."""
     start_homing(st, board, lambda **changes: _publish(st, board, **changes))
     st.db.audit(who.name, "probe.home", client=client_of(request))
     s = _state(board)
     s["points"] = []
-    return _public(_publish(st, board, state="homing", message="homing the rail against the limit switch",
-                            fit=None))
+    return _public(_publish(st, board, state="homing", message="homing the rail against the limit switch", fit=None))
 
 
 @router.get("/calibration")
@@ -149,20 +181,34 @@ def _pending(board: Board) -> pc.ProbeCalibration:
 
 
 @router.post("/calibration/accept")
-def accept(request: Request, who: Principal = Depends(require_control), st: Station = Depends(get_station),
-           board: Board = Depends(get_board)) -> dict[str, Any]:
+def accept(
+    request: Request,
+    who: Principal = Depends(require_control),
+    st: Station = Depends(get_station),
+    board: Board = Depends(get_board),
+) -> dict[str, Any]:
     cal = _pending(board)
     cal = dataclasses.replace(cal, meta={**cal.meta, "accepted_by": who.name})
     path = pc.store(cal, st.data_dir)
     st.db.audit(who.name, "probe.accept", target=cal.probe, client=client_of(request), gain=cal.gain)
-    s = _publish(st, board, state="accepted", _cal=None, file=str(path),
-                 message=f"{cal.probe}: calibration stored in {path.relative_to(st.data_dir).as_posix()}")
+    s = _publish(
+        st,
+        board,
+        state="accepted",
+        _cal=None,
+        file=str(path),
+        message=f"{cal.probe}: calibration stored in {path.relative_to(st.data_dir).as_posix()}",
+    )
     return _public(s)
 
 
 @router.post("/calibration/redo")
-def redo(request: Request, who: Principal = Depends(require_control), st: Station = Depends(get_station),
-         board: Board = Depends(get_board)) -> dict[str, Any]:
+def redo(
+    request: Request,
+    who: Principal = Depends(require_control),
+    st: Station = Depends(get_station),
+    board: Board = Depends(get_board),
+) -> dict[str, Any]:
     s = _state(board)
     if s.get("state") not in ("fitted", "failed", "stopped"):
         raise HTTPException(409, f"nothing to redo (calibration is {s.get('state')})")
@@ -172,8 +218,12 @@ def redo(request: Request, who: Principal = Depends(require_control), st: Statio
 
 
 @router.post("/calibration/stop")
-def stop(request: Request, who: Principal = Depends(require_control), st: Station = Depends(get_station),
-         board: Board = Depends(get_board)) -> dict[str, Any]:
+def stop(
+    request: Request,
+    who: Principal = Depends(require_control),
+    st: Station = Depends(get_station),
+    board: Board = Depends(get_board),
+) -> dict[str, Any]:
     if board.link is not None and board.link.info is not None and board.busy:
         try:
             board.link.request(p.Cmd.ESTOP, timeout_s=1.0)
@@ -185,9 +235,17 @@ def stop(request: Request, who: Principal = Depends(require_control), st: Statio
 
 
 def _row(cal: pc.ProbeCalibration) -> dict[str, Any]:
-    return {"probe": cal.probe, "gain": cal.gain, "offset": cal.offset, "r2": cal.r2, "points": cal.points,
-            "hysteresis_mm": cal.hysteresis_mm, "residual_rms_mm": cal.residual_rms_mm,
-            "created_unix": cal.created_unix, "accepted_by": cal.meta.get("accepted_by")}
+    return {
+        "probe": cal.probe,
+        "gain": cal.gain,
+        "offset": cal.offset,
+        "r2": cal.r2,
+        "points": cal.points,
+        "hysteresis_mm": cal.hysteresis_mm,
+        "residual_rms_mm": cal.residual_rms_mm,
+        "created_unix": cal.created_unix,
+        "accepted_by": cal.meta.get("accepted_by"),
+    }
 
 
 @router.get("")

@@ -69,18 +69,28 @@ class NewCampaign(BaseModel):
 
 # --- recording ---------------------------------------------------------------------------------------------
 @router.get("/record")
-def record_status(_: Principal = Depends(current_user), a: Archive = Depends(get_archive),
-                  st: Station = Depends(get_station)) -> dict[str, Any]:
+def record_status(
+    _: Principal = Depends(current_user), a: Archive = Depends(get_archive), st: Station = Depends(get_station)
+) -> dict[str, Any]:
     rs = st.recording
     t = rs["thread"]
-    return {"running": bool(t and t.is_alive()), "run_id": rs["run_id"], "error": rs["error"],
-            "run": run_record(*find_run(a, rs["run_id"])) if rs["run_id"] else None}
+    return {
+        "running": bool(t and t.is_alive()),
+        "run_id": rs["run_id"],
+        "error": rs["error"],
+        "run": run_record(*find_run(a, rs["run_id"])) if rs["run_id"] else None,
+    }
 
 
 @router.post("/record", status_code=202)
-def start_record(body: RecordRequest, request: Request, p: Principal = Depends(require_control),
-                 st: Station = Depends(get_station), a: Archive = Depends(get_archive),
-                 board: Board = Depends(get_board)) -> dict[str, Any]:
+def start_record(
+    body: RecordRequest,
+    request: Request,
+    p: Principal = Depends(require_control),
+    st: Station = Depends(get_station),
+    a: Archive = Depends(get_archive),
+    board: Board = Depends(get_board),
+) -> dict[str, Any]:
     """Start a run on the station's rig; refuses (409) while one records, the board is busy or the rig is
     e-stopped, (422) what the disk cannot hold."""
     from tankside.sessions.recording.runner import SimRunRequest, record_run
@@ -119,16 +129,23 @@ def start_record(body: RecordRequest, request: Request, p: Principal = Depends(r
         except SessionsError:
             raise HTTPException(404, f"reference run {body.reference_run_id} does not exist") from None
         if ref.state != "complete":
-            raise HTTPException(409, f"reference run {body.reference_run_id} is {ref.state}, not complete: "
-                                     "record the reference again or pick another")
+            raise HTTPException(
+                409,
+                f"reference run {body.reference_run_id} is {ref.state}, not complete: "
+                "record the reference again or pick another",
+            )
     genicam = any(c.driver == "aravis" for c in st.config.cameras)
     if genicam and body.body:
-        raise HTTPException(422, f"a simulated floating body ({body.body}) needs the simulated cameras; this rig's "
-                                 "cameras are GenICam cameras")
+        raise HTTPException(
+            422,
+            f"a simulated floating body ({body.body}) needs the simulated cameras; this rig's "
+            "cameras are GenICam cameras",
+        )
     if genicam:  # the rig's cameras: their size and the rig file's grid
         cam0 = st.config.cameras[0]
-        spec = SimRigSpec(width=cam0.width_px, height=cam0.height_px, rows=st.config.grid.rows,
-                          cols=st.config.grid.cols)
+        spec = SimRigSpec(
+            width=cam0.width_px, height=cam0.height_px, rows=st.config.grid.rows, cols=st.config.grid.cols
+        )
     else:
         spec = SimRigSpec(body=body.body)
     duration_s = _duration(body, a, plan, session_name)
@@ -158,18 +175,34 @@ def start_record(body: RecordRequest, request: Request, p: Principal = Depends(r
     if body.note.strip():
         with st.db.session() as db_session:
             db_session.add(Comment(user=p.name, subject=run_subject(run_id), text=body.note.strip()))
-    req = SimRunRequest(session_name, plan, settings, spec, operator=p.name, wavemaker=plan is not None,
-                        stop=body.stop, prerender=body.prerender, tags=tags)
+    req = SimRunRequest(
+        session_name,
+        plan,
+        settings,
+        spec,
+        operator=p.name,
+        wavemaker=plan is not None,
+        stop=body.stop,
+        prerender=body.prerender,
+        tags=tags,
+    )
     last = [0.0]
     live = LiveFigures(settings.fps)
 
     def progress(ev: dict[str, Any]) -> None:
         ev = {**ev, **live.take(ev)}
         st.publish(ev)
-        st.publish({"type": "run", "state": "recording", "run": run_id,
-                    "progress": min(1.0, ev["frames_recorded"] / max(ev["frames_planned"], 1)),
-                    "frames_recorded": ev["frames_recorded"], "frames_planned": ev["frames_planned"],
-                    "time_left_s": ev["time_left_s"]})
+        st.publish(
+            {
+                "type": "run",
+                "state": "recording",
+                "run": run_id,
+                "progress": min(1.0, ev["frames_recorded"] / max(ev["frames_planned"], 1)),
+                "frames_recorded": ev["frames_recorded"],
+                "frames_planned": ev["frames_planned"],
+                "time_left_s": ev["time_left_s"],
+            }
+        )
 
     def surface(xyz: Any) -> None:
         live.surface(xyz)
@@ -183,13 +216,22 @@ def start_record(body: RecordRequest, request: Request, p: Principal = Depends(r
 
     def work() -> None:
         try:
-            row = record_run(a, req, devices, run_id=run_id, on_progress=progress, on_surface=surface,
-                             on_recorder=recorder)
+            row = record_run(
+                a, req, devices, run_id=run_id, on_progress=progress, on_surface=surface, on_recorder=recorder
+            )
             # the end as the recorder counted it: an aborted run says how far it got, not "100 %"
-            st.publish({"type": "run", "state": row.state, "run": run_id,
-                        "progress": row.frames_recorded / max(row.frames_planned, 1),
-                        "frames_recorded": row.frames_recorded, "frames_planned": row.frames_planned,
-                        "frames_dropped": row.frames_dropped, "reason": row.reason})
+            st.publish(
+                {
+                    "type": "run",
+                    "state": row.state,
+                    "run": run_id,
+                    "progress": row.frames_recorded / max(row.frames_planned, 1),
+                    "frames_recorded": row.frames_recorded,
+                    "frames_planned": row.frames_planned,
+                    "frames_dropped": row.frames_dropped,
+                    "reason": row.reason,
+                }
+            )
             if row.state != "complete" and st.hub is not None:
                 st.hub.alarm("error", f"run {run_id} {row.state}: {row.reason}")
         except Exception as exc:  # record_run has marked the run aborted with the reason
@@ -203,15 +245,15 @@ def start_record(body: RecordRequest, request: Request, p: Principal = Depends(r
             if st.hub is not None:
                 st.hub.check_health()
 
-    rs.update(run_id=run_id, error="", recorder=None, thread=threading.Thread(target=work, name="recording",
-                                                                              daemon=True))
+    rs.update(
+        run_id=run_id, error="", recorder=None, thread=threading.Thread(target=work, name="recording", daemon=True)
+    )
     if devices.wavemaker is not None:  # the board's job: no wavemaker run or calibration beside it
         board.start_job("recording", work)
         rs["thread"] = board.job_thread
     else:
         rs["thread"].start()
-    st.db.audit(p.name, "run.record", target=str(run_id), session=session_name, duration_s=duration_s,
-                stop=body.stop)
+    st.db.audit(p.name, "run.record", target=str(run_id), session=session_name, duration_s=duration_s, stop=body.stop)
     return {"run_id": run_id, "duration_s": duration_s, "stop": body.stop}
 
 
@@ -224,8 +266,11 @@ def plan_file(data_dir: pathlib.Path, given: str) -> pathlib.Path:
         try:
             rel = pathlib.Path(given).resolve().relative_to(root).as_posix()
         except (ValueError, OSError):
-            raise HTTPException(422, f"plan {given!r} is outside the data directory {root}: give a path "
-                                     f"inside it (absolute, or relative to it)") from None
+            raise HTTPException(
+                422,
+                f"plan {given!r} is outside the data directory {root}: give a path "
+                f"inside it (absolute, or relative to it)",
+            ) from None
     try:
         plan = safe_join(data_dir, rel)
     except PathEscape as exc:
@@ -254,8 +299,9 @@ def _plan_header(path: pathlib.Path) -> dict[str, Any]:
 
 
 @router.get("/record/plans")
-def record_plans(_: Principal = Depends(current_user), st: Station = Depends(get_station),
-                 board: Board = Depends(get_board)) -> dict[str, Any]:
+def record_plans(
+    _: Principal = Depends(current_user), st: Station = Depends(get_station), board: Board = Depends(get_board)
+) -> dict[str, Any]:
     """The plans a recording can play, newest first (at most 50): the Wavemaker page's kept plans and
     ``plans/*.csv``; the one armed on the Wavemaker page is marked ``armed``."""
     wm = board.jobs.get("wavemaker", {})
@@ -273,10 +319,18 @@ def record_plans(_: Principal = Depends(current_user), st: Station = Depends(get
         except (OSError, UnicodeDecodeError):
             continue
         dur = h.get("duration_us")
-        out.append({"path": rel, "abs_path": str(f.resolve()), "modified_unix": mtime, "armed": rel == armed,
-                    "waveform": h.get("waveform", ""), "parameters": h.get("parameters", {}),
-                    "duration_s": dur / 1e6 if isinstance(dur, (int, float)) else None,
-                    "total_steps": h.get("total_steps")})
+        out.append(
+            {
+                "path": rel,
+                "abs_path": str(f.resolve()),
+                "modified_unix": mtime,
+                "armed": rel == armed,
+                "waveform": h.get("waveform", ""),
+                "parameters": h.get("parameters", {}),
+                "duration_s": dur / 1e6 if isinstance(dur, (int, float)) else None,
+                "total_steps": h.get("total_steps"),
+            }
+        )
     return {"plans": out, "armed": armed, "data_dir": str(st.data_dir.resolve())}
 
 
@@ -324,11 +378,16 @@ class LiveFigures:
         centre = float(z[r, c]) if z.ndim == 2 and np.isfinite(z[r, c]) else None
         with self._lock:
             self._surfaces += 1
-            self._surface = {"eta_min_mm": round(float(zs.min()), 3), "eta_max_mm": round(float(zs.max()), 3),
-                             "eta_rms_mm": round(float(np.sqrt(np.mean(zs**2))), 3),
-                             "eta_centre_mm": None if centre is None else round(centre, 3),
-                             "measured_points": int(ok.sum()), "points": int(z.size), "surfaces": self._surfaces,
-                             "eta_grid_mm": self.grid(z)}
+            self._surface = {
+                "eta_min_mm": round(float(zs.min()), 3),
+                "eta_max_mm": round(float(zs.max()), 3),
+                "eta_rms_mm": round(float(np.sqrt(np.mean(zs**2))), 3),
+                "eta_centre_mm": None if centre is None else round(centre, 3),
+                "measured_points": int(ok.sum()),
+                "points": int(z.size),
+                "surfaces": self._surfaces,
+                "eta_grid_mm": self.grid(z),
+            }
 
     GRID_MAX = (30, 60)  # the live map's rows × cols at most (a 27 × 50 grid goes whole)
 
@@ -353,9 +412,14 @@ class LiveFigures:
         step = max(1, math.ceil(len(samples) / self.PROBE_POINTS))
         samples = samples[::step]
         left = max(0, int(ev.get("frames_planned", 0)) - int(ev.get("frames_recorded", 0))) / self.fps
-        return {"time_left_s": round(left, 2), "recording_s": round(int(ev.get("frames_planned", 0)) / self.fps, 3),
-                "probe_names": self._names,
-                "probe_t_s": [t for t, _ in samples], "probe_mm": [v for _, v in samples], "surface": surf}
+        return {
+            "time_left_s": round(left, 2),
+            "recording_s": round(int(ev.get("frames_planned", 0)) / self.fps, 3),
+            "probe_names": self._names,
+            "probe_t_s": [t for t, _ in samples],
+            "probe_mm": [v for _, v in samples],
+            "surface": surf,
+        }
 
 
 def _duration(body: RecordRequest, a: Archive, plan: pathlib.Path | None, session: str) -> float:
@@ -371,8 +435,11 @@ def _duration(body: RecordRequest, a: Archive, plan: pathlib.Path | None, sessio
     if body.roi_x_mm is not None and not 0 <= body.roi_x_mm[0] < body.roi_x_mm[1]:
         raise HTTPException(422, f"roi_x_mm {list(body.roi_x_mm)}: need 0 <= X0 < X1 mm")
     if plan is None:
-        raise HTTPException(422, "stopping at the reflection-free time needs a wavemaker plan (plan_path): the "
-                                 "motor start is when the wave front leaves the wavemaker")
+        raise HTTPException(
+            422,
+            "stopping at the reflection-free time needs a wavemaker plan (plan_path): the "
+            "motor start is when the wave front leaves the wavemaker",
+        )
     try:
         header = StepPlan.read_csv(plan).header
     except (OSError, PipelineError) as exc:
@@ -420,8 +487,12 @@ class CampaignEdit(BaseModel):
 
 
 @router.patch("/campaigns/{campaign_id}")
-def edit_campaign(body: CampaignEdit, campaign_id: int = Path(ge=1, le=ID_MAX), _: Principal = Depends(staff),
-                  a: Archive = Depends(get_archive)) -> dict[str, Any]:
+def edit_campaign(
+    body: CampaignEdit,
+    campaign_id: int = Path(ge=1, le=ID_MAX),
+    _: Principal = Depends(staff),
+    a: Archive = Depends(get_archive),
+) -> dict[str, Any]:
     """Rename a campaign (technicians and admins)."""
     from tankside.sessions.archive.campaign import progress, rename
 
@@ -433,8 +504,12 @@ def edit_campaign(body: CampaignEdit, campaign_id: int = Path(ge=1, le=ID_MAX), 
 
 
 @router.post("/campaigns/{campaign_id}/runs/{run_id}/redo", status_code=201)
-def redo_campaign_run(campaign_id: int = Path(ge=1, le=ID_MAX), run_id: int = Path(ge=1, le=ID_MAX),
-                      _: Principal = Depends(staff), a: Archive = Depends(get_archive)) -> dict[str, Any]:
+def redo_campaign_run(
+    campaign_id: int = Path(ge=1, le=ID_MAX),
+    run_id: int = Path(ge=1, le=ID_MAX),
+    _: Principal = Depends(staff),
+    a: Archive = Depends(get_archive),
+) -> dict[str, Any]:
     """Plan a campaign run again (an aborted reference included): the old run is kept; 409 while it is still
     planned or recording, 404 when the campaign has no such run."""
     from tankside.sessions.archive.campaign import progress, redo_item
@@ -447,8 +522,9 @@ def redo_campaign_run(campaign_id: int = Path(ge=1, le=ID_MAX), run_id: int = Pa
 
 
 @router.get("/campaigns/{campaign_id}")
-def get_campaign(campaign_id: int = Path(ge=1, le=ID_MAX), _: Principal = Depends(current_user),
-                 a: Archive = Depends(get_archive)) -> dict[str, Any]:
+def get_campaign(
+    campaign_id: int = Path(ge=1, le=ID_MAX), _: Principal = Depends(current_user), a: Archive = Depends(get_archive)
+) -> dict[str, Any]:
     from tankside.sessions.archive.campaign import progress
 
     try:

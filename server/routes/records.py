@@ -131,9 +131,7 @@ def add_comment(
 
 
 @router.get("/config")
-def effective_config(
-    _: Principal = Depends(current_user), st: Station = Depends(get_station)
-) -> dict[str, Any]:
+def effective_config(_: Principal = Depends(current_user), st: Station = Depends(get_station)) -> dict[str, Any]:
     """The effective rig configuration and its stored snapshot id."""
     return {"id": st.config_id, "digest": st.config.digest(), "config": st.config.effective()}
 

@@ -46,25 +46,40 @@ class NewComment(BaseModel):
 def list_sessions(_: Principal = Depends(current_user), a: Archive = Depends(get_archive)) -> dict[str, Any]:
     with a.session() as s:
         rows = s.scalars(select(SessionRow).order_by(SessionRow.name)).all()
-        out = [{"id": r.id, "name": r.name, "created": r.created.isoformat() + "Z", "water_depth_mm": r.water_depth_mm,
-                "structure": r.structure, "notes": r.notes, "tags": r.tags} for r in rows]
+        out = [
+            {
+                "id": r.id,
+                "name": r.name,
+                "created": r.created.isoformat() + "Z",
+                "water_depth_mm": r.water_depth_mm,
+                "structure": r.structure,
+                "notes": r.notes,
+                "tags": r.tags,
+            }
+            for r in rows
+        ]
     return {"sessions": out}
 
 
 @router.post("/sessions", status_code=201)
 def add_session(body: NewSession, _: Principal = Depends(staff), a: Archive = Depends(get_archive)) -> dict[str, Any]:
-    row = a.get_or_create_session(body.name, water_depth_mm=body.water_depth_mm, structure=body.structure,
-                                  notes=body.notes, tags=body.tags)
+    row = a.get_or_create_session(
+        body.name, water_depth_mm=body.water_depth_mm, structure=body.structure, notes=body.notes, tags=body.tags
+    )
     return {"id": row.id, "name": row.name}
 
 
 @router.get("/runs")
 def list_runs(
-    session: str | None = Query(None, max_length=128), state: str | None = Query(None, max_length=16),
-    waveform: str | None = Query(None, max_length=64), tag: str | None = Query(None, max_length=64),
-    since: str | None = Query(None, max_length=32), until: str | None = Query(None, max_length=32),
+    session: str | None = Query(None, max_length=128),
+    state: str | None = Query(None, max_length=16),
+    waveform: str | None = Query(None, max_length=64),
+    tag: str | None = Query(None, max_length=64),
+    since: str | None = Query(None, max_length=32),
+    until: str | None = Query(None, max_length=32),
     q: str | None = Query(None, max_length=200),
-    _: Principal = Depends(current_user), a: Archive = Depends(get_archive),
+    _: Principal = Depends(current_user),
+    a: Archive = Depends(get_archive),
 ) -> dict[str, Any]:
     """Runs filtered by session, state, waveform, tag, start date range (ISO) and free text."""
     recs = [run_record(r, n) for r, n in a.runs(session, state)]
@@ -93,8 +108,12 @@ def get_run(run_id: int, _: Principal = Depends(current_user), a: Archive = Depe
 
 
 @router.get("/runs/{run_id}/series")
-def run_series(run_id: int, max_points: int = Query(2000, ge=10, le=20000), _: Principal = Depends(current_user),
-               a: Archive = Depends(get_archive)) -> dict[str, Any]:
+def run_series(
+    run_id: int,
+    max_points: int = Query(2000, ge=10, le=20000),
+    _: Principal = Depends(current_user),
+    a: Archive = Depends(get_archive),
+) -> dict[str, Any]:
     """Elevation (centre node, grid mean) and probe time series, decimated to ``max_points``; mm and s."""
     from tankside.sessions.archive.export import load_series
 
@@ -133,9 +152,13 @@ def run_maps(run_id: int, _: Principal = Depends(current_user), a: Archive = Dep
         amp, phase, eta, t = ds["amplitude"].values, ds["phase"].values, ds["eta"].values, ds["time"].values
         freq = float(ds.attrs.get("freq_hz", 0.0))
     step = max(1, len(t) // 200)
-    out: dict[str, Any] = {"freq_hz": freq, "amplitude_mm": _grid(amp), "phase_rad": _grid(phase),
-                           "xtz": {"t": [round(float(x), 4) for x in t[::step]],
-                                   "eta_mm": _grid(eta[::step, eta.shape[1] // 2, :])}, "rao": None}
+    out: dict[str, Any] = {
+        "freq_hz": freq,
+        "amplitude_mm": _grid(amp),
+        "phase_rad": _grid(phase),
+        "xtz": {"t": [round(float(x), 4) for x in t[::step]], "eta_mm": _grid(eta[::step, eta.shape[1] // 2, :])},
+        "rao": None,
+    }
     try:
         rao = _rao(a, r, p, freq)
     except (PipelineError, SessionsError):
@@ -148,10 +171,10 @@ def run_maps(run_id: int, _: Principal = Depends(current_user), a: Archive = Dep
 MAP_FIGURES = ("amplitude", "phase", "xtz", "rao")
 
 
-@router.get("/runs/{run_id}/maps/{kind}.png", response_class=Response,
-            responses={200: {"content": {"image/png": {}}}})
-def run_map_figure(run_id: int, kind: str, request: Request, _: Principal = Depends(current_user),
-                   a: Archive = Depends(get_archive)) -> Response:
+@router.get("/runs/{run_id}/maps/{kind}.png", response_class=Response, responses={200: {"content": {"image/png": {}}}})
+def run_map_figure(
+    run_id: int, kind: str, request: Request, _: Principal = Depends(current_user), a: Archive = Depends(get_archive)
+) -> Response:
     """One of the run's maps (``kind`` in :data:`MAP_FIGURES`) as a PNG drawn by matplotlib
     (:mod:`tankside.sessions.products.figures`) from ``PRODUCTS.nc``: amplitude (mm) and unwrapped phase contours (rad)
     over the node positions, the XTZ slice η(x, t) along the centre row, and the RAO against the reference run.
@@ -227,8 +250,9 @@ def _products(a: Archive, run_id: int) -> tuple[Any, Path]:
     r, _n = find_run(a, run_id)
     p = a.run_dir(r) / rf.PRODUCTS
     if not p.exists():
-        raise HTTPException(404, f"run {run_id} has no analysis products (regular-wave plan needed; "
-                                 "tankside reprocess makes them)")
+        raise HTTPException(
+            404, f"run {run_id} has no analysis products (regular-wave plan needed; tankside reprocess makes them)"
+        )
     return r, p
 
 
@@ -252,9 +276,14 @@ VIEW_FRAMES_MAX = 400  # a run's animation in the 3D view holds at most this man
 
 
 @router.post("/runs/{run_id}/view")
-def show_in_view(run_id: int, frame: int = Query(0, ge=0), what: str = Query("surface", pattern="^(surface|rao)$"),
-                 _: Principal = Depends(current_user), st: Station = Depends(get_station),
-                 a: Archive = Depends(get_archive)) -> dict[str, Any]:
+def show_in_view(
+    run_id: int,
+    frame: int = Query(0, ge=0),
+    what: str = Query("surface", pattern="^(surface|rao)$"),
+    _: Principal = Depends(current_user),
+    st: Station = Depends(get_station),
+    a: Archive = Depends(get_archive),
+) -> dict[str, Any]:
     """Show the run in the 3D view (viewing only: no hardware moves).  ``surface``: its reconstructed surface as
     an animation (at most :data:`VIEW_FRAMES_MAX` frames, a time slider and Play in every viewer) and frame
     ``frame`` as the live surface; ``rao``: its RAO map against its reference run as a coloured mesh."""
@@ -272,8 +301,13 @@ def show_in_view(run_id: int, frame: int = Query(0, ge=0), what: str = Query("su
         if rds is None:
             raise HTTPException(404, f"run {run_id} has no reference run with analysis products: no RAO")
         if st.view is not None:
-            st.view.show_rao_map(f"run{run_id}", rds["x0"].values, rds["y0"].values, rds["rao"].values,
-                                 label=f"RAO of run {run_id} / reference run {r.reference_run_id}")
+            st.view.show_rao_map(
+                f"run{run_id}",
+                rds["x0"].values,
+                rds["y0"].values,
+                rds["rao"].values,
+                label=f"RAO of run {run_id} / reference run {r.reference_run_id}",
+            )
         return {"run_id": run_id, "what": "rao", "shown": st.view is not None}
     p = a.run_dir(r) / rf.SURFACE
     if not p.exists():
@@ -293,35 +327,55 @@ def show_in_view(run_id: int, frame: int = Query(0, ge=0), what: str = Query("su
         gy = np.where(ok.any(axis=0), np.where(ok, ys, 0.0).sum(axis=0) / count, np.nan)
         st.view.show_animation(gx, gy, zs, times, title=f"run {run_id}", start=frame // step)
         st.view.update_surface(x, y, z)
-    return {"run_id": run_id, "what": "surface", "frame": frame, "frames": len(times),
-            "shown": st.view is not None}
+    return {"run_id": run_id, "what": "surface", "frame": frame, "frames": len(times), "shown": st.view is not None}
 
 
 @router.get("/compare")
-def compare(a_id: int = Query(..., alias="a"), b_id: int = Query(..., alias="b"),
-            p: Principal = Depends(current_user), a: Archive = Depends(get_archive)) -> dict[str, Any]:
+def compare(
+    a_id: int = Query(..., alias="a"),
+    b_id: int = Query(..., alias="b"),
+    p: Principal = Depends(current_user),
+    a: Archive = Depends(get_archive),
+) -> dict[str, Any]:
     """Two runs side by side and the amplitude ratio b / a (an RAO when a is b's reference)."""
     sa, sb = run_series(a_id, 2000, p, a), run_series(b_id, 2000, p, a)
     amp_a, amp_b = sa["amplitude_mm"], sb["amplitude_mm"]
     ratio = amp_b / amp_a if amp_a and amp_b else None
-    return {"a": {"run": get_run(a_id, p, a), "series": sa}, "b": {"run": get_run(b_id, p, a), "series": sb},
-            "amplitude_ratio": ratio}
+    return {
+        "a": {"run": get_run(a_id, p, a), "series": sa},
+        "b": {"run": get_run(b_id, p, a), "series": sb},
+        "amplitude_ratio": ratio,
+    }
 
 
 @router.get("/runs/{run_id}/comments")
-def comments(run_id: int, _: Principal = Depends(current_user), st: Station = Depends(get_station),
-             a: Archive = Depends(get_archive)) -> dict[str, Any]:
+def comments(
+    run_id: int,
+    _: Principal = Depends(current_user),
+    st: Station = Depends(get_station),
+    a: Archive = Depends(get_archive),
+) -> dict[str, Any]:
     """A run's comments: the station's one comment store (``/api/comments``), subject ``run/<id>``."""
     find_run(a, run_id)
     with st.db.session() as s:
         q = select(Comment).where(Comment.subject == run_subject(run_id)).order_by(Comment.id)
-        return {"comments": [{"id": c.id, "at": c.at.isoformat() + "Z", "user": c.user, "subject": c.subject,
-                              "text": c.text} for c in s.scalars(q).all()]}
+        return {
+            "comments": [
+                {"id": c.id, "at": c.at.isoformat() + "Z", "user": c.user, "subject": c.subject, "text": c.text}
+                for c in s.scalars(q).all()
+            ]
+        }
 
 
 @router.post("/runs/{run_id}/comments", status_code=201)
-def add_comment(run_id: int, body: NewComment, request: Request, p: Principal = Depends(current_user),
-                st: Station = Depends(get_station), a: Archive = Depends(get_archive)) -> dict[str, Any]:
+def add_comment(
+    run_id: int,
+    body: NewComment,
+    request: Request,
+    p: Principal = Depends(current_user),
+    st: Station = Depends(get_station),
+    a: Archive = Depends(get_archive),
+) -> dict[str, Any]:
     """Any signed-in user may comment on a run (supervisors review by commenting); audited like /api/comments."""
     find_run(a, run_id)
     with st.db.session() as s:

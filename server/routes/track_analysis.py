@@ -41,16 +41,26 @@ def tracks_response(tr: MarkerTracks, max_points: int) -> dict[str, Any]:
     markers = []
     for m in range(N):
         res = tr.residual_px[:, m]
-        markers.append({
-            "name": tr.names[m], "x": json_list(tr.xyz[:, m, 0], k, 4), "y": json_list(tr.xyz[:, m, 1], k, 4),
-            "z": json_list(tr.xyz[:, m, 2], k, 4), "measured_percent": round(100 * float(measured[:, m].mean()), 2),
-            "median_residual_px": float(np.nanmedian(res)) if np.isfinite(res).any() else None,
-        })
+        markers.append(
+            {
+                "name": tr.names[m],
+                "x": json_list(tr.xyz[:, m, 0], k, 4),
+                "y": json_list(tr.xyz[:, m, 1], k, 4),
+                "z": json_list(tr.xyz[:, m, 2], k, 4),
+                "measured_percent": round(100 * float(measured[:, m].mean()), 2),
+                "median_residual_px": float(np.nanmedian(res)) if np.isfinite(res).any() else None,
+            }
+        )
     out: dict[str, Any] = {
-        "t_s": json_list(tr.t_s, k, 5), "frames": T, "step": k, "names": tr.names, "markers": markers,
+        "t_s": json_list(tr.t_s, k, 5),
+        "frames": T,
+        "step": k,
+        "names": tr.names,
+        "markers": markers,
         "measured_percent": round(100 * float(measured.mean()), 2) if measured.size else 0.0,
         "median_residual_px": float(np.nanmedian(tr.residual_px)) if np.isfinite(tr.residual_px).any() else None,
-        "angles_deg": None, "distance_mm": None,
+        "angles_deg": None,
+        "distance_mm": None,
     }
     if N >= 3:
         try:
@@ -82,8 +92,16 @@ def _finite(name: str, value: float | None, unit: str) -> None:
         raise HTTPException(422, f"{name} {value} {unit} must be finite")
 
 
-def decay_response(tr: MarkerTracks, quantity: str, marker: int, inertia: float | None, stiffness: float | None,
-                   start: float | None, prominence: float | None, max_points: int) -> dict[str, Any]:
+def decay_response(
+    tr: MarkerTracks,
+    quantity: str,
+    marker: int,
+    inertia: float | None,
+    stiffness: float | None,
+    start: float | None,
+    prominence: float | None,
+    max_points: int,
+) -> dict[str, Any]:
     from tankside.pipeline.wec.analysis import free_decay
 
     _finite("inertia", inertia, "kg·m²")
@@ -91,13 +109,20 @@ def decay_response(tr: MarkerTracks, quantity: str, marker: int, inertia: float 
     _finite("start", start, "s")
     trace = _trace(tr, quantity, marker)
     try:
-        res = free_decay(trace.t_s, trace.values, min_prominence=prominence, start_s=start, inertia=inertia,
-                         stiffness=stiffness)
+        res = free_decay(
+            trace.t_s, trace.values, min_prominence=prominence, start_s=start, inertia=inertia, stiffness=stiffness
+        )
     except PipelineError as exc:
         raise HTTPException(422, f"{trace.name}: {exc}") from None
     k = decimation(len(trace.t_s), max_points)
-    return {"quantity": quantity, "name": trace.name, "unit": trace.unit, **res.as_dict(),
-            "t_s": json_list(trace.t_s, k), "values": json_list(trace.values, k)}
+    return {
+        "quantity": quantity,
+        "name": trace.name,
+        "unit": trace.unit,
+        **res.as_dict(),
+        "t_s": json_list(trace.t_s, k),
+        "values": json_list(trace.values, k),
+    }
 
 
 def _window(text: str | None) -> tuple[float, float] | None:
@@ -107,8 +132,16 @@ def _window(text: str | None) -> tuple[float, float] | None:
         raise HTTPException(422, str(exc)) from None
 
 
-def power_response(tr: MarkerTracks, quantity: str, marker: int, damping: float, stiffness: float, scale: float,
-                   window: str | None, max_points: int) -> dict[str, Any]:
+def power_response(
+    tr: MarkerTracks,
+    quantity: str,
+    marker: int,
+    damping: float,
+    stiffness: float,
+    scale: float,
+    window: str | None,
+    max_points: int,
+) -> dict[str, Any]:
     from tankside.sessions.wec.power import power_summary
 
     win = _window(window)
@@ -118,8 +151,16 @@ def power_response(tr: MarkerTracks, quantity: str, marker: int, damping: float,
     return {"quantity": quantity, "name": trace.name, "t_s": json_list(t, k), "power_w": json_list(p, k, 7), **d}
 
 
-def rao_response(run_dir: Any, quantity: str, probe: str | None, window: str | None,
-                 freq_hz: float | None, scale: float, zero: str, max_points: int) -> dict[str, Any]:
+def rao_response(
+    run_dir: Any,
+    quantity: str,
+    probe: str | None,
+    window: str | None,
+    freq_hz: float | None,
+    scale: float,
+    zero: str,
+    max_points: int,
+) -> dict[str, Any]:
     """Regular-wave response of the run (eq. 4.10): :func:`tankside.sessions.wec.rao.rao_row` of its tracks and
     front probe, plus both traces (motion in its unit, probe η mm) decimated for plotting."""
     from tankside.sessions.wec.rao import rao_row, run_test
@@ -133,8 +174,18 @@ def rao_response(run_dir: Any, quantity: str, probe: str | None, window: str | N
         test.freq_hz, test.freq_from = float(freq_hz), "given"
     row = rao_row(test, win, scale)
     km, kp = decimation(len(test.motion.t_s), max_points), decimation(len(test.probe.t_s), max_points)
-    return {**row, "window_s": list(win) if win else None,
-            "motion": {"name": test.motion.name, "unit": test.motion.unit, "t_s": json_list(test.motion.t_s, km),
-                       "values": json_list(test.motion.values, km)},
-            "probe": {"name": test.probe.name, "t_s": json_list(test.probe.t_s, kp),
-                      "eta_mm": json_list(test.probe.values, kp)}}
+    return {
+        **row,
+        "window_s": list(win) if win else None,
+        "motion": {
+            "name": test.motion.name,
+            "unit": test.motion.unit,
+            "t_s": json_list(test.motion.t_s, km),
+            "values": json_list(test.motion.values, km),
+        },
+        "probe": {
+            "name": test.probe.name,
+            "t_s": json_list(test.probe.t_s, kp),
+            "eta_mm": json_list(test.probe.values, kp),
+        },
+    }

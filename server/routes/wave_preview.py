@@ -56,17 +56,23 @@ def peaks(traj: Trajectory) -> dict[str, float]:
     """Largest position, speed and acceleration magnitudes on a fine grid (mm, mm/s, mm/s²)."""
     tf = np.linspace(0.0, traj.duration_s, int(min(400_000, max(2000, traj.duration_s * 4000))))
     x = traj.position(tf)
-    return {"position_max_mm": float(x.max()), "position_min_mm": float(x.min()),
-            "speed_max_mm_s": float(np.abs(traj.velocity(tf)).max()),
-            "accel_max_mm_s2": float(np.abs(traj.acceleration(tf)).max())}
+    return {
+        "position_max_mm": float(x.max()),
+        "position_min_mm": float(x.min()),
+        "speed_max_mm_s": float(np.abs(traj.velocity(tf)).max()),
+        "accel_max_mm_s2": float(np.abs(traj.acceleration(tf)).max()),
+    }
 
 
 def preview(traj: Trajectory, ratio: Ratio, rig: WavemakerRig, plan: StepPlan | None = None) -> dict[str, Any]:
     """JSON-able series for the page's plot; ``planned_mm`` only when a plan was made."""
     t = time_axis(traj.duration_s)
     x = traj.position(t)
-    out: dict[str, Any] = {"t_s": _r(t, 5), "plunger_mm": _r(x, 5),
-                           "eta_mm": _r(predicted_wave(traj, t, x, ratio, rig), 5)}
+    out: dict[str, Any] = {
+        "t_s": _r(t, 5),
+        "plunger_mm": _r(x, 5),
+        "eta_mm": _r(predicted_wave(traj, t, x, ratio, rig), 5),
+    }
     if plan is not None:
         out["planned_mm"] = _r(planned_positions(plan, t), 6)
     return out

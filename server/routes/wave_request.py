@@ -25,8 +25,12 @@ from tankside.server.routes import wave_preview
 
 CSV_MAX_BYTES = 2_000_000
 CSV_ID = re.compile(r"^[0-9a-f]{16}$")
-PEAK_OF = {"max_speed_mm_s": "speed_max_mm_s", "max_accel_mm_s2": "accel_max_mm_s2",
-           "travel_max_mm": "position_max_mm", "travel_min_mm": "position_min_mm"}
+PEAK_OF = {
+    "max_speed_mm_s": "speed_max_mm_s",
+    "max_accel_mm_s2": "accel_max_mm_s2",
+    "travel_max_mm": "position_max_mm",
+    "travel_min_mm": "position_min_mm",
+}
 
 
 class WaveRequest(BaseModel):
@@ -110,9 +114,22 @@ def plan_request(req: WaveRequest, rig: WavemakerRig, data_dir: Path) -> Planned
             raise Refused({"message": f"custom series {req.csv_id} not found: upload the CSV again"})
     try:
         traj, params = make_trajectory(
-            req.type, rig, table, freq=req.freq_hz, amp=req.amp_mm, wave_height=req.wave_height_mm,
-            cycles=req.cycles, ramp=req.ramp_cycles, hs=req.hs_mm, tp=req.tp_s, gamma=req.gamma,
-            duration=req.duration_s, seed=req.seed, csv_path=csv_path, transfer=req.transfer)
+            req.type,
+            rig,
+            table,
+            freq=req.freq_hz,
+            amp=req.amp_mm,
+            wave_height=req.wave_height_mm,
+            cycles=req.cycles,
+            ramp=req.ramp_cycles,
+            hs=req.hs_mm,
+            tp=req.tp_s,
+            gamma=req.gamma,
+            duration=req.duration_s,
+            seed=req.seed,
+            csv_path=csv_path,
+            transfer=req.transfer,
+        )
     except WaveformError as exc:
         raise Refused({"message": str(exc)}) from None
     if params is None and req.type == "csv":
@@ -121,8 +138,15 @@ def plan_request(req: WaveRequest, rig: WavemakerRig, data_dir: Path) -> Planned
     try:
         plan = ss.plan(traj, rig, method=req.method, waveform_params=params)
     except PlanLimitError as exc:
-        body = {"message": str(exc), "limit": exc.limit, "value": exc.value, "limit_value": exc.limit_value,
-                "unit": exc.unit, "t_s": exc.t_s, "preview": wave_preview.preview(traj, ratio, rig)}
+        body = {
+            "message": str(exc),
+            "limit": exc.limit,
+            "value": exc.value,
+            "limit_value": exc.limit_value,
+            "unit": exc.unit,
+            "t_s": exc.t_s,
+            "preview": wave_preview.preview(traj, ratio, rig),
+        }
         peak = PEAK_OF.get(exc.limit)
         if peak is not None:  # the value at the first crossing is the limit itself; say how far it goes
             body["peak_value"] = wave_preview.peaks(traj)[peak]
@@ -136,10 +160,16 @@ def summary(p: Planned, rig: WavemakerRig) -> dict[str, Any]:
     """What the page shows beside the plot: plan size, method, peaks against the limits."""
     h = p.plan.header
     interval = p.plan.interval_us[p.plan.steps > 0]
-    out = {"waveform": h["waveform"], "method": h["method"], "segments": int(p.plan.t_us.size),
-           "total_steps": int(h["total_steps"]), "duration_s": h["duration_us"] / 1e6,
-           "step_mm": p.plan.step_mm, "step_rate_max_hz": float(1e6 / interval.min()) if interval.size else 0.0,
-           **wave_preview.peaks(p.traj)}
+    out = {
+        "waveform": h["waveform"],
+        "method": h["method"],
+        "segments": int(p.plan.t_us.size),
+        "total_steps": int(h["total_steps"]),
+        "duration_s": h["duration_us"] / 1e6,
+        "step_mm": p.plan.step_mm,
+        "step_rate_max_hz": float(1e6 / interval.min()) if interval.size else 0.0,
+        **wave_preview.peaks(p.traj),
+    }
     for k in ("period_error_max", "amplitude_mm"):
         if k in h:
             out[k] = h[k]
@@ -148,7 +178,17 @@ def summary(p: Planned, rig: WavemakerRig) -> dict[str, Any]:
 
 def limits(rig: WavemakerRig) -> dict[str, Any]:
     """The limits the page shows beside the inputs (mm, mm/s, mm/s², Hz)."""
-    keys = ("max_frequency_hz", "max_speed_mm_s", "max_accel_mm_s2", "travel_min_mm", "travel_max_mm",
-            "max_step_rate_hz", "microstepping", "lead_mm_per_rev", "depth_mm", "watchdog_ms")
+    keys = (
+        "max_frequency_hz",
+        "max_speed_mm_s",
+        "max_accel_mm_s2",
+        "travel_min_mm",
+        "travel_max_mm",
+        "max_step_rate_hz",
+        "microstepping",
+        "lead_mm_per_rev",
+        "depth_mm",
+        "watchdog_ms",
+    )
     d = rig.to_dict()
     return {k: d[k] for k in keys} | {"step_mm": rig.step_mm}

@@ -61,8 +61,7 @@ def _board_words(body: dict[str, Any], board: Board) -> dict[str, Any]:
     """Say so when the step-rate limit that refused a plan is the board's own ceiling, not the rig's."""
     ceiling = board.rig().max_step_rate_hz
     if body.get("limit") == "max_step_rate_hz" and ceiling < config_rig(board.config).max_step_rate_hz:
-        return body | {"message": f"{body['message']} (this board steps at most {ceiling:g} Hz)",
-                       "board_limit": True}
+        return body | {"message": f"{body['message']} (this board steps at most {ceiling:g} Hz)", "board_limit": True}
     return body
 
 
@@ -72,15 +71,22 @@ def rig_limits(_: Principal = Depends(current_user), board: Board = Depends(get_
 
 
 @router.post("/plan")
-def plan(req: WaveRequest, _: Principal = Depends(current_user), st: Station = Depends(get_station),
-         board: Board = Depends(get_board)) -> dict[str, Any]:
+def plan(
+    req: WaveRequest,
+    _: Principal = Depends(current_user),
+    st: Station = Depends(get_station),
+    board: Board = Depends(get_board),
+) -> dict[str, Any]:
     rig = board.rig()
     try:
         planned = plan_request(req, rig, st.data_dir)
     except Refused as exc:
         raise HTTPException(422, _board_words(exc.body, board)) from None
-    return {"summary": summary(planned, rig), "limits": limits(rig),
-            "preview": wave_preview.preview(planned.traj, planned.ratio, rig, planned.plan)}
+    return {
+        "summary": summary(planned, rig),
+        "limits": limits(rig),
+        "preview": wave_preview.preview(planned.traj, planned.ratio, rig, planned.plan),
+    }
 
 
 class CsvUpload(BaseModel):
@@ -89,8 +95,9 @@ class CsvUpload(BaseModel):
 
 
 @router.post("/csv")
-def upload_csv(body: CsvUpload, _: Principal = Depends(technician),
-               st: Station = Depends(get_station)) -> dict[str, Any]:
+def upload_csv(
+    body: CsvUpload, _: Principal = Depends(technician), st: Station = Depends(get_station)
+) -> dict[str, Any]:
     try:
         cid, traj = store_csv(st.data_dir, body.text)
     except WaveformError as exc:
@@ -110,8 +117,13 @@ def _not_stopped(st: Station) -> None:
 
 
 @router.post("/arm")
-def arm(req: WaveRequest, request: Request, who: Principal = Depends(require_control),
-        st: Station = Depends(get_station), board: Board = Depends(get_board)) -> dict[str, Any]:
+def arm(
+    req: WaveRequest,
+    request: Request,
+    who: Principal = Depends(require_control),
+    st: Station = Depends(get_station),
+    board: Board = Depends(get_board),
+) -> dict[str, Any]:
     rig = board.rig()
     try:
         planned = plan_request(req, rig, st.data_dir)  # refused → 422; nothing stored, nothing sent
@@ -125,8 +137,17 @@ def arm(req: WaveRequest, request: Request, who: Principal = Depends(require_con
         wm.check(planned.plan)  # the board's own step-rate ceiling (read from it) may be below the rig's
         wm.prepare(planned.plan)  # segments made now: Start starts at once
     except PlanLimitError as exc:
-        raise HTTPException(422, {"message": str(exc), "limit": exc.limit, "value": exc.value,
-                                  "limit_value": exc.limit_value, "unit": exc.unit, "t_s": exc.t_s}) from None
+        raise HTTPException(
+            422,
+            {
+                "message": str(exc),
+                "limit": exc.limit,
+                "value": exc.value,
+                "limit_value": exc.limit_value,
+                "unit": exc.unit,
+                "t_s": exc.t_s,
+            },
+        ) from None
     except DriverError as exc:
         raise HTTPException(409, f"board refused to arm: {exc}") from None
     try:
@@ -141,9 +162,20 @@ def arm(req: WaveRequest, request: Request, who: Principal = Depends(require_con
     planned.plan.write_csv(path)
     rel = path.relative_to(st.data_dir).as_posix()
     st.db.audit(who.name, "wavemaker.arm", target=rel, client=client_of(request), request=req.model_dump())
-    s = _publish(st, board, state="armed", plan_path=str(path), plan_file=rel, request=req.model_dump(),
-                 summary=summary(planned, rig), executed_steps=0, message="", _plan=planned.plan,
-                 started_at=None, finished_at=None)
+    s = _publish(
+        st,
+        board,
+        state="armed",
+        plan_path=str(path),
+        plan_file=rel,
+        request=req.model_dump(),
+        summary=summary(planned, rig),
+        executed_steps=0,
+        message="",
+        _plan=planned.plan,
+        started_at=None,
+        finished_at=None,
+    )
     return _public(s)
 
 
@@ -164,12 +196,23 @@ def _run(st: Station, board: Board, plan: StepPlan, user_stop: threading.Event) 
     try:
         rep = wm.run(plan)
         q = wm.last_stream.min_queue_s if wm.last_stream is not None else None
-        _publish(st, board, state="done", executed_steps=rep.executed_steps, position_steps=rep.final_position_steps,
-                 finished_at=time.time(), message=f"finished: {rep.executed_steps}/{plan.total_steps} steps",
-                 min_queue_s=q)
+        _publish(
+            st,
+            board,
+            state="done",
+            executed_steps=rep.executed_steps,
+            position_steps=rep.final_position_steps,
+            finished_at=time.time(),
+            message=f"finished: {rep.executed_steps}/{plan.total_steps} steps",
+            min_queue_s=q,
+        )
     except BoardFault as exc:
-        if user_stop.is_set() and exc.fault == p.Fault.ESTOP and wm.state == DeviceState.STOPPED \
-                and wm.health()["detail"] != "emergency stop":
+        if (
+            user_stop.is_set()
+            and exc.fault == p.Fault.ESTOP
+            and wm.state == DeviceState.STOPPED
+            and wm.health()["detail"] != "emergency stop"
+        ):
             wm.rearm()  # the technician's own stop, not the emergency stop: ready for the next run
             _publish(st, board, state="stopped", finished_at=time.time(), message=f"stopped by the user: {exc}")
         else:
@@ -189,8 +232,12 @@ def _run(st: Station, board: Board, plan: StepPlan, user_stop: threading.Event) 
 
 
 @router.post("/start")
-def start(request: Request, who: Principal = Depends(require_control), st: Station = Depends(get_station),
-          board: Board = Depends(get_board)) -> dict[str, Any]:
+def start(
+    request: Request,
+    who: Principal = Depends(require_control),
+    st: Station = Depends(get_station),
+    board: Board = Depends(get_board),
+) -> dict[str, Any]:
     armed = armed_plan(board)
     if armed is None or _state(board).get("state") != "armed":
         raise HTTPException(409, "no armed plan: arm a waveform first")
@@ -200,23 +247,33 @@ def start(request: Request, who: Principal = Depends(require_control), st: Stati
     _state(board)["_user_stop"] = user_stop
     st.db.audit(who.name, "wavemaker.start", target=_state(board)["plan_file"], client=client_of(request))
     scale = board.link.info.time_scale if board.link is not None and board.link.info else 1.0
-    return _public(_publish(st, board, state="running", started_at=time.time(), time_scale=scale,
-                            message=f"running {armed[0]}"))
+    return _public(
+        _publish(st, board, state="running", started_at=time.time(), time_scale=scale, message=f"running {armed[0]}")
+    )
 
 
 @router.post("/home")
-def home(request: Request, who: Principal = Depends(require_control), st: Station = Depends(get_station),
-         board: Board = Depends(get_board)) -> dict[str, Any]:
+def home(
+    request: Request,
+    who: Principal = Depends(require_control),
+    st: Station = Depends(get_station),
+    board: Board = Depends(get_board),
+) -> dict[str, Any]:
     """Home the plunger (after a fault, say); 409 while e-stopped or while the board is busy."""
     start_homing(st, board, lambda **changes: _publish(st, board, **changes))
     st.db.audit(who.name, "wavemaker.home", client=client_of(request))
-    return _public(_publish(st, board, state="homing", message="homing against the limit switch",
-                            started_at=time.time()))
+    return _public(
+        _publish(st, board, state="homing", message="homing against the limit switch", started_at=time.time())
+    )
 
 
 @router.post("/stop")
-def stop(request: Request, who: Principal = Depends(require_control), st: Station = Depends(get_station),
-         board: Board = Depends(get_board)) -> dict[str, Any]:
+def stop(
+    request: Request,
+    who: Principal = Depends(require_control),
+    st: Station = Depends(get_station),
+    board: Board = Depends(get_board),
+) -> dict[str, Any]:
     """Halt the plunger now (the board's software stop; the next run re-arms it)."""
     s = _state(board)
     flag = s.get("_user_stop")

@@ -45,11 +45,14 @@ def check_strength(password: str, name: str = "") -> None:
     r = zxcvbn(password[:200], user_inputs=[name, "tankside", "station", "technician", "supervisor", "admin"])
     if r["score"] < MIN_STRENGTH:
         common = any(m.get("dictionary_name") == "passwords" for m in r["sequence"])
-        why = r["feedback"]["warning"] or ("it is one of the most common passwords" if common else
-                                            "it follows a pattern that is easy to guess")
+        why = r["feedback"]["warning"] or (
+            "it is one of the most common passwords" if common else "it follows a pattern that is easy to guess"
+        )
         hint = " ".join(r["feedback"]["suggestions"][:1])
-        raise AccountError(f"password is too easy to guess (strength {r['score']} of 4, at least {MIN_STRENGTH} "
-                           f"required): {why.rstrip('.')}. {hint or 'A few unrelated words work well.'}")
+        raise AccountError(
+            f"password is too easy to guess (strength {r['score']} of 4, at least {MIN_STRENGTH} "
+            f"required): {why.rstrip('.')}. {hint or 'A few unrelated words work well.'}"
+        )
 
 
 def add_user(db: Database, name: str, role: str, password: str) -> User:

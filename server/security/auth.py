@@ -261,8 +261,10 @@ class SessionCsrfMiddleware(BaseHTTPMiddleware):
                 return JSONResponse({"detail": "CSRF token missing or wrong"}, status_code=403)
             declared = request.headers.get("content-length", "")
             if declared.isdigit() and int(declared) > MAX_BODY_BYTES:  # refused before the body is read
-                return JSONResponse({"detail": f"request body of {int(declared)} bytes exceeds the limit of "
-                                               f"{MAX_BODY_BYTES} bytes"}, status_code=413)
+                return JSONResponse(
+                    {"detail": f"request body of {int(declared)} bytes exceeds the limit of {MAX_BODY_BYTES} bytes"},
+                    status_code=413,
+                )
         return await call_next(request)
 
 
@@ -285,8 +287,16 @@ class LoginLimiter:
     An attempt that is refused (429) is not a failure: it never reaches the password check.
     """
 
-    def __init__(self, free: int = 5, window_s: float = 60.0, ceiling: int = 30, base_s: float = 1.0,
-                 max_s: float = 300.0, forget_s: float = 900.0, max_keys: int = 10_000) -> None:
+    def __init__(
+        self,
+        free: int = 5,
+        window_s: float = 60.0,
+        ceiling: int = 30,
+        base_s: float = 1.0,
+        max_s: float = 300.0,
+        forget_s: float = 900.0,
+        max_keys: int = 10_000,
+    ) -> None:
         self.free, self.window_s, self.ceiling = free, window_s, ceiling
         self.base_s, self.max_s, self.forget_s, self.max_keys = base_s, max_s, forget_s, max_keys
         self._keys: dict[str, _Backoff] = {}
@@ -315,9 +325,11 @@ class LoginLimiter:
                 while self._recent and now - self._recent[0] > self.window_s:
                     self._recent.popleft()
                 if len(self._recent) >= self.ceiling:
-                    return (self.window_s - (now - self._recent[0]),
-                            f"{len(self._recent)} failed sign-ins at this station in the last {self.window_s:.0f} s "
-                            f"(a browser that signed in here before is not held back)")
+                    return (
+                        self.window_s - (now - self._recent[0]),
+                        f"{len(self._recent)} failed sign-ins at this station in the last {self.window_s:.0f} s "
+                        f"(a browser that signed in here before is not held back)",
+                    )
             return 0.0, ""
 
     def failed(self, name: str, client: str, device: str | None = None) -> None:

@@ -49,11 +49,22 @@ class BodyLimitMiddleware:
             if over:  # the handler failed on the read; whatever it answers becomes the 413
                 if message["type"] == "http.response.start" and not started:
                     started = True
-                    body = json.dumps({"detail": f"request body exceeds the limit of {self.limit} bytes "
-                                                 f"({seen} bytes received before it was refused)"}).encode()
-                    await send({"type": "http.response.start", "status": 413,
-                                "headers": [(b"content-type", b"application/json"),
-                                            (b"content-length", str(len(body)).encode())]})
+                    body = json.dumps(
+                        {
+                            "detail": f"request body exceeds the limit of {self.limit} bytes "
+                            f"({seen} bytes received before it was refused)"
+                        }
+                    ).encode()
+                    await send(
+                        {
+                            "type": "http.response.start",
+                            "status": 413,
+                            "headers": [
+                                (b"content-type", b"application/json"),
+                                (b"content-length", str(len(body)).encode()),
+                            ],
+                        }
+                    )
                     await send({"type": "http.response.body", "body": body})
                 return
             if message["type"] == "http.response.start":

@@ -78,5 +78,6 @@ class TrustedProxyMiddleware:
 def uvicorn_config(app: Any, host: str, port: int, **options: Any) -> uvicorn.Config:
     """The uvicorn configuration the station runs under: uvicorn's own proxy-header handling off (the app
     decides, above) and no ``Server: uvicorn`` header; ``options`` go to :class:`uvicorn.Config`."""
-    return uvicorn.Config(app, host=host, port=port, proxy_headers=False, forwarded_allow_ips="",
-                          server_header=False, **options)
+    return uvicorn.Config(
+        app, host=host, port=port, proxy_headers=False, forwarded_allow_ips="", server_header=False, **options
+    )

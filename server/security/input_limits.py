@@ -69,7 +69,7 @@ def _clean(obj: Any, limit: int) -> bool:
         o, d = stack.pop()
         if d > limit:
             return False
-        for v in (o.values() if type(o) is dict else o):
+        for v in o.values() if type(o) is dict else o:
             t = type(v)
             if t is float:
                 if not isfinite(v):
@@ -87,16 +87,29 @@ def _first_problem(obj: Any, limit: int) -> InputRefused:
     while stack:
         o, where, d = stack.pop()
         if d > limit:
-            return InputRefused(where[:10], f"JSON nested more than {limit} levels deep; at most {limit} are accepted",
-                                "json_too_deep", f"depth > {limit}")
+            return InputRefused(
+                where[:10],
+                f"JSON nested more than {limit} levels deep; at most {limit} are accepted",
+                "json_too_deep",
+                f"depth > {limit}",
+            )
         items = list(o.items()) if isinstance(o, dict) else list(enumerate(o))
         for k, v in items:
             if _bad_number(v):
                 field = ".".join(str(p) for p in [*where[1:], k])
-                token = (v.token if isinstance(v, _Bad) else "a number beyond ±1.8e308" if isinstance(v, float)
-                         else f"{str(v)[:12]}… ({len(str(v))} digits)")
-                return InputRefused([*where, k], f"{field}: {token} is not a finite number (JSON numbers must be "
-                                                 f"finite and within ±1.8e308)", "finite_number", token)
+                token = (
+                    v.token
+                    if isinstance(v, _Bad)
+                    else "a number beyond ±1.8e308"
+                    if isinstance(v, float)
+                    else f"{str(v)[:12]}… ({len(str(v))} digits)"
+                )
+                return InputRefused(
+                    [*where, k],
+                    f"{field}: {token} is not a finite number (JSON numbers must be finite and within ±1.8e308)",
+                    "finite_number",
+                    token,
+                )
         stack.extend((v, [*where, k], d + 1) for k, v in reversed(items) if isinstance(v, dict | list))
     return InputRefused(["body"], "invalid JSON", "json_invalid", "")
 
@@ -112,8 +125,12 @@ def check_json(body: bytes, max_depth: int = MAX_JSON_DEPTH) -> None:
     try:
         obj = json.loads(body, parse_constant=_Bad)
     except RecursionError:  # deeper than the interpreter's recursion limit (~1000)
-        raise InputRefused(["body"], f"JSON nested more than {max_depth} levels deep; at most {max_depth} are "
-                                     f"accepted", "json_too_deep", f"depth > {max_depth}") from None
+        raise InputRefused(
+            ["body"],
+            f"JSON nested more than {max_depth} levels deep; at most {max_depth} are accepted",
+            "json_too_deep",
+            f"depth > {max_depth}",
+        ) from None
     except ValueError:
         return
     if isinstance(obj, _Bad):
@@ -121,8 +138,9 @@ def check_json(body: bytes, max_depth: int = MAX_JSON_DEPTH) -> None:
     if _bad_number(obj) or (isinstance(obj, dict | list) and not _clean(obj, max_depth)):
         if isinstance(obj, dict | list):
             raise _first_problem(obj, max_depth)
-        raise InputRefused(["body"], "body: a number beyond ±1.8e308 is not a finite number", "finite_number",
-                           repr(obj)[:40])
+        raise InputRefused(
+            ["body"], "body: a number beyond ±1.8e308 is not a finite number", "finite_number", repr(obj)[:40]
+        )
 
 
 def _is_number_schema(schema: dict[str, Any]) -> bool:
@@ -138,8 +156,11 @@ def number_query_params(openapi: dict[str, Any]) -> list[tuple[re.Pattern[str], 
     for path, ops in openapi.get("paths", {}).items():
         pattern = re.compile("^" + re.sub(r"\\\{[^}]+\\\}", "[^/]+", re.escape(path)) + "$")
         for method, op in ops.items():
-            names = frozenset(p["name"] for p in op.get("parameters", [])
-                              if p.get("in") == "query" and _is_number_schema(p.get("schema", {})))
+            names = frozenset(
+                p["name"]
+                for p in op.get("parameters", [])
+                if p.get("in") == "query" and _is_number_schema(p.get("schema", {}))
+            )
             if names:
                 out.append((pattern, method.upper(), names))
     return out
@@ -166,16 +187,28 @@ class InputLimitsMiddleware:
     def _check_url(self, scope: Scope) -> None:
         path: str = scope.get("path", "")
         if len(path) > MAX_PATH_CHARS:
-            raise InputRefused(["path"], f"URL path of {len(path)} characters exceeds the limit of {MAX_PATH_CHARS}",
-                               "string_too_long", path[:80])
+            raise InputRefused(
+                ["path"],
+                f"URL path of {len(path)} characters exceeds the limit of {MAX_PATH_CHARS}",
+                "string_too_long",
+                path[:80],
+            )
         for seg in path.split("/"):
             if len(seg) > MAX_SEGMENT_CHARS:
-                raise InputRefused(["path"], f"URL path segment of {len(seg)} characters exceeds the limit of "
-                                             f"{MAX_SEGMENT_CHARS}", "string_too_long", seg[:80])
+                raise InputRefused(
+                    ["path"],
+                    f"URL path segment of {len(seg)} characters exceeds the limit of {MAX_SEGMENT_CHARS}",
+                    "string_too_long",
+                    seg[:80],
+                )
         qs = scope.get("query_string", b"").decode("latin-1")
         if len(qs) > MAX_QUERY_CHARS:
-            raise InputRefused(["query"], f"query string of {len(qs)} characters exceeds the limit of "
-                                          f"{MAX_QUERY_CHARS}", "string_too_long", qs[:80])
+            raise InputRefused(
+                ["query"],
+                f"query string of {len(qs)} characters exceeds the limit of {MAX_QUERY_CHARS}",
+                "string_too_long",
+                qs[:80],
+            )
         if not qs:
             return
         odd = []
@@ -189,8 +222,9 @@ class InputLimitsMiddleware:
             numbers = self._number_params(scope)
             for k, v in odd:
                 if k in numbers:
-                    raise InputRefused(["query", k], f"{k}: {unquote(v)[:40]!r} is not a finite number",
-                                       "finite_number", v[:40])
+                    raise InputRefused(
+                        ["query", k], f"{k}: {unquote(v)[:40]!r} is not a finite number", "finite_number", v[:40]
+                    )
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] not in ("http", "websocket"):
@@ -219,9 +253,13 @@ class InputLimitsMiddleware:
                     break
         except Exception as exc:  # BodyTooLarge (perhaps in an exception group): body_limit.py makes this its 413
             too_large = isinstance(exc, BodyTooLarge) or (
-                isinstance(exc, BaseExceptionGroup) and exc.subgroup(BodyTooLarge) is not None)
-            await _refuse(send, 413 if too_large else 400, {"detail": "request body too large" if too_large
-                                                            else f"request body could not be read: {exc}"})
+                isinstance(exc, BaseExceptionGroup) and exc.subgroup(BodyTooLarge) is not None
+            )
+            await _refuse(
+                send,
+                413 if too_large else 400,
+                {"detail": "request body too large" if too_large else f"request body could not be read: {exc}"},
+            )
             return
         body = b"".join(chunks)
         try:
@@ -248,6 +286,11 @@ def _is_json(scope: Scope) -> bool:
 
 async def _refuse(send: Send, status: int, payload: dict[str, Any]) -> None:
     body = json.dumps(payload).encode()
-    await send({"type": "http.response.start", "status": status,
-                "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]})
+    await send(
+        {
+            "type": "http.response.start",
+            "status": status,
+            "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())],
+        }
+    )
     await send({"type": "http.response.body", "body": body})

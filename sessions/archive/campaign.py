@@ -38,8 +38,12 @@ class Matrix:
         unknown = set(d) - {"wave", "structure", "setup", "repeats"}
         if unknown:
             raise ArchiveError(f"campaign matrix: unknown keys {sorted(unknown)}")
-        m = cls(dict(d.get("wave") or {}), dict(d.get("structure") or {}), dict(d.get("setup") or {}),
-                int(d.get("repeats", 1)))
+        m = cls(
+            dict(d.get("wave") or {}),
+            dict(d.get("structure") or {}),
+            dict(d.get("setup") or {}),
+            int(d.get("repeats", 1)),
+        )
         m.check()
         return m
 
@@ -81,9 +85,15 @@ def checklist(m: Matrix) -> list[dict[str, Any]]:
             for wave in _combos(m.wave):
                 for rep in range(m.repeats):
                     key = {**setup, **wave}
-                    items.append({"index": len(items), "role": role if m.structure else "run",
-                                  "factors": {**setup, **struct, **wave}, "repeat": rep + 1,
-                                  "reference_key": sorted(key.items())})
+                    items.append(
+                        {
+                            "index": len(items),
+                            "role": role if m.structure else "run",
+                            "factors": {**setup, **struct, **wave},
+                            "repeat": rep + 1,
+                            "reference_key": sorted(key.items()),
+                        }
+                    )
     return items
 
 
@@ -97,8 +107,15 @@ def create_campaign(archive: Archive, session: str, name: str, matrix: Matrix) -
         s.flush()
         refs: dict[str, int] = {}
         for it in items:
-            run = RunRow(session_id=sess.id, campaign_id=camp.id, campaign_index=it["index"], role=it["role"],
-                         factors=it["factors"], state="planned", tags=[f"campaign:{name}"])
+            run = RunRow(
+                session_id=sess.id,
+                campaign_id=camp.id,
+                campaign_index=it["index"],
+                role=it["role"],
+                factors=it["factors"],
+                state="planned",
+                tags=[f"campaign:{name}"],
+            )
             s.add(run)
             s.flush()
             run.directory = f"runs/{sess.id:04d}/{run.id:06d}"
@@ -121,17 +138,24 @@ def redo_item(archive: Archive, campaign_id: int, run_id: int) -> int:
             raise ArchiveError(f"campaign {campaign_id} has no run {run_id}")
         if old.state in ("planned", "recording"):
             raise ArchiveError(f"run {run_id} is {old.state}: nothing to redo yet")
-        new = RunRow(session_id=old.session_id, campaign_id=campaign_id, campaign_index=old.campaign_index,
-                     role=old.role, factors=dict(old.factors or {}), state="planned",
-                     reference_run_id=old.reference_run_id,
-                     tags=[t for t in (old.tags or []) if not t.startswith("redone:")])
+        new = RunRow(
+            session_id=old.session_id,
+            campaign_id=campaign_id,
+            campaign_index=old.campaign_index,
+            role=old.role,
+            factors=dict(old.factors or {}),
+            state="planned",
+            reference_run_id=old.reference_run_id,
+            tags=[t for t in (old.tags or []) if not t.startswith("redone:")],
+        )
         s.add(new)
         s.flush()
         new.directory = f"runs/{old.session_id:04d}/{new.id:06d}"
         old.tags = [*(old.tags or []), f"redone:{new.id}"]
         if old.role == "reference":
-            for r in s.scalars(select(RunRow).where(RunRow.campaign_id == campaign_id,
-                                                    RunRow.reference_run_id == run_id)).all():
+            for r in s.scalars(
+                select(RunRow).where(RunRow.campaign_id == campaign_id, RunRow.reference_run_id == run_id)
+            ).all():
                 r.reference_run_id = new.id
         return int(new.id)
 
@@ -156,17 +180,37 @@ def progress(archive: Archive, campaign_id: int) -> dict[str, Any]:
         camp = s.get(CampaignRow, campaign_id)
         if camp is None:
             raise ArchiveError(f"no campaign with id {campaign_id}")
-        runs = s.scalars(select(RunRow).where(RunRow.campaign_id == campaign_id)
-                         .order_by(RunRow.campaign_index)).all()
+        runs = s.scalars(select(RunRow).where(RunRow.campaign_id == campaign_id).order_by(RunRow.campaign_index)).all()
         counts: dict[str, int] = {}
         for r in runs:
             counts[r.state] = counts.get(r.state, 0) + 1
         nxt = next((r for r in runs if r.state == "planned"), None)
         redone = {r.id for r in runs if any(t.startswith("redone:") for t in (r.tags or []))}
-        return {"id": camp.id, "name": camp.name, "total": len(runs), "by_state": counts,
-                "done": counts.get("complete", 0),
-                "next": None if nxt is None else {"run_id": nxt.id, "index": nxt.campaign_index, "role": nxt.role,
-                                                  "factors": nxt.factors, "reference_run_id": nxt.reference_run_id},
-                "items": [{"run_id": r.id, "index": r.campaign_index, "role": r.role, "state": r.state,
-                           "factors": r.factors, "reference_run_id": r.reference_run_id,
-                           "redone": r.id in redone} for r in runs]}
+        return {
+            "id": camp.id,
+            "name": camp.name,
+            "total": len(runs),
+            "by_state": counts,
+            "done": counts.get("complete", 0),
+            "next": None
+            if nxt is None
+            else {
+                "run_id": nxt.id,
+                "index": nxt.campaign_index,
+                "role": nxt.role,
+                "factors": nxt.factors,
+                "reference_run_id": nxt.reference_run_id,
+            },
+            "items": [
+                {
+                    "run_id": r.id,
+                    "index": r.campaign_index,
+                    "role": r.role,
+                    "state": r.state,
+                    "factors": r.factors,
+                    "reference_run_id": r.reference_run_id,
+                    "redone": r.id in redone,
+                }
+                for r in runs
+            ],
+        }

@@ -87,8 +87,13 @@ def _netcdf(d: Path, s: dict[str, Any], meta: dict[str, Any], tmp: Path) -> None
     ds["eta_probe"] = (("probe_time", "probe"), s["probe_mm"])
     ds["eta_probe"].attrs.update(units="mm", long_name="wave probe elevation")
     ds["probe_time"].attrs.update(units="s", long_name="probe sample time since the trigger start")
-    ds.attrs.update({f"run_{k}": json.dumps(v) if not isinstance(v, str | int | float) else v
-                     for k, v in meta.items() if v is not None})
+    ds.attrs.update(
+        {
+            f"run_{k}": json.dumps(v) if not isinstance(v, str | int | float) else v
+            for k, v in meta.items()
+            if v is not None
+        }
+    )
     with NC_LOCK:
         ds.to_netcdf(tmp, format="NETCDF4")
 

@@ -262,8 +262,11 @@ class Archive:
                 first = run_id not in self._held
                 self._held[run_id] = fields
             if first:
-                log.warning("run %d: the index refused the update (%s); held in memory until it accepts writes",
-                            run_id, str(exc).splitlines()[0])
+                log.warning(
+                    "run %d: the index refused the update (%s); held in memory until it accepts writes",
+                    run_id,
+                    str(exc).splitlines()[0],
+                )
             with self.session() as s:
                 row = s.get(RunRow, run_id)
             if row is None:
@@ -344,8 +347,10 @@ class Archive:
                     run.reason = summary.reason or ""
                 else:
                     run.state = "interrupted"
-                    run.reason = (f"recording process {run.owner} ended without closing the run; "
-                                  f"{summary.frames} frames flushed before it are kept")
+                    run.reason = (
+                        f"recording process {run.owner} ended without closing the run; "
+                        f"{summary.frames} frames flushed before it are kept"
+                    )
                 (self.data_dir / run.directory / rf.RESERVE).unlink(missing_ok=True)
                 fixed.append(run.id)
         return fixed
@@ -358,12 +363,26 @@ def run_record(run: RunRow, session: str) -> dict[str, Any]:
         return None if t is None else t.isoformat() + "Z"
 
     return {
-        "id": run.id, "session": session, "state": run.state, "frames_recorded": run.frames_recorded,
-        "frames_dropped": run.frames_dropped, "started": iso(run.started), "ended": iso(run.ended),
-        "products": run.products, "mode": run.mode, "fps": run.fps, "duration_s": run.duration_s,
-        "waveform": run.waveform, "reason": run.reason, "role": run.role, "directory": run.directory,
-        "reference_run_id": run.reference_run_id, "campaign_id": run.campaign_id, "tags": run.tags,
-        "operator": run.operator, "factors": run.factors,
+        "id": run.id,
+        "session": session,
+        "state": run.state,
+        "frames_recorded": run.frames_recorded,
+        "frames_dropped": run.frames_dropped,
+        "started": iso(run.started),
+        "ended": iso(run.ended),
+        "products": run.products,
+        "mode": run.mode,
+        "fps": run.fps,
+        "duration_s": run.duration_s,
+        "waveform": run.waveform,
+        "reason": run.reason,
+        "role": run.role,
+        "directory": run.directory,
+        "reference_run_id": run.reference_run_id,
+        "campaign_id": run.campaign_id,
+        "tags": run.tags,
+        "operator": run.operator,
+        "factors": run.factors,
     }
 
 

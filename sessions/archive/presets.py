@@ -33,8 +33,11 @@ def camera_preset(presets: dict[str, Any] | None, camera: str) -> dict[str, Any]
 def preset_from_settings(settings: dict[str, dict[str, Any]], user: str) -> dict[str, Any]:
     """A preset document from each camera's read-back settings (``CameraSettings.as_dict()`` per camera)."""
     cams = {name: {k: s.get(k) for k in PRESET_KEYS} for name, s in settings.items()}
-    return {"cameras": cams, "saved_by": user,
-            "saved_at": dt.datetime.now(dt.UTC).replace(microsecond=0).isoformat().replace("+00:00", "Z")}
+    return {
+        "cameras": cams,
+        "saved_by": user,
+        "saved_at": dt.datetime.now(dt.UTC).replace(microsecond=0).isoformat().replace("+00:00", "Z"),
+    }
 
 
 def save_camera_presets(archive: Archive, name: str, presets: dict[str, Any]) -> SessionRow:

@@ -45,10 +45,17 @@ def run_marker_benchmark(pairs: int = 100, fps: float = 100.0, seed: int = 1) ->
     pitch_true = np.degrees(body.pitch_rad(t) - body.pitch_rad(t[0]))
     w, h = r.rig.cameras[0].image_size or (0, 0)
     return {
-        "pairs": pairs, "image_size": [w, h], "markers": len(order), "render_s_per_pair": render_s / pairs,
-        "first_pair_ms": first_s * 1000, "pairs_per_s": (pairs - 1) / steady_s,
-        "cpu_ms_per_pair": steady_cpu / (pairs - 1) * 1000, "total_cpu_s": time.process_time() - c0,
+        "pairs": pairs,
+        "image_size": [w, h],
+        "markers": len(order),
+        "render_s_per_pair": render_s / pairs,
+        "first_pair_ms": first_s * 1000,
+        "pairs_per_s": (pairs - 1) / steady_s,
+        "cpu_ms_per_pair": steady_cpu / (pairs - 1) * 1000,
+        "total_cpu_s": time.process_time() - c0,
         "measured_percent": float(np.isfinite(X).all(axis=2).mean() * 100),
-        "rmse_mm": float(np.sqrt(np.nanmean(err**2))), "max_error_mm": float(np.nanmax(err)), "swaps": swaps,
+        "rmse_mm": float(np.sqrt(np.nanmean(err**2))),
+        "max_error_mm": float(np.nanmax(err)),
+        "swaps": swaps,
         "pitch_rmse_deg": float(np.sqrt(np.nanmean((pitch - pitch_true) ** 2))),
     }

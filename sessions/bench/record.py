@@ -35,15 +35,17 @@ def _rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _dots_burst(src: FlumeFrameSource, recon: ReconstructionConfig, root: Path, burst_s: float, start: int,
-                spec: SimRigSpec) -> float:
+def _dots_burst(
+    src: FlumeFrameSource, recon: ReconstructionConfig, root: Path, burst_s: float, start: int, spec: SimRigSpec
+) -> float:
     """Unpaced pairs/s of the dots-mode live path: tracking reconstruction + dots chunk + journal line."""
     from tankside.pipeline.stereo.reconstruction import Reconstructor
     from tankside.sessions.recording.journal import Journal
 
     n = int(burst_s * 400)
-    store = RawWriter(root / "dots.zarr", RawLayout(2, spec.height, spec.width, "uint8", start + n, 10,
-                                                    (recon.rows, recon.cols)))
+    store = RawWriter(
+        root / "dots.zarr", RawLayout(2, spec.height, spec.width, "uint8", start + n, 10, (recon.rows, recon.cols))
+    )
     journal = Journal(root / "dots.jsonl")
     with Reconstructor(src.rig, recon) as rec:
         rec.process(src.frame(0))  # grid acquisition on still water, as in a run
@@ -59,10 +61,20 @@ def _dots_burst(src: FlumeFrameSource, recon: ReconstructionConfig, root: Path, 
     return rate
 
 
-def run_record_bench(width: int = 2048, height: int = 1536, fps: float = 100.0, duration_s: float = 10.0,
-                     mode: str = "raw", burst_s: float = 5.0, cycle: int = 0, writers: int = 2,
-                     data_dir: str | Path | None = None, write_limit: bool = False, preroll_s: float = 0.5,
-                     recon_threads: int | None = None) -> dict[str, Any]:
+def run_record_bench(
+    width: int = 2048,
+    height: int = 1536,
+    fps: float = 100.0,
+    duration_s: float = 10.0,
+    mode: str = "raw",
+    burst_s: float = 5.0,
+    cycle: int = 0,
+    writers: int = 2,
+    data_dir: str | Path | None = None,
+    write_limit: bool = False,
+    preroll_s: float = 0.5,
+    recon_threads: int | None = None,
+) -> dict[str, Any]:
     rows, cols = (27, 50) if width >= 1024 else (9, 14)
     spec = SimRigSpec(width=width, height=height, rows=rows, cols=cols, wave_start_s=preroll_s)
     recon = ReconstructionConfig(rows=rows, cols=cols)
@@ -101,8 +113,9 @@ def run_record_bench(width: int = 2048, height: int = 1536, fps: float = 100.0, 
         a = Archive(root)
         sess = a.get_or_create_session("bench")
         run = a.add_run(sess.id)
-        settings = RecordSettings(duration_s=duration_s, fps=fps, preroll_s=min(preroll_s, duration_s / 2),
-                                  mode=mode, writers=writers)
+        settings = RecordSettings(
+            duration_s=duration_s, fps=fps, preroll_s=min(preroll_s, duration_s / 2), mode=mode, writers=writers
+        )
         rec = Recorder(a, run.id, src, src.rig, recon, settings, finalize=None)
         t1 = time.perf_counter()
         c1 = time.process_time()
@@ -110,17 +123,31 @@ def run_record_bench(width: int = 2048, height: int = 1536, fps: float = 100.0, 
         wall = time.perf_counter() - t1
         cpu = time.process_time() - c1
         out: dict[str, Any] = {
-            "size": f"2 × {width}×{height}", "mode": mode, "fps": fps, "duration_s": duration_s, "writers": writers,
-            "codec": DEFAULT_CODEC, "codecs": codecs,
-            "burst_pairs_per_s": burst_pairs_s, "burst_raw_mb_s": burst_pairs_s * 2 * width * height / 1e6,
+            "size": f"2 × {width}×{height}",
+            "mode": mode,
+            "fps": fps,
+            "duration_s": duration_s,
+            "writers": writers,
+            "codec": DEFAULT_CODEC,
+            "codecs": codecs,
+            "burst_pairs_per_s": burst_pairs_s,
+            "burst_raw_mb_s": burst_pairs_s * 2 * width * height / 1e6,
             "burst_ratio": done * 2 * width * height / max(burst_bytes, 1),
-            "source": src.cache_info, "recon_threads": recon.threads, "dots_burst_pairs_per_s": dots_burst,
-            "paced_state": row.state, "frames_recorded": row.frames_recorded, "frames_dropped": row.frames_dropped,
-            "paced_wall_s": wall, "live_reconstructed": rec.reconstructed, "max_lag_s": rec.max_lag_s,
+            "source": src.cache_info,
+            "recon_threads": recon.threads,
+            "dots_burst_pairs_per_s": dots_burst,
+            "paced_state": row.state,
+            "frames_recorded": row.frames_recorded,
+            "frames_dropped": row.frames_dropped,
+            "paced_wall_s": wall,
+            "live_reconstructed": rec.reconstructed,
+            "max_lag_s": rec.max_lag_s,
             "paced_cpu_ms_per_frame": 1e3 * cpu / max(row.frames_recorded, 1),
             "load_avg_before": [round(v, 2) for v in load_before],
-            "load_avg_after": [round(v, 2) for v in os.getloadavg()], "cpus": os.cpu_count(),
-            "stored_mb": stored_bytes(a.run_dir(row)) / 1e6, "peak_rss_mb": _rss_mb(),
+            "load_avg_after": [round(v, 2) for v in os.getloadavg()],
+            "cpus": os.cpu_count(),
+            "stored_mb": stored_bytes(a.run_dir(row)) / 1e6,
+            "peak_rss_mb": _rss_mb(),
         }
         a.close()
     finally:
@@ -139,7 +166,9 @@ def run_record_bench(width: int = 2048, height: int = 1536, fps: float = 100.0, 
     if write_limit and data_dir is not None:
         p = Path(data_dir) / LIMITS_FILE
         limits = json.loads(p.read_text()) if p.exists() else {}
-        limits[limit_key(width, height, mode)] = {"sustainable_fps": round(float(sustainable or 0.0), 1),
-                                                  "measured": out}
+        limits[limit_key(width, height, mode)] = {
+            "sustainable_fps": round(float(sustainable or 0.0), 1),
+            "measured": out,
+        }
         atomic_write_json(p, limits)
     return out

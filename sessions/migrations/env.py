@@ -11,7 +11,11 @@ if connection is None:  # plain `alembic` command line: sqlalchemy.url from the 
 
     connection = create_engine(context.config.get_main_option("sqlalchemy.url") or "sqlite://").connect()
 
-context.configure(connection=connection, target_metadata=ArchiveBase.metadata, version_table=VERSION_TABLE,
-                  render_as_batch=connection.dialect.name == "sqlite")
+context.configure(
+    connection=connection,
+    target_metadata=ArchiveBase.metadata,
+    version_table=VERSION_TABLE,
+    render_as_batch=connection.dialect.name == "sqlite",
+)
 with context.begin_transaction():
     context.run_migrations()

@@ -101,8 +101,13 @@ def _src_attrs(run: Run) -> dict[str, str | float]:
     }
 
 
-def products_dataset(run: Run, el: Elevation, fit: HarmonicFit, repaired: np.ndarray | None = None,
-                     extra_attrs: dict[str, str | float | int] | None = None) -> xr.Dataset:
+def products_dataset(
+    run: Run,
+    el: Elevation,
+    fit: HarmonicFit,
+    repaired: np.ndarray | None = None,
+    extra_attrs: dict[str, str | float | int] | None = None,
+) -> xr.Dataset:
     """Assemble ``PRODUCTS.nc``: η (time,row,col), amplitude, phase, fit_residual, x0, y0, masks."""
     rc = ("row", "col")
     rep = np.zeros(el.eta.shape, dtype=np.int8) if repaired is None else repaired.astype(np.int8)
@@ -118,8 +123,7 @@ def products_dataset(run: Run, el: Elevation, fit: HarmonicFit, repaired: np.nda
             "measured": (_DIMS, el.measured.astype(np.int8), {"long_name": "1 where the dot was measured"}),
             "repaired": (_DIMS, rep, {"long_name": "1 where the value was repaired from neighbours"}),
         },
-        coords={"time": ("time", run.t, {"units": "s"}), "row": np.arange(run.grid[0]),
-                "col": np.arange(run.grid[1])},
+        coords={"time": ("time", run.t, {"units": "s"}), "row": np.arange(run.grid[0]), "col": np.arange(run.grid[1])},
         attrs={
             **_src_attrs(run),
             **{k: v for k, v in el.attrs.items()},
@@ -136,12 +140,21 @@ def products_dataset(run: Run, el: Elevation, fit: HarmonicFit, repaired: np.nda
 def rao_dataset(rao: dict[str, np.ndarray], attrs: dict[str, str | float | int]) -> xr.Dataset:
     """Assemble ``RAO.nc`` from the arrays of :func:`tankside.pipeline.waves.rao.rao_map` (each (row,col))."""
     rc = ("row", "col")
-    units = {"rao": "1", "phase_shift": "rad", "x0": "mm", "y0": "mm",
-             "amplitude_with": "mm", "amplitude_without": "mm"}
+    units = {
+        "rao": "1",
+        "phase_shift": "rad",
+        "x0": "mm",
+        "y0": "mm",
+        "amplitude_with": "mm",
+        "amplitude_without": "mm",
+    }
     shape = rao["rao"].shape
     data = {k: (rc, np.asarray(v), {"units": units.get(k, "1")}) for k, v in rao.items()}
-    return xr.Dataset(data, coords={"row": np.arange(shape[0]), "col": np.arange(shape[1])},
-                      attrs={**attrs, "tankside_version": version("tankside"), "product": "tankside rao"})
+    return xr.Dataset(
+        data,
+        coords={"row": np.arange(shape[0]), "col": np.arange(shape[1])},
+        attrs={**attrs, "tankside_version": version("tankside"), "product": "tankside rao"},
+    )
 
 
 def read_product(path: str | os.PathLike[str], required: tuple[str, ...]) -> xr.Dataset:

@@ -73,9 +73,13 @@ def rao_plot(ds: xr.Dataset, outline: np.ndarray | None = None) -> Figure:
     uniform = rao.count() > 0 and np.ptp(rao.compressed()) <= 1e-9 * max(1.0, float(np.abs(rao).max()))
     if uniform:  # the value itself on the bar, between the ±5 % ends
         bar.set_ticks([levels[0], float(rao.mean()), levels[-1]])
-    ax.set(xlabel="X along flume (mm)", ylabel="Y across (mm)", aspect="equal",
-           title=f"Wave-Surface RAO at {ds.attrs.get('freq_hz', '?')} Hz"
-           + (f" (uniform: {float(rao.mean()):.3g} everywhere)" if uniform else ""))
+    ax.set(
+        xlabel="X along flume (mm)",
+        ylabel="Y across (mm)",
+        aspect="equal",
+        title=f"Wave-Surface RAO at {ds.attrs.get('freq_hz', '?')} Hz"
+        + (f" (uniform: {float(rao.mean()):.3g} everywhere)" if uniform else ""),
+    )
     return fig
 
 
@@ -84,21 +88,37 @@ def rao_figure(ds: xr.Dataset, path: str | os.PathLike[str], outline: np.ndarray
     return save_figure(rao_plot(ds, outline), path)
 
 
-def amplitude_map(x0: np.ndarray, y0: np.ndarray, amplitude_mm: np.ndarray, path: str | os.PathLike[str],
-                  outline: np.ndarray | None = None, freq_hz: float | None = None) -> Path:
+def amplitude_map(
+    x0: np.ndarray,
+    y0: np.ndarray,
+    amplitude_mm: np.ndarray,
+    path: str | os.PathLike[str],
+    outline: np.ndarray | None = None,
+    freq_hz: float | None = None,
+) -> Path:
     """First-harmonic amplitude (row, col) mm over the node positions x0, y0 (row, col) mm; NaN cells blank."""
     fig = Figure(figsize=(9, 3.5))
     ax = fig.subplots()
     m = ax.pcolormesh(x0, y0, np.ma.masked_invalid(amplitude_mm), shading="nearest", cmap="viridis")
     fig.colorbar(m, ax=ax, label="amplitude (mm)")
     _outline(ax, outline)
-    ax.set(xlabel="X along flume (mm)", ylabel="Y across (mm)", aspect="equal",
-           title="Amplitude" + (f" at {freq_hz:g} Hz" if freq_hz else ""))
+    ax.set(
+        xlabel="X along flume (mm)",
+        ylabel="Y across (mm)",
+        aspect="equal",
+        title="Amplitude" + (f" at {freq_hz:g} Hz" if freq_hz else ""),
+    )
     return save_figure(fig, path)
 
 
-def phase_contours(x0: np.ndarray, y0: np.ndarray, phase: np.ndarray, path: str | os.PathLike[str],
-                   outline: np.ndarray | None = None, levels: int = 12) -> Path:
+def phase_contours(
+    x0: np.ndarray,
+    y0: np.ndarray,
+    phase: np.ndarray,
+    path: str | os.PathLike[str],
+    outline: np.ndarray | None = None,
+    levels: int = 12,
+) -> Path:
     """Contours of the unwrapped phase map (rad) — lines of equal wavefront arrival."""
     fig = Figure(figsize=(9, 3.5))
     ax = fig.subplots()
@@ -109,17 +129,20 @@ def phase_contours(x0: np.ndarray, y0: np.ndarray, phase: np.ndarray, path: str 
     return save_figure(fig, path)
 
 
-def xtz_figure(x_mm: np.ndarray, t_s: np.ndarray, eta_tc: np.ndarray, path: str | os.PathLike[str],
-               row: int | None = None) -> Path:
+def xtz_figure(
+    x_mm: np.ndarray, t_s: np.ndarray, eta_tc: np.ndarray, path: str | os.PathLike[str], row: int | None = None
+) -> Path:
     """XTZ slice: η(x, t) (T, C) mm along one grid row as an image with time up."""
     fig = Figure(figsize=(7, 5))
     ax = fig.subplots()
     vmax = float(np.nanmax(np.abs(eta_tc))) if np.any(np.isfinite(eta_tc)) else 1.0
-    m = ax.pcolormesh(x_mm, t_s, np.ma.masked_invalid(eta_tc), shading="nearest", cmap="RdBu_r",
-                      vmin=-vmax, vmax=vmax)
+    m = ax.pcolormesh(x_mm, t_s, np.ma.masked_invalid(eta_tc), shading="nearest", cmap="RdBu_r", vmin=-vmax, vmax=vmax)
     fig.colorbar(m, ax=ax, label="η (mm)")
-    ax.set(xlabel="X along flume (mm)", ylabel="time (s)", title=f"XTZ slice, row {row}" if row is not None
-           else "XTZ slice")
+    ax.set(
+        xlabel="X along flume (mm)",
+        ylabel="time (s)",
+        title=f"XTZ slice, row {row}" if row is not None else "XTZ slice",
+    )
     return save_figure(fig, path)
 
 
@@ -134,8 +157,9 @@ def time_histories(t_s: np.ndarray, series: dict[str, np.ndarray], path: str | o
     return save_figure(fig, path)
 
 
-def spectrum_figure(f_hz: np.ndarray, s: np.ndarray, path: str | os.PathLike[str],
-                    reference: np.ndarray | None = None) -> Path:
+def spectrum_figure(
+    f_hz: np.ndarray, s: np.ndarray, path: str | os.PathLike[str], reference: np.ndarray | None = None
+) -> Path:
     """Variance density S(f) mm²/Hz, optionally over a reference spectrum on the same frequencies."""
     fig = Figure(figsize=(6, 3.5))
     ax = fig.subplots()

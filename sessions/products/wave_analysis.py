@@ -45,8 +45,9 @@ def check_figure_path(path: Path) -> None:
         raise ProductError(f"figure folder {str(path.parent)!r} does not exist")
 
 
-def default_window(run: Run, freq_hz: float, still_frames: int, flume_length_mm: float | None,
-                   depth_mm: float | None, t_start_s: float) -> tuple[float, float]:
+def default_window(
+    run: Run, freq_hz: float, still_frames: int, flume_length_mm: float | None, depth_mm: float | None, t_start_s: float
+) -> tuple[float, float]:
     """Reflection-free window for the node footprint when the flume is described, else the record
     after the still frames; clipped to the record."""
     t = run.t
@@ -54,8 +55,9 @@ def default_window(run: Run, freq_hz: float, still_frames: int, flume_length_mm:
     if flume_length_mm is None or depth_mm is None:
         return t_after, float(t[-1])
     x0 = np.nanmean(run.x, axis=0)
-    rt = reflection_times(flume_length_mm, max(0.0, float(np.nanmin(x0))), float(np.nanmax(x0)),
-                          depth_mm, freq_hz, t_start_s=t_start_s)
+    rt = reflection_times(
+        flume_length_mm, max(0.0, float(np.nanmin(x0))), float(np.nanmax(x0)), depth_mm, freq_hz, t_start_s=t_start_s
+    )
     w0, w1 = max(rt.window_s[0], t_after), min(rt.window_s[1], float(t[-1]))
     if w1 - w0 < 1.0 / freq_hz:
         raise AnalysisError(
@@ -66,19 +68,43 @@ def default_window(run: Run, freq_hz: float, still_frames: int, flume_length_mm:
     return w0, w1
 
 
-def elevation_of(run: Run, still_frames: int = 50, still_tolerance_mm: float = 0.5, detrend: str = "still",
-                 sigma_t: float = 0.0, sigma_xy: float = 0.0) -> Elevation:
+def elevation_of(
+    run: Run,
+    still_frames: int = 50,
+    still_tolerance_mm: float = 0.5,
+    detrend: str = "still",
+    sigma_t: float = 0.0,
+    sigma_xy: float = 0.0,
+) -> Elevation:
     """η of a run (see :func:`tankside.pipeline.stereo.elevation.compute_elevation`)."""
-    return compute_elevation(run.x, run.y, run.z, run.t, still_frames=still_frames,
-                             still_tolerance_mm=still_tolerance_mm, detrend=detrend,
-                             sigma_t_frames=sigma_t, sigma_xy_nodes=sigma_xy)
+    return compute_elevation(
+        run.x,
+        run.y,
+        run.z,
+        run.t,
+        still_frames=still_frames,
+        still_tolerance_mm=still_tolerance_mm,
+        detrend=detrend,
+        sigma_t_frames=sigma_t,
+        sigma_xy_nodes=sigma_xy,
+    )
 
 
-def analyze_run(run: Run, freq_hz: float, still_frames: int = 50, window: tuple[float, float] | None = None,
-                still_tolerance_mm: float = 0.5, detrend: str = "still", sigma_t: float = 0.0,
-                sigma_xy: float = 0.0, flume_length_mm: float | None = None, depth_mm: float | None = None,
-                t_start_s: float = 0.0, superpose: int = 1,
-                repair_threshold_mm: float | None = None) -> xr.Dataset:
+def analyze_run(
+    run: Run,
+    freq_hz: float,
+    still_frames: int = 50,
+    window: tuple[float, float] | None = None,
+    still_tolerance_mm: float = 0.5,
+    detrend: str = "still",
+    sigma_t: float = 0.0,
+    sigma_xy: float = 0.0,
+    flume_length_mm: float | None = None,
+    depth_mm: float | None = None,
+    t_start_s: float = 0.0,
+    superpose: int = 1,
+    repair_threshold_mm: float | None = None,
+) -> xr.Dataset:
     """PRODUCTS dataset of a regular-wave run (η, amplitude, phase, residual, positions, masks)."""
     check_window(run.t, window, freq_hz)  # frequency and explicit window first: cheapest checks
     if window is None:
@@ -87,8 +113,9 @@ def analyze_run(run: Run, freq_hz: float, still_frames: int = 50, window: tuple[
     extra: dict[str, str | float | int] = {"superposition_copies": superpose}
     if superpose > 1:
         el.eta = phase_aligned_superposition(el.eta, run.fps, freq_hz, superpose)
-        extra["superposition"] = (f"mean of {superpose} copies shifted by floor(fs/f) = "
-                                  f"{int(np.floor(run.fps / freq_hz))} frames (eq. 2.39)")
+        extra["superposition"] = (
+            f"mean of {superpose} copies shifted by floor(fs/f) = {int(np.floor(run.fps / freq_hz))} frames (eq. 2.39)"
+        )
     repaired = None
     if repair_threshold_mm is not None:
         el.eta, repaired = neighbourhood_repair(el.eta, repair_threshold_mm)
@@ -121,8 +148,9 @@ def parse_outline(text: str | None) -> np.ndarray | None:
 FIT_VARIABLES = ("amplitude", "phase", "x0", "y0")
 
 
-def _fitted(path: str | os.PathLike[str], freq_hz: float, window: tuple[float, float] | None,
-            still_frames: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, str]:
+def _fitted(
+    path: str | os.PathLike[str], freq_hz: float, window: tuple[float, float] | None, still_frames: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, str]:
     """(amplitude mm, phase rad, x0 mm, y0 mm, window "t0:t1" s) of one run at ``freq_hz``: taken from a
     products file as it is (its own fit), or fitted here from a run file."""
     try:
@@ -135,8 +163,13 @@ def _fitted(path: str | os.PathLike[str], freq_hz: float, window: tuple[float, f
         got = float(ds.attrs.get("freq_hz", freq_hz))
         if abs(got - freq_hz) > 1e-9 * max(1.0, freq_hz):
             raise ProductError(f"products file {str(path)!r} is fitted at {got:g} Hz, not the {freq_hz:g} Hz asked")
-        return (ds["amplitude"].values, ds["phase"].values, ds["x0"].values, ds["y0"].values,
-                str(ds.attrs.get("window_s", "")))
+        return (
+            ds["amplitude"].values,
+            ds["phase"].values,
+            ds["x0"].values,
+            ds["y0"].values,
+            str(ds.attrs.get("window_s", "")),
+        )
     run = read_run(path)
     check_window(run.t, window, freq_hz)
     el = elevation_of(run, still_frames)
@@ -145,9 +178,14 @@ def _fitted(path: str | os.PathLike[str], freq_hz: float, window: tuple[float, f
     return fit.amplitude, fit.phase, el.x0, el.y0, f"{fit.window[0]:g}:{fit.window[1]:g}"
 
 
-def rao_files(with_path: str | os.PathLike[str], without_path: str | os.PathLike[str], freq_hz: float,
-              window: tuple[float, float] | None = None, still_frames: int = 50,
-              outline: np.ndarray | None = None) -> xr.Dataset:
+def rao_files(
+    with_path: str | os.PathLike[str],
+    without_path: str | os.PathLike[str],
+    freq_hz: float,
+    window: tuple[float, float] | None = None,
+    still_frames: int = 50,
+    outline: np.ndarray | None = None,
+) -> xr.Dataset:
     """RAO dataset (eq. 3.2) between two runs of the same waveform: the one RAO of Tankside, used by
     ``tankside rao``, the Review page's map and its figure (:func:`tankside.pipeline.waves.rao.rao_map`).
 
@@ -157,8 +195,11 @@ def rao_files(with_path: str | os.PathLike[str], without_path: str | os.PathLike
     ao, po, xo, yo, wo = _fitted(without_path, freq_hz, window, still_frames)
     arrays = rao_map(aw, pw, xw, yw, ao, po, xo, yo)
     attrs: dict[str, str | float | int] = {
-        "with_run": str(with_path), "without_run": str(without_path), "freq_hz": freq_hz,
-        "window_with_s": ww, "window_without_s": wo,
+        "with_run": str(with_path),
+        "without_run": str(without_path),
+        "freq_hz": freq_hz,
+        "window_with_s": ww,
+        "window_without_s": wo,
         "definition": "amplitude with structure / amplitude without (thesis eq. 3.2)",
     }
     if outline is not None:
@@ -174,8 +215,13 @@ def _fill_nan_1d(v: np.ndarray) -> np.ndarray:
     return np.interp(idx, idx[ok], v[ok])
 
 
-def spectrum_file(path: str | os.PathLike[str], node: str | None = None, still_frames: int = 50,
-                  window: tuple[float, float] | None = None, segment_s: float | None = None) -> dict:
+def spectrum_file(
+    path: str | os.PathLike[str],
+    node: str | None = None,
+    still_frames: int = 50,
+    window: tuple[float, float] | None = None,
+    segment_s: float | None = None,
+) -> dict:
     """Welch spectrum and parameters of a node (``"ROW,COL"``) or of the field mean (node None)."""
     run = read_run(path)
     if window is not None:
@@ -193,16 +239,24 @@ def spectrum_file(path: str | os.PathLike[str], node: str | None = None, still_f
     else:
         with np.errstate(invalid="ignore"):
             cnt = np.isfinite(el.eta).reshape(run.t.size, -1).sum(axis=1)
-            series = np.where(cnt > 0, np.nansum(el.eta.reshape(run.t.size, -1), axis=1) / np.maximum(cnt, 1),
-                              np.nan)
+            series = np.where(cnt > 0, np.nansum(el.eta.reshape(run.t.size, -1), axis=1) / np.maximum(cnt, 1), np.nan)
         label = "field mean"
     t_after = float(run.t[min(still_frames, run.t.size - 1)])
     t0, t1 = window if window is not None else (t_after, float(run.t[-1]))
     sel = (run.t >= t0 - 1e-9) & (run.t <= t1 + 1e-9)
     f, s = welch_spectrum(_fill_nan_1d(series[sel]), run.fps, segment_s)
     p = spectral_parameters(f, s)
-    return {"source": str(path), "series": label, "window_s": [t0, t1], "hm0_mm": p.hm0_mm, "tp_s": p.tp_s,
-            "te_s": p.te_s, "tm02_s": p.tm02_s, "frequency_hz": f.tolist(), "density_mm2_hz": s.tolist()}
+    return {
+        "source": str(path),
+        "series": label,
+        "window_s": [t0, t1],
+        "hm0_mm": p.hm0_mm,
+        "tp_s": p.tp_s,
+        "te_s": p.te_s,
+        "tm02_s": p.tm02_s,
+        "frequency_hz": f.tolist(),
+        "density_mm2_hz": s.tolist(),
+    }
 
 
 def bench_run(rows: int = 27, cols: int = 50, fps: float = 100.0, duration_s: float = 5.0) -> xr.Dataset:
@@ -218,11 +272,18 @@ def bench_run(rows: int = 27, cols: int = 50, fps: float = 100.0, duration_s: fl
     z[rng.random(z.shape) < 0.02] = np.nan
     n = np.full(t.size, rows * cols, dtype=np.int32)
     dims = ("time", "row", "col")
-    return xr.Dataset({"x": (dims, x), "y": (dims, y), "z": (dims, z), "n_detected": ("time", n),
-                       "n_indexed": ("time", n), "n_rejected": ("time", 0 * n)},
-                      coords={"time": t, "row": np.arange(rows), "col": np.arange(cols)},
-                      attrs={"tankside_version": "bench", "calibration_sha256": "", "fps": fps,
-                             "grid": f"{rows}x{cols}"})
+    return xr.Dataset(
+        {
+            "x": (dims, x),
+            "y": (dims, y),
+            "z": (dims, z),
+            "n_detected": ("time", n),
+            "n_indexed": ("time", n),
+            "n_rejected": ("time", 0 * n),
+        },
+        coords={"time": t, "row": np.arange(rows), "col": np.arange(cols)},
+        attrs={"tankside_version": "bench", "calibration_sha256": "", "fps": fps, "grid": f"{rows}x{cols}"},
+    )
 
 
 def bench(repeats: int = 5) -> dict:
@@ -238,6 +299,13 @@ def bench(repeats: int = 5) -> dict:
             t0 = time.perf_counter()
             write(analyze_file(src, 2.0, window=(1.5, 5.0)), dst)
             times.append(time.perf_counter() - t0)
-    return {"benchmark": "analysis", "frames": int(ds.sizes["time"]), "grid": ds.attrs["grid"],
-            "repeats": repeats, "best_s": min(times), "median_s": float(np.median(times)),
-            "times_s": times, "target_s": 1.0}
+    return {
+        "benchmark": "analysis",
+        "frames": int(ds.sizes["time"]),
+        "grid": ds.attrs["grid"],
+        "repeats": repeats,
+        "best_s": min(times),
+        "median_s": float(np.median(times)),
+        "times_s": times,
+        "target_s": 1.0,
+    }

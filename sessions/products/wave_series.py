@@ -36,8 +36,9 @@ def read_series_csv(path: str | Path, column: str | None = None) -> tuple[Array,
         raise ProductError(f"{p}, line {hline}: no column {column!r} (has {values})")
     unit = column.rsplit("_", 1)[-1] if "_" in column else ""
     if unit not in _SCALE:
-        raise ProductError(f"{p}, line {hline}: column {column!r} does not end in its unit: name it …_mm or …_m "
-                           "(elevation)")
+        raise ProductError(
+            f"{p}, line {hline}: column {column!r} does not end in its unit: name it …_mm or …_m (elevation)"
+        )
     jt, jv = head.index("t_s"), head.index(column)
     t = np.empty(len(rows) - 1)
     v = np.empty(len(rows) - 1)
@@ -52,8 +53,9 @@ def read_series_csv(path: str | Path, column: str | None = None) -> tuple[Array,
             except ValueError:
                 raise ProductError(f"{p}, line {n}, column {j + 1} ({head[j]}): {c!r} is not a number") from None
             if not np.isfinite(dst[k]):
-                raise ProductError(f"{p}, line {n}, column {j + 1} ({head[j]}): {c!r}: a spectrum needs a gap-free "
-                                   "record")
+                raise ProductError(
+                    f"{p}, line {n}, column {j + 1} ({head[j]}): {c!r}: a spectrum needs a gap-free record"
+                )
     dt = np.diff(t)
     if np.any(dt <= 0):
         k = int(np.argmax(dt <= 0))
@@ -62,6 +64,8 @@ def read_series_csv(path: str | Path, column: str | None = None) -> tuple[Array,
     off = np.abs(dt / step - 1)
     if np.any(off > 0.01):
         k = int(np.argmax(off))
-        raise ProductError(f"{p}, line {rows[k + 2][0]}: t_s steps by {dt[k]:.6g} s, the median step is {step:.6g} s "
-                           "(limit ±1 %): the series is not uniformly sampled; resample it first")
+        raise ProductError(
+            f"{p}, line {rows[k + 2][0]}: t_s steps by {dt[k]:.6g} s, the median step is {step:.6g} s "
+            "(limit ±1 %): the series is not uniformly sampled; resample it first"
+        )
     return t, v * _SCALE[unit], column

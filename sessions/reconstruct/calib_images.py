@@ -27,12 +27,15 @@ def image_files(spec: str | Path) -> list[Path]:
     else:
         p = Path(s)
         if not p.is_dir():
-            raise FrameSourceError(f"{p}: no such folder (give a folder of images or a quoted pattern like "
-                                   "'data/left*.jpg')")
+            raise FrameSourceError(
+                f"{p}: no such folder (give a folder of images or a quoted pattern like 'data/left*.jpg')"
+            )
         files = list(p.iterdir())
         where = f"folder {p}"
-    imgs = sorted((f for f in files if f.is_file() and f.suffix.lower() not in _SKIP
-                   and cv2.haveImageReader(str(f))), key=_natural)
+    imgs = sorted(
+        (f for f in files if f.is_file() and f.suffix.lower() not in _SKIP and cv2.haveImageReader(str(f))),
+        key=_natural,
+    )
     if not imgs:
         raise FrameSourceError(f"{where} holds no image OpenCV can read (PNG, TIFF, JPEG, BMP, …)")
     return imgs
@@ -42,6 +45,7 @@ def image_pairs(left: str | Path, right: str | Path) -> tuple[list[Path], list[P
     """Left and right images paired by order; refused when the counts differ (both counts named)."""
     a, b = image_files(left), image_files(right)
     if len(a) != len(b):
-        raise FrameSourceError(f"{len(a)} left images ({left}) but {len(b)} right images ({right}): pairs must "
-                               "match one to one")
+        raise FrameSourceError(
+            f"{len(a)} left images ({left}) but {len(b)} right images ({right}): pairs must match one to one"
+        )
     return a, b

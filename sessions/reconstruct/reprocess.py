@@ -50,8 +50,12 @@ def probe_table(run_dir: Path) -> tuple[list[str], np.ndarray]:
 
 
 def _key(frames: list[int], recon: ReconstructionConfig) -> dict[str, Any]:
-    return {"method": METHOD_VERSION, "frames": len(frames), "last": frames[-1] if frames else -1,
-            "recon": json.loads(json.dumps(asdict(recon), default=str))}
+    return {
+        "method": METHOD_VERSION,
+        "frames": len(frames),
+        "last": frames[-1] if frames else -1,
+        "recon": json.loads(json.dumps(asdict(recon), default=str)),
+    }
 
 
 def is_current(run_dir: str | Path, recon: ReconstructionConfig | None = None) -> bool:
@@ -65,8 +69,9 @@ def is_current(run_dir: str | Path, recon: ReconstructionConfig | None = None) -
     return bool(json.loads(manifest.read_text()).get("key") == _key(complete_frames(d), recon))
 
 
-def process_run_dir(run_dir: str | Path, recon: ReconstructionConfig | None = None,
-                    force: bool = False) -> dict[str, str]:
+def process_run_dir(
+    run_dir: str | Path, recon: ReconstructionConfig | None = None, force: bool = False
+) -> dict[str, str]:
     """Reconstruct one run directory; returns its products {name: file} (see module docstring)."""
     d = Path(run_dir)
     meta = json.loads((d / rf.RUN_JSON).read_text())
@@ -90,8 +95,7 @@ def process_run_dir(run_dir: str | Path, recon: ReconstructionConfig | None = No
             with Reconstructor(rig, recon) as rec:
                 for i in frames:
                     res = rec.process(reader.frame(i))
-                    w.append(res.xyz, res.residual_px, res.n_detected, res.n_indexed, res.n_rejected,
-                             time_s=i / fps)
+                    w.append(res.xyz, res.residual_px, res.n_detected, res.n_indexed, res.n_rejected, time_s=i / fps)
         w.close()
     except BaseException:
         w.abort()
@@ -126,8 +130,9 @@ def _analysis(d: Path, freq_hz: float, meta: dict[str, Any]) -> dict[str, str]:
     return {"analysis": rf.PRODUCTS}
 
 
-def _from_dots(w: SurfaceWriter, rig: Any, reader: RawReader, frames: list[int], fps: float,
-               recon: ReconstructionConfig) -> None:
+def _from_dots(
+    w: SurfaceWriter, rig: Any, reader: RawReader, frames: list[int], fps: float, recon: ReconstructionConfig
+) -> None:
     Ps = [rig[0].P, rig[1].P]
     for i in frames:
         uv = reader.dots_of(i).astype(np.float64)  # (2, rows, cols, 2)
@@ -138,8 +143,14 @@ def _from_dots(w: SurfaceWriter, rig: Any, reader: RawReader, frames: list[int],
         res = np.where(bad, np.nan, res)
         n_ok = int(np.isfinite(X[:, 2]).sum())
         det = np.array([int(np.isfinite(f[:, 0]).sum()) for f in flat])
-        w.append(X.reshape(recon.rows, recon.cols, 3), res.reshape(recon.rows, recon.cols), det, n_ok,
-                 int(bad.sum() - (~np.isfinite(flat[0][:, 0]) | ~np.isfinite(flat[1][:, 0])).sum()), time_s=i / fps)
+        w.append(
+            X.reshape(recon.rows, recon.cols, 3),
+            res.reshape(recon.rows, recon.cols),
+            det,
+            n_ok,
+            int(bad.sum() - (~np.isfinite(flat[0][:, 0]) | ~np.isfinite(flat[1][:, 0])).sum()),
+            time_s=i / fps,
+        )
 
 
 def _task(run_dir: str, force: bool) -> dict[str, Any]:
@@ -151,16 +162,22 @@ def _task(run_dir: str, force: bool) -> dict[str, Any]:
     return {"run_dir": run_dir, "products": products, "seconds": time.perf_counter() - t0, "skipped": skipped}
 
 
-def reprocess_dirs(run_dirs: list[str], scheduler: str | None = None, workers: int = 2, force: bool = False,
-                   on_progress: Callable[[int, int, dict[str, Any]], None] | None = None,
-                   connect_timeout_s: float = 10.0) -> list[dict[str, Any]]:
+def reprocess_dirs(
+    run_dirs: list[str],
+    scheduler: str | None = None,
+    workers: int = 2,
+    force: bool = False,
+    on_progress: Callable[[int, int, dict[str, Any]], None] | None = None,
+    connect_timeout_s: float = 10.0,
+) -> list[dict[str, Any]]:
     """Process ``run_dirs`` on a Dask cluster (see module docstring); results in completion order."""
     from dask.distributed import Client, LocalCluster, as_completed
 
     cluster = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                               host="127.0.0.1")
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1"
+        )
         client = Client(cluster)
     else:
         client = Client(scheduler, timeout=connect_timeout_s)
@@ -182,14 +199,22 @@ def reprocess_dirs(run_dirs: list[str], scheduler: str | None = None, workers: i
 STATUS_FILE = "reprocess_status.json"  # progress for the UI (data dir)
 
 
-def reprocess_session(archive: Any, session: str, scheduler: str | None = None, workers: int = 2,
-                      force: bool = False,
-                      on_progress: Callable[[int, int, dict[str, Any]], None] | None = None,
-                      connect_timeout_s: float = 10.0) -> list[dict[str, Any]]:
+def reprocess_session(
+    archive: Any,
+    session: str,
+    scheduler: str | None = None,
+    workers: int = 2,
+    force: bool = False,
+    on_progress: Callable[[int, int, dict[str, Any]], None] | None = None,
+    connect_timeout_s: float = 10.0,
+) -> list[dict[str, Any]]:
     """Reprocess every recorded run of ``session``; products are written back to the archive index."""
     archive.find_session(session)
-    runs = [r for r, _ in archive.runs(session)
-            if r.state in ("complete", "aborted", "interrupted") and (archive.run_dir(r) / rf.RUN_JSON).exists()]
+    runs = [
+        r
+        for r, _ in archive.runs(session)
+        if r.state in ("complete", "aborted", "interrupted") and (archive.run_dir(r) / rf.RUN_JSON).exists()
+    ]
     by_dir = {str(archive.run_dir(r)): r.id for r in runs}
     status = archive.data_dir / STATUS_FILE
 
@@ -222,7 +247,9 @@ def finalize_interrupted(archive: Any, run_ids: list[int]) -> dict[int, str]:
             archive.update_run(rid, reason=f"{row.reason}; {out[rid]}" if row.reason else out[rid])
             continue
         out[rid] = "finalised"
-        archive.update_run(rid, products={**row.products, **products},
-                           reason=f"{row.reason}; products made at restart" if row.reason else
-                           "products made at restart")
+        archive.update_run(
+            rid,
+            products={**row.products, **products},
+            reason=f"{row.reason}; products made at restart" if row.reason else "products made at restart",
+        )
     return out

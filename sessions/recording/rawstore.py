@@ -75,8 +75,14 @@ def measure_codecs(image: NDArray[Any], repeats: int = 3) -> list[dict[str, floa
         t_dec = time.perf_counter() - t0
         if not np.array_equal(dec, img):
             raise AssertionError(f"codec {name} is not lossless")
-        out.append({"codec": name, "ratio": img.nbytes / len(enc), "encode_mb_s": img.nbytes / t_enc / 1e6,
-                    "decode_mb_s": img.nbytes / t_dec / 1e6})
+        out.append(
+            {
+                "codec": name,
+                "ratio": img.nbytes / len(enc),
+                "encode_mb_s": img.nbytes / t_enc / 1e6,
+                "decode_mb_s": img.nbytes / t_dec / 1e6,
+            }
+        )
     return out
 
 
@@ -94,21 +100,37 @@ class RawLayout:
 class RawWriter:
     """Write frames of one run into ``<path>`` (a Zarr v3 group)."""
 
-    def __init__(self, path: str | Path, layout: RawLayout, codec: str = DEFAULT_CODEC,
-                 attrs: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self, path: str | Path, layout: RawLayout, codec: str = DEFAULT_CODEC, attrs: dict[str, Any] | None = None
+    ) -> None:
         import zarr
 
         self.path = Path(path)
         self.layout = layout
         self.codec = codec
         g = zarr.open_group(store=str(self.path), mode="w", zarr_format=3)
-        g.attrs.update({"codec": codec, "decimate": layout.decimate, "frames_planned": layout.frames,
-                        "pixel_origin": "top-left, pixel centres at integer coordinates", **(attrs or {})})
+        g.attrs.update(
+            {
+                "codec": codec,
+                "decimate": layout.decimate,
+                "frames_planned": layout.frames,
+                "pixel_origin": "top-left, pixel centres at integer coordinates",
+                **(attrs or {}),
+            }
+        )
         slots = (layout.frames + layout.decimate - 1) // layout.decimate
         shape = (max(slots, 1), layout.height, layout.width)
-        self.cams = [g.create_array(f"raw/cam{k}", shape=shape, chunks=(1, layout.height, layout.width),
-                                    dtype=layout.dtype, compressors=[_zarr_codec(codec)], fill_value=0)
-                     for k in range(layout.cameras)]
+        self.cams = [
+            g.create_array(
+                f"raw/cam{k}",
+                shape=shape,
+                chunks=(1, layout.height, layout.width),
+                dtype=layout.dtype,
+                compressors=[_zarr_codec(codec)],
+                fill_value=0,
+            )
+            for k in range(layout.cameras)
+        ]
         self.dots = None
         # Chunks are encoded here and written as files (zarr's own per-chunk write path costs ≈ 25 ms a
         # 3 MB frame; this is the same bytes → blosc pipeline the arrays declare, readable by zarr).
@@ -117,9 +139,14 @@ class RawWriter:
         self._zstd = _numcodec("zstd1", 4)
         if layout.grid is not None:
             r, c = layout.grid
-            self.dots = g.create_array("dots", shape=(max(layout.frames, 1), layout.cameras, r, c, 2),
-                                       chunks=(1, layout.cameras, r, c, 2), dtype="float32",
-                                       compressors=[_zarr_codec("zstd1")], fill_value=np.nan)
+            self.dots = g.create_array(
+                "dots",
+                shape=(max(layout.frames, 1), layout.cameras, r, c, 2),
+                chunks=(1, layout.cameras, r, c, 2),
+                dtype="float32",
+                compressors=[_zarr_codec("zstd1")],
+                fill_value=np.nan,
+            )
 
     def keeps_raw(self, frame: int) -> bool:
         return frame % self.layout.decimate == 0
@@ -133,8 +160,10 @@ class RawWriter:
         slot = frame // self.layout.decimate
         for k, img in enumerate(images):
             if img.shape != (self.layout.height, self.layout.width) or img.dtype != self._dtype:
-                raise ValueError(f"camera {k} frame {frame}: {img.shape} {img.dtype}, expected "
-                                 f"{(self.layout.height, self.layout.width)} {self._dtype}")
+                raise ValueError(
+                    f"camera {k} frame {frame}: {img.shape} {img.dtype}, expected "
+                    f"{(self.layout.height, self.layout.width)} {self._dtype}"
+                )
             self._put(f"raw/cam{k}/c/{slot}/0/0", self._enc.encode(np.ascontiguousarray(img)))
         return sum(int(i.nbytes) for i in images)
 

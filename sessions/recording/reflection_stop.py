@@ -68,18 +68,32 @@ def plan_frequency(header: dict[str, Any]) -> float | None:
     return float(f) if f else None
 
 
-def reflection_stop(rig_config: dict[str, Any], depth_mm: float | None, plan_header: dict[str, Any] | None,
-                    preroll_s: float, settle_periods: float = 1.0) -> ReflectionStop:
+def reflection_stop(
+    rig_config: dict[str, Any],
+    depth_mm: float | None,
+    plan_header: dict[str, Any] | None,
+    preroll_s: float,
+    settle_periods: float = 1.0,
+) -> ReflectionStop:
     """The stop time of a run on this session's flume (see module docstring)."""
     if plan_header is None:
-        raise RecordingError("stopping at the reflection-free time needs a wavemaker plan (--plan): the motor "
-                             "start is when the wave front leaves the wavemaker")
+        raise RecordingError(
+            "stopping at the reflection-free time needs a wavemaker plan (--plan): the motor "
+            "start is when the wave front leaves the wavemaker"
+        )
     length, (x0, x1), depth = session_flume(rig_config, depth_mm)
     freq = plan_frequency(plan_header)
     try:
-        rt = reflection_times(length, x0, x1, depth, freq or 1.0, t_start_s=preroll_s,
-                              settle_periods=settle_periods if freq else 0.0,
-                              celerity="group" if freq else "shallow")
+        rt = reflection_times(
+            length,
+            x0,
+            x1,
+            depth,
+            freq or 1.0,
+            t_start_s=preroll_s,
+            settle_periods=settle_periods if freq else 0.0,
+            celerity="group" if freq else "shallow",
+        )
     except PipelineError as exc:
         raise RecordingError(f"reflection-free time: {exc}") from None
     w0, w1 = rt.window_s
@@ -87,7 +101,16 @@ def reflection_stop(rig_config: dict[str, Any], depth_mm: float | None, plan_hea
         raise RecordingError(
             f"no reflection-free time on this flume: the reflection reaches the region {x0:g}..{x1:g} mm at "
             f"{w1:.3g} s, before the incident wave has settled over it at {w0:.3g} s (flume length {length:g} mm, "
-            f"depth {depth:g} mm, {freq or 'shallow-water'} Hz)")
-    return ReflectionStop(duration_s=rt.t_ref_s, t_ref_s=rt.t_ref_s, window_s=(w0, w1),
-                          celerity_mm_s=rt.celerity_mm_s, celerity="group" if freq else "shallow", freq_hz=freq,
-                          flume_length_mm=length, roi_x_mm=(x0, x1), depth_mm=depth)
+            f"depth {depth:g} mm, {freq or 'shallow-water'} Hz)"
+        )
+    return ReflectionStop(
+        duration_s=rt.t_ref_s,
+        t_ref_s=rt.t_ref_s,
+        window_s=(w0, w1),
+        celerity_mm_s=rt.celerity_mm_s,
+        celerity="group" if freq else "shallow",
+        freq_hz=freq,
+        flume_length_mm=length,
+        roi_x_mm=(x0, x1),
+        depth_mm=depth,
+    )

@@ -80,10 +80,15 @@ def _products_after(run_dir: Path, recon: ReconstructionConfig) -> dict[str, str
     return process_run_dir(run_dir, recon, force=True)
 
 
-def record_run(archive: Archive, req: SimRunRequest, devices: RunDevices | None = None, run_id: int | None = None,
-               on_progress: Callable[[dict[str, Any]], None] | None = None,
-               on_surface: Callable[[Any], None] | None = None,
-               on_recorder: Callable[[Recorder], None] | None = None) -> RunRow:
+def record_run(
+    archive: Archive,
+    req: SimRunRequest,
+    devices: RunDevices | None = None,
+    run_id: int | None = None,
+    on_progress: Callable[[dict[str, Any]], None] | None = None,
+    on_surface: Callable[[Any], None] | None = None,
+    on_recorder: Callable[[Recorder], None] | None = None,
+) -> RunRow:
     """Record ``req`` on ``devices`` (see module docstring); a run given by ``run_id`` is used, else one is added."""
     dev = devices or RunDevices()
     ids = [run_id] if run_id is not None else []
@@ -97,10 +102,15 @@ def record_run(archive: Archive, req: SimRunRequest, devices: RunDevices | None 
         raise
 
 
-def _record(archive: Archive, req: SimRunRequest, dev: RunDevices, ids: list[int],
-            on_progress: Callable[[dict[str, Any]], None] | None,
-            on_surface: Callable[[Any], None] | None,
-            on_recorder: Callable[[Recorder], None] | None) -> RunRow:
+def _record(
+    archive: Archive,
+    req: SimRunRequest,
+    dev: RunDevices,
+    ids: list[int],
+    on_progress: Callable[[dict[str, Any]], None] | None,
+    on_surface: Callable[[Any], None] | None,
+    on_recorder: Callable[[Recorder], None] | None,
+) -> RunRow:
     from tankside.pipeline.wavemaker.plan_limits import check_plan
     from tankside.pipeline.wavemaker.rig import WavemakerRig
     from tankside.pipeline.wavemaker.step_schedule import StepPlan
@@ -127,29 +137,50 @@ def _record(archive: Archive, req: SimRunRequest, dev: RunDevices, ids: list[int
     if req.stop == "reflection":
         from tankside.sessions.recording.reflection_stop import reflection_stop
 
-        stop = reflection_stop(sess.rig_config or {}, sess.water_depth_mm, plan.header if plan else None,
-                               req.settings.preroll_s)
+        stop = reflection_stop(
+            sess.rig_config or {}, sess.water_depth_mm, plan.header if plan else None, req.settings.preroll_s
+        )
         req.settings = replace(req.settings, duration_s=round(stop.duration_s, 4))
         req.settings.check()
     spec = req.spec
     if params.get("freq_hz"):
-        spec = SimRigSpec(**{**spec.__dict__, "freq_hz": float(params["freq_hz"]),
-                             "amplitude_mm": float(params.get("amp_mm", spec.amplitude_mm)),
-                             "wave_start_s": req.settings.preroll_s})
+        spec = SimRigSpec(
+            **{
+                **spec.__dict__,
+                "freq_hz": float(params["freq_hz"]),
+                "amplitude_mm": float(params.get("amp_mm", spec.amplitude_mm)),
+                "wave_start_s": req.settings.preroll_s,
+            }
+        )
     if spec.body:  # the float is released (or forced) when the pre-roll ends
         spec = replace(spec, wave_start_s=req.settings.preroll_s)
     elif spec.wave is None:  # the water follows the plan (its ramps and duration); still water without one
-        spec = replace(spec, wave=plan_surface(plan.header if plan is not None else None, req.settings.preroll_s,
-                                               sess.water_depth_mm or 50.0))
+        spec = replace(
+            spec,
+            wave=plan_surface(
+                plan.header if plan is not None else None, req.settings.preroll_s, sess.water_depth_mm or 50.0
+            ),
+        )
     body = spec.floating_body()
     if body is not None and (dev.cameras is not None or req.settings.mode != "raw"):
-        raise RecordingError(f"a simulated body ({spec.body}) is recorded in raw mode by the flume cameras "
-                             f"(got mode {req.settings.mode}, camera drivers {dev.cameras is not None})")
+        raise RecordingError(
+            f"a simulated body ({spec.body}) is recorded in raw mode by the flume cameras "
+            f"(got mode {req.settings.mode}, camera drivers {dev.cameras is not None})"
+        )
     plan_doc = {"path": str(req.plan_path) if req.plan_path else "", "header": plan.header if plan else {}}
     if not ids:
-        ids.append(archive.add_run(sess.id, plan=plan_doc, waveform=waveform, operator=req.operator,
-                                 mode=req.settings.mode, fps=req.settings.fps, duration_s=req.settings.duration_s,
-                                 tags=req.tags).id)
+        ids.append(
+            archive.add_run(
+                sess.id,
+                plan=plan_doc,
+                waveform=waveform,
+                operator=req.operator,
+                mode=req.settings.mode,
+                fps=req.settings.fps,
+                duration_s=req.settings.duration_s,
+                tags=req.tags,
+            ).id
+        )
     else:
         archive.update_run(ids[0], plan=plan_doc, waveform=waveform, operator=req.operator)
     run_id = ids[-1]
@@ -171,10 +202,22 @@ def _record(archive: Archive, req: SimRunRequest, dev: RunDevices, ids: list[int
     try:
         recon = ReconstructionConfig(rows=spec.rows, cols=spec.cols)
         source.apply_preset(sess.camera_presets or {})
-        rec = Recorder(archive, run_id, source, source.rig, recon, req.settings, wavemaker=wm if plan else None,
-                       plan=plan, probes=SimProbes(spec.surface()), on_progress=on_progress, on_surface=on_surface,
-                       finalize=_products_after if body is None else None, live=body is None,
-                       interlock=dev.interlock)
+        rec = Recorder(
+            archive,
+            run_id,
+            source,
+            source.rig,
+            recon,
+            req.settings,
+            wavemaker=wm if plan else None,
+            plan=plan,
+            probes=SimProbes(spec.surface()),
+            on_progress=on_progress,
+            on_surface=on_surface,
+            finalize=_products_after if body is None else None,
+            live=body is None,
+            interlock=dev.interlock,
+        )
         if on_recorder is not None:
             on_recorder(rec)
         if dev.board_pid is not None and plan is not None and wm is not None:

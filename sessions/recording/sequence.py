@@ -52,12 +52,23 @@ from tankside.sessions.recording.settings import LIMITS_FILE, RecordSettings, me
 class Recorder:
     """Record one planned run of ``archive`` (see module docstring)."""
 
-    def __init__(self, archive: Archive, run_id: int, source: Any, rig: StereoRig, recon: ReconstructionConfig,
-                 settings: RecordSettings, wavemaker: Any = None, plan: Any = None, probes: Any = None,
-                 on_progress: Callable[[dict[str, Any]], None] | None = None,
-                 on_surface: Callable[[np.ndarray], None] | None = None,
-                 finalize: Callable[[Path, ReconstructionConfig], dict[str, str]] | None = None,
-                 live: bool = True, interlock: Callable[[], str] | None = None) -> None:
+    def __init__(
+        self,
+        archive: Archive,
+        run_id: int,
+        source: Any,
+        rig: StereoRig,
+        recon: ReconstructionConfig,
+        settings: RecordSettings,
+        wavemaker: Any = None,
+        plan: Any = None,
+        probes: Any = None,
+        on_progress: Callable[[dict[str, Any]], None] | None = None,
+        on_surface: Callable[[np.ndarray], None] | None = None,
+        finalize: Callable[[Path, ReconstructionConfig], dict[str, str]] | None = None,
+        live: bool = True,
+        interlock: Callable[[], str] | None = None,
+    ) -> None:
         settings.check()
         self.archive, self.run_id, self.source, self.rig, self.recon = archive, run_id, source, rig, recon
         self.s, self.wavemaker, self.plan, self.probes = settings, wavemaker, plan, probes
@@ -86,8 +97,10 @@ class Recorder:
         h, w = preview[0].shape
         limit = measured_limit(self.archive.data_dir, w, h, s.mode)
         if limit is not None and s.fps > limit:
-            raise RecordingError(f"frame rate {s.fps:g} Hz exceeds the measured sustainable rate {limit:g} Hz for "
-                                 f"{s.mode} recording of 2 × {w}×{h} on this station ({LIMITS_FILE})")
+            raise RecordingError(
+                f"frame rate {s.fps:g} Hz exceeds the measured sustainable rate {limit:g} Hz for "
+                f"{s.mode} recording of 2 × {w}×{h} on this station ({LIMITS_FILE})"
+            )
         table = measure_codecs(preview[0], repeats=1)
         ratio = next(float(r["ratio"]) for r in table if r["codec"] == s.codec)
         kept = s.frames if s.mode == "raw" else -(-s.frames // s.decimate)
@@ -95,8 +108,10 @@ class Recorder:
         free = shutil.disk_usage(self.dir).free
         self.estimate = {"bytes_needed": need, "bytes_free": free, "compression_ratio": ratio}
         if need > free:
-            raise RecordingError(f"raw recording needs about {need / 1e6:.0f} MB ({kept} frames at ratio {ratio:.2f}) "
-                                 f"but only {free / 1e6:.0f} MB is free on {self.dir}")
+            raise RecordingError(
+                f"raw recording needs about {need / 1e6:.0f} MB ({kept} frames at ratio {ratio:.2f}) "
+                f"but only {free / 1e6:.0f} MB is free on {self.dir}"
+            )
         return self.estimate
 
     # --- the sequence ------------------------------------------------------------------------------------
@@ -108,31 +123,52 @@ class Recorder:
         first = src.preview() if triggered else src.frame(0)
         self.precheck(first)
         h, w = first[0].shape
-        layout = RawLayout(len(first), h, w, str(first[0].dtype), s.frames,
-                           1 if s.mode == "raw" else s.decimate,
-                           (self.recon.rows, self.recon.cols) if s.mode == "dots" else None)
+        layout = RawLayout(
+            len(first),
+            h,
+            w,
+            str(first[0].dtype),
+            s.frames,
+            1 if s.mode == "raw" else s.decimate,
+            (self.recon.rows, self.recon.cols) if s.mode == "dots" else None,
+        )
         store = RawWriter(self.dir / rf.RAW, layout, s.codec, {"fps": s.fps, "cameras": src.names})
         write_json(self.rig, self.dir / rf.CALIBRATION)
         self.journal = Journal(self.dir / rf.JOURNAL)
         reserve.keep(self.dir / rf.RESERVE)  # room for the run's own end if the disk fills (released in _finish)
-        meta = {"settings": asdict(s), "camera_settings": src.settings(), "estimate": self.estimate,
-                "ring_frames": max(8, int(s.buffer_mb * 2**20 // sum(p.nbytes for p in first))),
-                "grid": [self.recon.rows, self.recon.cols], "rig": self.journal_extra,
-                "source": getattr(src, "cache_info", {})}
+        meta = {
+            "settings": asdict(s),
+            "camera_settings": src.settings(),
+            "estimate": self.estimate,
+            "ring_frames": max(8, int(s.buffer_mb * 2**20 // sum(p.nbytes for p in first))),
+            "grid": [self.recon.rows, self.recon.cols],
+            "rig": self.journal_extra,
+            "source": getattr(src, "cache_info", {}),
+        }
         atomic_write_json(self.dir / rf.RUN_JSON, meta)
         if self.wavemaker is not None and self.plan is not None and hasattr(self.wavemaker, "ready"):
             try:  # armed and checked now, so the motion starts on the pre-roll's tick
                 self.wavemaker.ready(self.plan)
             except Exception as exc:  # nothing has moved or been recorded
                 raise RecordingError(self.interlock() or f"wavemaker not ready: {exc}") from None
-        self.archive.update_run(self.run_id, state="recording", started=utcnow(), owner=owner_tag(),
-                                camera_settings=src.settings(), frames_planned=s.frames, mode=s.mode,
-                                fps=s.fps, duration_s=s.duration_s)
+        self.archive.update_run(
+            self.run_id,
+            state="recording",
+            started=utcnow(),
+            owner=owner_tag(),
+            camera_settings=src.settings(),
+            frames_planned=s.frames,
+            mode=s.mode,
+            fps=s.fps,
+            duration_s=s.duration_s,
+        )
         self.buffers = max(8, int(s.buffer_mb * 2**20 // sum(p.nbytes for p in first)))
         ring: queue.Queue[tuple[int, list[np.ndarray]] | None] = queue.Queue(self.buffers)
         live: queue.Queue[tuple[int, list[np.ndarray]] | None] = queue.Queue(1 if s.mode == "raw" else self.buffers)
-        threads = [threading.Thread(target=self._writer, args=(ring, live, store), daemon=True)
-                   for _ in range(max(1, s.writers))]
+        threads = [
+            threading.Thread(target=self._writer, args=(ring, live, store), daemon=True)
+            for _ in range(max(1, s.writers))
+        ]
         threads.append(threading.Thread(target=self._live, args=(live, store), daemon=True))
         self._live_thread = threads[-1]
         self._t0 = time.monotonic() + (0.5 if triggered else 0.2)  # cameras start acquiring before the tick
@@ -149,8 +185,12 @@ class Recorder:
                     src.start_trigger(self._t0)
                 except RecordingError as exc:
                     self._fail(f"trigger could not start: {exc}")
-                self._jw("event", name="trigger_start", t=round(time.monotonic() - self._t0, 6),
-                         detail={"rate_hz": getattr(src, "train_hz", s.fps)})
+                self._jw(
+                    "event",
+                    name="trigger_start",
+                    t=round(time.monotonic() - self._t0, 6),
+                    detail={"rate_hz": getattr(src, "train_hz", s.fps)},
+                )
             for i in range(s.frames):
                 if self._stop.is_set():
                     break
@@ -176,9 +216,15 @@ class Recorder:
                     self._jw("drop", id=i, n=1, cameras=dict(getattr(src, "last_missing", {}) or {}))
                 else:
                     if triggered and i == 0:  # the board time of trigger 1: frame i is at it + i / rate
-                        self._jw("event", name="trigger_board_time", t=0.0,
-                                 detail={"board_s": getattr(src, "last_board_s", None),
-                                         "rate_hz": getattr(src, "train_hz", s.fps)})
+                        self._jw(
+                            "event",
+                            name="trigger_board_time",
+                            t=0.0,
+                            detail={
+                                "board_s": getattr(src, "last_board_s", None),
+                                "rate_hz": getattr(src, "train_hz", s.fps),
+                            },
+                        )
                     try:
                         ring.put_nowait((i, images))
                     except queue.Full:
@@ -294,8 +340,12 @@ class Recorder:
                 except PipelineError as exc:
                     self._jw("event", name="live_reconstruction_failed", t=i / self.s.fps, detail=str(exc))
                 except Exception as exc:  # a bug or a broken view must not hang or kill the recording
-                    self._jw("event", name="live_reconstruction_failed", t=i / self.s.fps,
-                             detail=f"{type(exc).__name__}: {exc}")
+                    self._jw(
+                        "event",
+                        name="live_reconstruction_failed",
+                        t=i / self.s.fps,
+                        detail=f"{type(exc).__name__}: {exc}",
+                    )
                     if self.s.mode == "dots":  # the dots are the record in this mode: the run cannot go on
                         self._fail(f"reconstruction of frame {i} failed: {type(exc).__name__}: {exc}")
         finally:
@@ -339,13 +389,24 @@ class Recorder:
         try:
             rep = self.wavemaker.run(self.plan, on_start=started, start_at=self._t0 + self.s.preroll_s)
             stream = getattr(self.wavemaker, "last_stream", None)  # flow control: least motion left queued
-            self._jw("event", name="motor_done", t=time.monotonic() - self._t0,
-                     detail={"executed_steps": rep.executed_steps, "planned": self.plan.total_steps,
-                             "min_queue_s": None if stream is None else stream.min_queue_s,
-                             **getattr(self.wavemaker, "last_link_stats", {})})
+            self._jw(
+                "event",
+                name="motor_done",
+                t=time.monotonic() - self._t0,
+                detail={
+                    "executed_steps": rep.executed_steps,
+                    "planned": self.plan.total_steps,
+                    "min_queue_s": None if stream is None else stream.min_queue_s,
+                    **getattr(self.wavemaker, "last_link_stats", {}),
+                },
+            )
         except Exception as exc:
-            self._jw("event", name="motor_failed", t=time.monotonic() - self._t0,
-                     detail={"error": str(exc), **getattr(self.wavemaker, "last_link_stats", {})})
+            self._jw(
+                "event",
+                name="motor_failed",
+                t=time.monotonic() - self._t0,
+                detail={"error": str(exc), **getattr(self.wavemaker, "last_link_stats", {})},
+            )
             if self._wm_running:
                 self._fail(self.interlock() or f"wavemaker or serial link failed: {exc}")
         finally:
@@ -353,9 +414,17 @@ class Recorder:
 
     def _progress(self) -> None:
         if self.on_progress is not None:
-            self.on_progress({"type": "record.progress", "run": self.run_id, "frames_recorded": self.recorded,
-                              "frames_dropped": self.dropped, "frames_planned": self.s.frames,
-                              "reconstructed": self.reconstructed, "elapsed_s": time.monotonic() - self._t0})
+            self.on_progress(
+                {
+                    "type": "record.progress",
+                    "run": self.run_id,
+                    "frames_recorded": self.recorded,
+                    "frames_dropped": self.dropped,
+                    "frames_planned": self.s.frames,
+                    "reconstructed": self.reconstructed,
+                    "elapsed_s": time.monotonic() - self._t0,
+                }
+            )
 
     def _finish(self) -> RunRow:
         state = "complete" if self.fault is None else "aborted"
@@ -368,23 +437,36 @@ class Recorder:
                 self.camera_stats = {"error": f"{type(exc).__name__}: {exc}"}
         ring_drops = self.dropped - self.pairs_lost
         if state == "complete" and ring_drops:
-            reason = (f"{ring_drops} of {self.s.frames} frames dropped (ring of {self.buffers} frames, "
-                      f"{self.s.buffer_mb:g} MB, full)")
+            reason = (
+                f"{ring_drops} of {self.s.frames} frames dropped (ring of {self.buffers} frames, "
+                f"{self.s.buffer_mb:g} MB, full)"
+            )
         if state == "complete" and self.pairs_lost:
-            per = "; ".join(f"{n}: " + ", ".join(f"{k} {v}" for k, v in (c.get("pairs_lost") or {}).items() if v)
-                            for n, c in self.camera_stats.items() if isinstance(c, dict) and any(
-                                (c.get("pairs_lost") or {}).values()))
+            per = "; ".join(
+                f"{n}: " + ", ".join(f"{k} {v}" for k, v in (c.get("pairs_lost") or {}).items() if v)
+                for n, c in self.camera_stats.items()
+                if isinstance(c, dict) and any((c.get("pairs_lost") or {}).values())
+            )
             lost = f"{self.pairs_lost} of {self.s.frames} pairs lost by the cameras ({per or 'see the journal'})"
             reason = f"{reason}; {lost}" if reason else lost
         if state == "complete" and self.max_lag_s > max(0.5, self.buffers / self.s.fps):
-            late = (f"the camera source fell {self.max_lag_s:.1f} s behind the {self.s.fps:g} Hz trigger (it "
-                    f"delivers frames slower than the trigger rate; a hardware-triggered camera would lose them)")
+            late = (
+                f"the camera source fell {self.max_lag_s:.1f} s behind the {self.s.fps:g} Hz trigger (it "
+                f"delivers frames slower than the trigger rate; a hardware-triggered camera would lose them)"
+            )
             reason = f"{reason}; {late}" if reason else late
         reserve.release(self.dir / rf.RESERVE)  # first: the stop line and the index update need room
         try:
-            self.journal.write("stop", state=state, reason=reason, recorded=self.recorded, dropped=self.dropped,
-                               max_lag_s=round(self.max_lag_s, 4), pairs_lost=self.pairs_lost,
-                               cameras=self.camera_stats)
+            self.journal.write(
+                "stop",
+                state=state,
+                reason=reason,
+                recorded=self.recorded,
+                dropped=self.dropped,
+                max_lag_s=round(self.max_lag_s, 4),
+                pairs_lost=self.pairs_lost,
+                cameras=self.camera_stats,
+            )
             self.journal.close()
         except OSError:
             pass
@@ -392,19 +474,29 @@ class Recorder:
         if self.camera_stats:
             try:
                 meta = json.loads((self.dir / rf.RUN_JSON).read_text())
-                atomic_write_json(self.dir / rf.RUN_JSON, {**meta, "camera_stats": self.camera_stats,
-                                                           "pairs_lost": self.pairs_lost})
+                atomic_write_json(
+                    self.dir / rf.RUN_JSON, {**meta, "camera_stats": self.camera_stats, "pairs_lost": self.pairs_lost}
+                )
             except (OSError, ValueError):
                 pass
         products = {"raw": rf.RAW, "journal": rf.JOURNAL, "calibration": rf.CALIBRATION}
-        row = self.archive.update_run(self.run_id, state=state, reason=reason, ended=utcnow(),
-                                      frames_recorded=self.recorded, frames_dropped=self.dropped, products=products)
+        row = self.archive.update_run(
+            self.run_id,
+            state=state,
+            reason=reason,
+            ended=utcnow(),
+            frames_recorded=self.recorded,
+            frames_dropped=self.dropped,
+            products=products,
+        )
         if self.finalize is not None and self.recorded:  # the run's products, by the caller's reconstruction
             try:
                 products.update(self.finalize(self.dir, self.recon))
             except (OSError, RuntimeError, PipelineError, RecordingError) as exc:  # RuntimeError: netCDF, disk full
-                row = self.archive.update_run(self.run_id, reason=(reason + "; " if reason else "")
-                                              + f"reconstruction after the run failed: {exc}")
+                row = self.archive.update_run(
+                    self.run_id,
+                    reason=(reason + "; " if reason else "") + f"reconstruction after the run failed: {exc}",
+                )
             else:
                 row = self.archive.update_run(self.run_id, products=products)
         return row

@@ -71,8 +71,12 @@ class SimRigSpec:
         if self.body == "decay":
             return PitchingBody(motion="decay", release_s=self.wave_start_s)
         if self.body == "regular":
-            return PitchingBody(motion="regular", freq_hz=self.freq_hz, start_s=self.wave_start_s,
-                                amplitude_deg=self.BODY_RAO_DEG_PER_MM * self.amplitude_mm)
+            return PitchingBody(
+                motion="regular",
+                freq_hz=self.freq_hz,
+                start_s=self.wave_start_s,
+                amplitude_deg=self.BODY_RAO_DEG_PER_MM * self.amplitude_mm,
+            )
         raise RecordingError(f"simulated body {self.body!r} must be '', 'decay' or 'regular'")
 
     def scene(self) -> FlumeScene:
@@ -86,8 +90,9 @@ class SimRigSpec:
     def surface(self) -> Surface:
         if self.wave is not None:
             return self.wave
-        return RegularWave(amplitude_mm=self.amplitude_mm, freq_hz=self.freq_hz, start_x_mm=WAVEMAKER_X_MM,
-                           start_t_s=self.wave_start_s)
+        return RegularWave(
+            amplitude_mm=self.amplitude_mm, freq_hz=self.freq_hz, start_x_mm=WAVEMAKER_X_MM, start_t_s=self.wave_start_s
+        )
 
     def renderer(self) -> FlumeRenderer:
         if self.body:  # sticker markers: spot σ ≈ 2.5 px on either rig
@@ -103,8 +108,14 @@ class FlumeFrameSource:
     STILL_FRAMES = 2  # distinct still-water renders replayed during the pre-roll (sensor noise differs)
     AUTO_PRERENDER_PX = 640 * 480  # prerender=None caches frames larger than this
 
-    def __init__(self, spec: SimRigSpec, fps: float = 100.0, cycle: int = 0, prerender: bool | None = False,
-                 cache_mb: float = 512.0) -> None:
+    def __init__(
+        self,
+        spec: SimRigSpec,
+        fps: float = 100.0,
+        cycle: int = 0,
+        prerender: bool | None = False,
+        cache_mb: float = 512.0,
+    ) -> None:
         self.spec, self.fps, self.cycle = spec, fps, cycle
         self.prerender = spec.width * spec.height > self.AUTO_PRERENDER_PX if prerender is None else prerender
         self.cache_mb = cache_mb
@@ -131,9 +142,18 @@ class FlumeFrameSource:
 
     def settings(self) -> dict[str, Any]:
         """Camera settings as read back (what the run stores)."""
-        return {n: {"width_px": self.width, "height_px": self.height, "pixel_format": "Mono8",
-                    "trigger": "hardware", "exposure_us": self.preset.get("exposure_us", 2000.0),
-                    "gain_db": self.preset.get("gain_db", 0.0), "simulated": True} for n in self.names}
+        return {
+            n: {
+                "width_px": self.width,
+                "height_px": self.height,
+                "pixel_format": "Mono8",
+                "trigger": "hardware",
+                "exposure_us": self.preset.get("exposure_us", 2000.0),
+                "gain_db": self.preset.get("gain_db", 0.0),
+                "simulated": True,
+            }
+            for n in self.names
+        }
 
     def arm(self, fps: float, frames: int) -> None:
         self.fps = fps
@@ -157,25 +177,40 @@ class FlumeFrameSource:
         self._still = [self.renderer.render(0.0).images for _ in range(self.STILL_FRAMES)] if still else []
         if type(surface) not in (RegularWave, PlannedWave):
             self._wave = []
-            self.cache_info = {"kind": "prerendered", "still_frames": len(self._still), "wave_frames": 0,
-                               "render_s": round(time.perf_counter() - t0, 3)}
+            self.cache_info = {
+                "kind": "prerendered",
+                "still_frames": len(self._still),
+                "wave_frames": 0,
+                "render_s": round(time.perf_counter() - t0, 3),
+            }
             return
         pair_bytes = 2 * spec.width * spec.height
         period = max(1, round(fps / surface.freq_hz))
         n = max(1, min(period, int(self.cache_mb * 2**20 // pair_bytes) - len(self._still)))
         self._wave_t0 = surface.start_t_s if planned else spec.wave_start_s
-        developed = RegularWave(amplitude_mm=surface.amplitude_mm, freq_hz=surface.freq_hz, depth_mm=surface.depth_mm,
-                                direction_deg=surface.direction_deg, phase_rad=surface.phase_rad)
+        developed = RegularWave(
+            amplitude_mm=surface.amplitude_mm,
+            freq_hz=surface.freq_hz,
+            depth_mm=surface.depth_mm,
+            direction_deg=surface.direction_deg,
+            phase_rad=surface.phase_rad,
+        )
         if planned:  # the same phase as the planned wave's k (x − x0) − ω (t − t0) + φ
             assert isinstance(surface, PlannedWave)
             x0 = surface.start_x_mm or 0.0
             developed.phase_rad += -surface.k * x0 + 2 * np.pi * surface.freq_hz * surface.start_t_s
-        dev = FlumeRenderer(scene=self.renderer.scene, surface=developed, optics=self.renderer.optics,
-                            seed=spec.seed + 1)
+        dev = FlumeRenderer(
+            scene=self.renderer.scene, surface=developed, optics=self.renderer.optics, seed=spec.seed + 1
+        )
         self._wave = [dev.render(self._wave_t0 + j / (n * surface.freq_hz)).images for j in range(n)]
-        self.cache_info = {"kind": "prerendered", "still_frames": len(self._still), "wave_frames": n,
-                           "period_frames": period, "render_s": round(time.perf_counter() - t0, 3),
-                           "cache_mb": round((len(self._still) + n) * pair_bytes / 2**20, 1)}
+        self.cache_info = {
+            "kind": "prerendered",
+            "still_frames": len(self._still),
+            "wave_frames": n,
+            "period_frames": period,
+            "render_s": round(time.perf_counter() - t0, 3),
+            "cache_mb": round((len(self._still) + n) * pair_bytes / 2**20, 1),
+        }
 
     def _cached(self, t: float) -> str:
         """What the prerendered frames can show at time t: ``still``, ``wave`` (developed) or ``""`` (render)."""
@@ -242,8 +277,9 @@ class ProcessFrameSource(FlumeFrameSource):
             self._conn.send((op, arg))
             return self._conn.recv()
         except (EOFError, OSError, BrokenPipeError):
-            raise CameraLost(f"camera process {self.pid} is gone (exit code {self._proc.exitcode}); "
-                             "no more frames") from None
+            raise CameraLost(
+                f"camera process {self.pid} is gone (exit code {self._proc.exitcode}); no more frames"
+            ) from None
 
     def arm(self, fps: float, frames: int) -> None:
         self.fps = fps
@@ -267,8 +303,13 @@ class ProcessFrameSource(FlumeFrameSource):
 class SimProbes:
     """Wave probes at ``positions_mm`` [(x, y), …] reading the virtual surface η (mm) with noise σ."""
 
-    def __init__(self, surface: Surface, positions_mm: list[tuple[float, float]] | None = None,
-                 noise_mm: float = 0.05, seed: int = 1) -> None:
+    def __init__(
+        self,
+        surface: Surface,
+        positions_mm: list[tuple[float, float]] | None = None,
+        noise_mm: float = 0.05,
+        seed: int = 1,
+    ) -> None:
         self.surface = surface
         self.positions = np.asarray(positions_mm or PROBE_POSITIONS_MM, dtype=np.float64)
         self.noise_mm = noise_mm
@@ -283,9 +324,9 @@ class SimProbes:
         return eta + self.rng.normal(0.0, self.noise_mm, eta.shape)
 
 
-
-def plan_surface(header: dict[str, Any] | None, start_t_s: float, depth_mm: float = 50.0,
-                 wavemaker_x_mm: float = WAVEMAKER_X_MM) -> Surface:
+def plan_surface(
+    header: dict[str, Any] | None, start_t_s: float, depth_mm: float = 50.0, wavemaker_x_mm: float = WAVEMAKER_X_MM
+) -> Surface:
     """The water of the virtual flume while the wavemaker plays the plan with this PLAN.csv ``header``,
     its motion starting at ``start_t_s`` (the end of the pre-roll): still water when there is no plan.
 
@@ -316,13 +357,26 @@ def plan_surface(header: dict[str, Any] | None, start_t_s: float, depth_mm: floa
         else:
             ratio = float(params.get("height_per_stroke") or TransferTable().ratio(f, depth_mm))
             a = float(params.get("amp_mm", 0.0)) * ratio
-        return PlannedWave(amplitude_mm=a, freq_hz=f, depth_mm=depth_mm, start_x_mm=wavemaker_x_mm,
-                           start_t_s=start_t_s, ramp_s=min(ramp_cycles / f, duration / 2), duration_s=duration)
+        return PlannedWave(
+            amplitude_mm=a,
+            freq_hz=f,
+            depth_mm=depth_mm,
+            start_x_mm=wavemaker_x_mm,
+            start_t_s=start_t_s,
+            ramp_s=min(ramp_cycles / f, duration / 2),
+            duration_s=duration,
+        )
     if kind == "jonswap" and params.get("tp_s") and params.get("hs_mm"):
         duration = float(params.get("duration_s") or motion_s)
-        return PlannedWave(amplitude_mm=float(params["hs_mm"]) / (2 * np.sqrt(2)), freq_hz=1 / float(params["tp_s"]),
-                           depth_mm=depth_mm, start_x_mm=wavemaker_x_mm, start_t_s=start_t_s,
-                           ramp_s=min(float(params.get("ramp_s", 0.0)), duration / 2), duration_s=duration)
+        return PlannedWave(
+            amplitude_mm=float(params["hs_mm"]) / (2 * np.sqrt(2)),
+            freq_hz=1 / float(params["tp_s"]),
+            depth_mm=depth_mm,
+            start_x_mm=wavemaker_x_mm,
+            start_t_s=start_t_s,
+            ramp_s=min(float(params.get("ramp_s", 0.0)), duration / 2),
+            duration_s=duration,
+        )
     if kind == "solitary" and params.get("wave_height_mm"):
         h = float(params["wave_height_mm"])
         c = float(np.sqrt(G_MM_S2 * (depth_mm + h)))

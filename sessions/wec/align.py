@@ -58,8 +58,9 @@ def _interp(t_new: Array, t: Array, xyz: Array) -> Array:
     return out
 
 
-def align_positions(tracks: str | Path, reference: str | Path, quantity: str, marker: int = 0,
-                    lag_s: float | None = None) -> Aligned:
+def align_positions(
+    tracks: str | Path, reference: str | Path, quantity: str, marker: int = 0, lag_s: float | None = None
+) -> Aligned:
     """The ``quantity`` (x, y or z) of ``marker`` from TRACKS.nc and from a QTM 3D export mapped onto it."""
     if quantity not in ("x", "y", "z"):
         raise ProductError(f"space alignment applies to x, y or z positions, not {quantity!r}")
@@ -69,8 +70,10 @@ def align_positions(tracks: str | Path, reference: str | Path, quantity: str, ma
     q = read_qtm_tsv(reference)
     n = tr.xyz.shape[1]
     if q.xyz.shape[1] != n:
-        raise ProductError(f"{reference} holds {q.xyz.shape[1]} marker(s)/bodies, the tracks {n}: match them one to "
-                           "one (markers in the same order)")
+        raise ProductError(
+            f"{reference} holds {q.xyz.shape[1]} marker(s)/bodies, the tracks {n}: match them one to "
+            "one (markers in the same order)"
+        )
     if not 0 <= marker < n:
         raise ProductError(f"marker {marker} out of range (tracks hold {n})")
     try:
@@ -89,6 +92,11 @@ def align_positions(tracks: str | Path, reference: str | Path, quantity: str, ma
         raise ProductError(str(exc)) from None
     mapped = q.xyz @ R.T + t
     a = "xyz".index(quantity)
-    return Aligned(reference=Trace(q.t_s, mapped[:, marker, a], "mm", f"{q.names[marker]} {quantity} (aligned)"),
-                   measured=Trace(tr.t_s, tr.xyz[:, marker, a], "mm", f"{quantity} of {tr.names[marker]}"),
-                   lag_s=lag, R=R, t_mm=t, rms_mm=rms)
+    return Aligned(
+        reference=Trace(q.t_s, mapped[:, marker, a], "mm", f"{q.names[marker]} {quantity} (aligned)"),
+        measured=Trace(tr.t_s, tr.xyz[:, marker, a], "mm", f"{quantity} of {tr.names[marker]}"),
+        lag_s=lag,
+        R=R,
+        t_mm=t,
+        rms_mm=rms,
+    )

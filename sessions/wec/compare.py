@@ -56,9 +56,16 @@ def compare_files(
     if q.unit != s.unit:
         raise ProductError(f"reference {q.name} is in {q.unit}, measured {s.name} in {s.unit}")
     period = {"deg": 360.0, "rad": 2 * np.pi}.get(s.unit)  # angles: unwrapped before the lag and statistics
-    res = compare_traces(q.t_s, q.values, s.t_s, s.values, lag_s=lag, min_reference=min_reference,
-                         remove_offset=remove_offset, period=period)
+    res = compare_traces(
+        q.t_s,
+        q.values,
+        s.t_s,
+        s.values,
+        lag_s=lag,
+        min_reference=min_reference,
+        remove_offset=remove_offset,
+        period=period,
+    )
     if q.notes:
         extra["reference_notes"] = list(q.notes)
     return res, s, q, extra
-

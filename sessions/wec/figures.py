@@ -21,8 +21,7 @@ from tankside.pipeline.wec.motion_compare import Comparison
 from tankside.sessions.products.figures import save_figure
 
 
-def comparison_figure(res: Comparison, path: str | os.PathLike[str], unit: str, reference: str,
-                      measured: str) -> Path:
+def comparison_figure(res: Comparison, path: str | os.PathLike[str], unit: str, reference: str, measured: str) -> Path:
     fig = Figure(figsize=(8, 7.5))
     ax = fig.subplots(3, 1, sharex=True)
     ax[0].plot(res.t_s, res.reference, color="#c62828", lw=1.2, label=f"reference: {reference}")
@@ -54,8 +53,9 @@ def decay_figure(t_s: Array, x: Array, res: DecayResult, path: str | os.PathLike
     ax.plot(res.peak_t_s, res.peak_values, "o", color="#c62828", ms=4, label=f"extrema used ({res.peaks_used})")
     ax.set_xlabel("time (s)")
     ax.set_ylabel(label)
-    ax.set_title(f"ζ {res.damping_ratio:.4f}, f_n {res.natural_frequency_hz:.4f} Hz, "
-                 f"f_d {res.damped_frequency_hz:.4f} Hz")
+    ax.set_title(
+        f"ζ {res.damping_ratio:.4f}, f_n {res.natural_frequency_hz:.4f} Hz, f_d {res.damped_frequency_hz:.4f} Hz"
+    )
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     return save_figure(fig, path)
@@ -88,8 +88,10 @@ def power_figure(t_s: Array, p_w: Array, summary: dict[str, Any], path: str | os
     ax.hlines(summary["mean_power_w"], t0, t1, color="#1565c0", lw=1.5, label=f"mean {summary['mean_power_w']:.4g} W")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("power (W), model scale")
-    ax.set_title(f"{summary['trace']}: full scale 1:{summary['scale']:g} mean {summary['mean_power_full_w']:.4g} W, "
-                 f"peak {summary['max_power_full_w']:.4g} W")
+    ax.set_title(
+        f"{summary['trace']}: full scale 1:{summary['scale']:g} mean {summary['mean_power_full_w']:.4g} W, "
+        f"peak {summary['max_power_full_w']:.4g} W"
+    )
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     return save_figure(fig, path)

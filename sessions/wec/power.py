@@ -22,9 +22,9 @@ from tankside.sessions.wec.traces import Trace
 SI = {"deg": np.pi / 180.0, "rad": 1.0, "mm": 1e-3, "m": 1.0}
 
 
-def power_summary(trace: Trace, damping: float, stiffness: float = 0.0, scale: float = 10.0,
-                  window: tuple[float, float] | None = None) -> tuple[dict[str, Any], NDArray[np.float64],
-                                                                       NDArray[np.float64]]:
+def power_summary(
+    trace: Trace, damping: float, stiffness: float = 0.0, scale: float = 10.0, window: tuple[float, float] | None = None
+) -> tuple[dict[str, Any], NDArray[np.float64], NDArray[np.float64]]:
     """(summary, t_s, P_W) of one trace (see the module notes); errors name the trace and the value."""
     if not (damping >= 0 and np.isfinite(damping)):
         raise ProductError(f"damping {damping:g} must be finite and ≥ 0 (N·m·s/rad for an angle, N·s/m for mm)")
@@ -44,7 +44,11 @@ def power_summary(trace: Trace, damping: float, stiffness: float = 0.0, scale: f
     rot = trace.unit in ("deg", "rad")
     used = window or (float(t[0]), float(t[-1]))
     d = {
-        "trace": trace.name, "unit": trace.unit, "mean_power_w": pm, "max_power_w": pmax, "scale": scale,
+        "trace": trace.name,
+        "unit": trace.unit,
+        "mean_power_w": pm,
+        "max_power_w": pmax,
+        "scale": scale,
         "mean_power_full_w": float(froude_scale(pm, "power", scale)),
         "max_power_full_w": float(froude_scale(pmax, "power", scale)),
         "window_s": [float(used[0]), float(used[1])],

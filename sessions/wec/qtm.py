@@ -157,8 +157,9 @@ def _count(p: Path, header: dict[str, list[str]], where: dict[str, int], key: st
         raise _fail(p, where[key], f"{key} {header[key]} is not a whole number") from None
 
 
-def _name_layout(p: Path, line: int, cells: list[str], kind: str, names: list[str], n_angles: list[list[str]],
-                 has_rot: list[bool]) -> list[_Column]:
+def _name_layout(
+    p: Path, line: int, cells: list[str], kind: str, names: list[str], n_angles: list[list[str]], has_rot: list[bool]
+) -> list[_Column]:
     """Columns from the column-name row (``n_angles``/``has_rot`` filled per body)."""
     cols: list[_Column] = []
     item = -1
@@ -172,21 +173,26 @@ def _name_layout(p: Path, line: int, cells: list[str], kind: str, names: list[st
         if expect:
             want = expect[0]
             prefix = names[item].lower() + " "
-            bare = lc[len(prefix):] if lc.startswith(prefix) else lc
+            bare = lc[len(prefix) :] if lc.startswith(prefix) else lc
             if want == "angle":
                 if bare in ("", "residual") or bare.startswith("rot["):
-                    raise _fail(p, line, f"body {names[item]!r} has {len(n_angles[item])} angle column(s) before "
-                                f"{c or '(empty)'!r}; a 6D block holds X Y Z, three angles, Residual, Rot[0..8]",
-                                column=j + 1)
-                n_angles[item].append(c[len(prefix):] if lc.startswith(prefix) else c)
+                    raise _fail(
+                        p,
+                        line,
+                        f"body {names[item]!r} has {len(n_angles[item])} angle column(s) before "
+                        f"{c or '(empty)'!r}; a 6D block holds X Y Z, three angles, Residual, Rot[0..8]",
+                        column=j + 1,
+                    )
+                n_angles[item].append(c[len(prefix) :] if lc.startswith(prefix) else c)
             elif want == "rot[0]" and bare != "rot[0]" and kind == "6D":
                 has_rot[item] = False  # a block without the matrix: X Y Z, three angles, Residual
                 expect = []
                 continue
             elif bare != want:
                 label = want.upper() if len(want) == 1 else want.capitalize()
-                raise _fail(p, line, f"column name {c or '(empty)'!r} where {names[item]!r} {label} was expected",
-                            column=j + 1)
+                raise _fail(
+                    p, line, f"column name {c or '(empty)'!r} where {names[item]!r} {label} was expected", column=j + 1
+                )
             cols.append(_Column("value", item, fld))
             fld += 1
             expect.pop(0)
@@ -203,20 +209,32 @@ def _name_layout(p: Path, line: int, cells: list[str], kind: str, names: list[st
         elif lc == "x" or lc.endswith(" x"):
             item += 1
             if item >= len(names):
-                raise _fail(p, line, f"column {c!r} starts item {item + 1}, but the header names {len(names)} "
-                            f"({', '.join(names)})", column=j + 1)
+                raise _fail(
+                    p,
+                    line,
+                    f"column {c!r} starts item {item + 1}, but the header names {len(names)} ({', '.join(names)})",
+                    column=j + 1,
+                )
             given = c[:-1].strip()
             if given and given.lower() != names[item].lower():
                 key = "BODY_NAMES" if kind == "6D" else "MARKER_NAMES"
-                raise _fail(p, line, f"column {c!r} names {given!r} where {key} lists {names[item]!r} "
-                            f"(item {item + 1})", column=j + 1)
+                raise _fail(
+                    p,
+                    line,
+                    f"column {c!r} names {given!r} where {key} lists {names[item]!r} (item {item + 1})",
+                    column=j + 1,
+                )
             cols.append(_Column("value", item, 0))
             fld = 1
             expect = ["y", "z"] + (["angle"] * 3 + ["residual"] + _ROT if kind == "6D" else [])
         else:
-            raise _fail(p, line, f"column name {c!r} not understood (a {kind} export has Frame, Time and "
-                        + ("per body X Y Z, three angles, Residual, Rot[0..8])" if kind == "6D" else
-                           "X Y Z per marker)"), column=j + 1)
+            raise _fail(
+                p,
+                line,
+                f"column name {c!r} not understood (a {kind} export has Frame, Time and "
+                + ("per body X Y Z, three angles, Residual, Rot[0..8])" if kind == "6D" else "X Y Z per marker)"),
+                column=j + 1,
+            )
         j += 1
     if expect and not (kind == "6D" and expect[0] == "rot[0]"):
         raise _fail(p, line, f"the column-name row ends inside {names[item]!r}: {', '.join(expect)} missing")
@@ -224,8 +242,9 @@ def _name_layout(p: Path, line: int, cells: list[str], kind: str, names: list[st
         has_rot[item] = False
     found = item + 1
     if found != len(names):
-        raise _fail(p, line, f"the column-name row holds {found} item(s), the header names {len(names)} "
-                    f"({', '.join(names)})")
+        raise _fail(
+            p, line, f"the column-name row holds {found} item(s), the header names {len(names)} ({', '.join(names)})"
+        )
     return cols
 
 
@@ -314,8 +333,9 @@ def read_qtm_tsv(path: str | Path) -> QtmData:
         inc = "6D" if ("BODY_NAMES" in header or "NO_OF_BODIES" in header) else "3D"
     kind = {"3D": "3D", "6D": "6D", "6DOF": "6D"}.get(inc)
     if kind is None:
-        raise _fail(p, where.get("DATA_INCLUDED"), f"DATA_INCLUDED {inc!r} not supported (3D marker or 6D body "
-                    "exports only)")
+        raise _fail(
+            p, where.get("DATA_INCLUDED"), f"DATA_INCLUDED {inc!r} not supported (3D marker or 6D body exports only)"
+        )
     key = "BODY_NAMES" if kind == "6D" else "MARKER_NAMES"
     names = header.get(key, [])
     if not names:
@@ -323,8 +343,9 @@ def read_qtm_tsv(path: str | Path) -> QtmData:
     declared = _count(p, header, where, "NO_OF_BODIES" if kind == "6D" else "NO_OF_MARKERS")
     if declared is not None and declared != len(names):
         k2 = "NO_OF_BODIES" if kind == "6D" else "NO_OF_MARKERS"
-        raise _fail(p, where[k2], f"{k2} is {declared} but {key} (line {where[key]}) lists {len(names)}: "
-                    f"{', '.join(names)}")
+        raise _fail(
+            p, where[k2], f"{k2} is {declared} but {key} (line {where[key]}) lists {len(names)}: {', '.join(names)}"
+        )
     freq_cell = (header.get("FREQUENCY") or [""])[0]
     try:
         freq: float | None = float(freq_cell) if freq_cell and freq_cell.upper() != "EXT" else None
@@ -363,8 +384,12 @@ def read_qtm_tsv(path: str | Path) -> QtmData:
         if len(widths) != 1:
             w0 = len(data[0][1])
             bad = next(ln for ln, c in data if len(c) != w0)
-            raise _fail(p, bad, f"{len(next(c for ln2, c in data if ln2 == bad))} cells; the first data row "
-                        f"(line {data[0][0]}) has {w0}: rows must have one width")
+            raise _fail(
+                p,
+                bad,
+                f"{len(next(c for ln2, c in data if ln2 == bad))} cells; the first data row "
+                f"(line {data[0][0]}) has {w0}: rows must have one width",
+            )
         width = widths.pop()
         rows = [c for _, c in data]
         while width > 1 and all(r[width - 1].strip() == "" for r in rows):
@@ -372,8 +397,12 @@ def read_qtm_tsv(path: str | Path) -> QtmData:
         rows = [r[:width] for r in rows]
         cands = _inferred_layouts(n, per, width)
         if not cands:
-            raise _fail(p, data[0][0], f"rows have {width} columns; {_items(kind, n)}: {n * per} (+2 for frame "
-                        "and time" + (", + an empty column between bodies)" if kind == "6D" else ")"))
+            raise _fail(
+                p,
+                data[0][0],
+                f"rows have {width} columns; {_items(kind, n)}: {n * per} (+2 for frame "
+                "and time" + (", + an empty column between bodies)" if kind == "6D" else ")"),
+            )
         fits: list[tuple[int, int, list[_Column]]] = []
         why: list[str] = []
         for ft, sep in cands:
@@ -387,8 +416,9 @@ def read_qtm_tsv(path: str | Path) -> QtmData:
             raise _fail(p, data[0][0], f"{width} columns fit no layout for {_items(kind, n)}: " + "; ".join(why))
         if len(fits) > 1:
             desc = ", ".join(f"{'Frame/Time + ' if ft else ''}{sep} separator(s)" for ft, sep, _ in fits)
-            raise _fail(p, data[0][0], f"{width} columns fit more than one layout ({desc}); export with the "
-                        "column-name row")
+            raise _fail(
+                p, data[0][0], f"{width} columns fit more than one layout ({desc}); export with the column-name row"
+            )
         ft, sep, cols = fits[0]
         layout = {"column_names": False}
     # values
@@ -425,22 +455,38 @@ def read_qtm_tsv(path: str | Path) -> QtmData:
         step = np.diff(t)
         if np.any(step <= 0):
             k = int(np.argmax(step <= 0))
-            raise _fail(p, data[k + 1][0], f"time {t[k + 1]:.6g} s does not increase from {t[k]:.6g} s "
-                        f"(line {data[k][0]})")
+            raise _fail(
+                p, data[k + 1][0], f"time {t[k + 1]:.6g} s does not increase from {t[k]:.6g} s (line {data[k][0]})"
+            )
     elif freq is None:
         raise _fail(p, None, f"rows carry no time column and FREQUENCY is {freq_cell or 'missing'}")
     else:
         t = (frame - 1) / freq
     declared_frames = _count(p, header, where, "NO_OF_FRAMES")
     if declared_frames is not None and declared_frames != T:
-        raise _fail(p, where["NO_OF_FRAMES"], f"{T} data rows but NO_OF_FRAMES says {declared_frames} "
-                    "(truncated export?)")
-    layout.update({"frame_column": have_frame, "time_column": have_time,
-                   "separator_columns": sum(c.role == "sep" for c in cols),
-                   "file_version": (header.get("FILE_VERSION") or ["before 2.0.0"])[0]})
-    out = QtmData(kind=kind, frequency_hz=freq, t_s=np.asarray(t, dtype=np.float64), frame=frame, names=names,
-                  xyz=np.zeros((T, n, 3)), header=header, trajectory_types=header.get("TRAJECTORY_TYPES", []),
-                  events=events, layout=layout)
+        raise _fail(
+            p, where["NO_OF_FRAMES"], f"{T} data rows but NO_OF_FRAMES says {declared_frames} (truncated export?)"
+        )
+    layout.update(
+        {
+            "frame_column": have_frame,
+            "time_column": have_time,
+            "separator_columns": sum(c.role == "sep" for c in cols),
+            "file_version": (header.get("FILE_VERSION") or ["before 2.0.0"])[0],
+        }
+    )
+    out = QtmData(
+        kind=kind,
+        frequency_hz=freq,
+        t_s=np.asarray(t, dtype=np.float64),
+        frame=frame,
+        names=names,
+        xyz=np.zeros((T, n, 3)),
+        header=header,
+        trajectory_types=header.get("TRAJECTORY_TYPES", []),
+        events=events,
+        layout=layout,
+    )
     if kind == "3D":
         xyz = vals.copy()
         miss = np.all(xyz == 0.0, axis=2) | ~np.isfinite(xyz).all(axis=2)
@@ -451,8 +497,9 @@ def read_qtm_tsv(path: str | Path) -> QtmData:
     return out
 
 
-def _fill_6d(p: Path, out: QtmData, vals: Array, angle_names: list[list[str]], has_rot: list[bool],
-             named: bool) -> None:
+def _fill_6d(
+    p: Path, out: QtmData, vals: Array, angle_names: list[list[str]], has_rot: list[bool], named: bool
+) -> None:
     T, n, _ = vals.shape
     pos, ang_file, res = vals[:, :, 0:3].copy(), np.deg2rad(vals[:, :, 3:6]), vals[:, :, 6].copy()
     rot = vals[:, :, 7:16].reshape(T, n, 3, 3).transpose(0, 1, 3, 2).copy()  # column by column
@@ -474,21 +521,30 @@ def _fill_6d(p: Path, out: QtmData, vals: Array, angle_names: list[list[str]], h
                 angles[:, k] = ang_file[:, k]
             else:
                 angles[:, k] = from_rot
-                why = ("named in another order or otherwise" if names_std[k] != _STANDARD_ANGLES
-                       else "named Roll, Pitch, Yaw but not in the Qualisys standard Rx·Ry·Rz order")
-                notes.append(f"body {out.names[k]!r}: angle columns {label} are {why} (another Euler definition, "
-                             f"up to {gap:.3g}° from Rot[]); roll/pitch/yaw recomputed from Rot[0..8] with "
-                             "R = Rx(roll)·Ry(pitch)·Rz(yaw)")
+                why = (
+                    "named in another order or otherwise"
+                    if names_std[k] != _STANDARD_ANGLES
+                    else "named Roll, Pitch, Yaw but not in the Qualisys standard Rx·Ry·Rz order"
+                )
+                notes.append(
+                    f"body {out.names[k]!r}: angle columns {label} are {why} (another Euler definition, "
+                    f"up to {gap:.3g}° from Rot[]); roll/pitch/yaw recomputed from Rot[0..8] with "
+                    "R = Rx(roll)·Ry(pitch)·Rz(yaw)"
+                )
         else:
             if sorted(names_std[k]) != sorted(_STANDARD_ANGLES):
-                raise ProductError(f"{p}: body {out.names[k]!r} has angle columns {label} and no Rot[] columns: "
-                                   "cannot tell roll, pitch and yaw (export the rotation matrix too)")
+                raise ProductError(
+                    f"{p}: body {out.names[k]!r} has angle columns {label} and no Rot[] columns: "
+                    "cannot tell roll, pitch and yaw (export the rotation matrix too)"
+                )
             order = [names_std[k].index(a) for a in _STANDARD_ANGLES]
             angles[:, k] = ang_file[:, k][:, order]
             rot[:, k] = _rotation_from_angles_v(angles[:, k])
             if names_std[k] != _STANDARD_ANGLES:
-                notes.append(f"body {out.names[k]!r}: angle columns {label} taken by name; without Rot[] their "
-                             "Euler order cannot be checked")
+                notes.append(
+                    f"body {out.names[k]!r}: angle columns {label} taken by name; without Rot[] their "
+                    "Euler order cannot be checked"
+                )
     out.xyz, out.angles, out.file_angles, out.residual_mm = pos, angles, ang_file, res
     out.rotation, out.missing = rot, miss
     out.angle_names = [a.strip() for a in angle_names[0]] if named else ["Roll", "Pitch", "Yaw"]

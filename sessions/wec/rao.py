@@ -58,27 +58,41 @@ def rao_row(test: RaoTest, window: tuple[float, float] | None = None, scale: flo
     except WecError as exc:
         raise ProductError(f"{test.name}: {exc}") from None
     if share < MIN_WAVE_SHARE:
-        raise ProductError(f"{test.name}: probe {test.probe.name} is not a regular wave at {f:.4g} Hz: the harmonic "
-                           f"fit explains {100 * share:.1f} % of its variance (an RAO needs at least "
-                           f"{100 * MIN_WAVE_SHARE:.0f} %); is it a free-decay or irregular-wave test, or is the "
-                           "window before the waves arrive?")
+        raise ProductError(
+            f"{test.name}: probe {test.probe.name} is not a regular wave at {f:.4g} Hz: the harmonic "
+            f"fit explains {100 * share:.1f} % of its variance (an RAO needs at least "
+            f"{100 * MIN_WAVE_SHARE:.0f} %); is it a free-decay or irregular-wave test, or is the "
+            "window before the waves arrive?"
+        )
     if not wave_mm > 0:
         raise ProductError(f"{test.name}: incoming wave amplitude {wave_mm:.4g} mm must be > 0 mm")
     rao = motion_amp / (wave_mm / 1000.0)
     unit = f"{test.motion.unit}/m"
     return {
-        "test": test.name, "config": test.config, "quantity": test.motion.name, "freq_hz": float(f),
+        "test": test.name,
+        "config": test.config,
+        "quantity": test.motion.name,
+        "freq_hz": float(f),
         "frequency_from": test.freq_from if test.freq_hz is not None else "probe",
-        "motion_amplitude": float(motion_amp), "motion_unit": test.motion.unit, "wave_amplitude_mm": float(wave_mm),
-        "rao": float(rao), "rao_unit": unit,
-        "full_scale": {"scale": scale, "freq_hz": float(f / np.sqrt(scale)), "period_s": float(np.sqrt(scale) / f),
-                       "wave_amplitude_m": float(wave_mm / 1000.0 * scale),
-                       "rao": float(rao / scale if test.motion.unit == "deg" else rao), "rao_unit": unit},
+        "motion_amplitude": float(motion_amp),
+        "motion_unit": test.motion.unit,
+        "wave_amplitude_mm": float(wave_mm),
+        "rao": float(rao),
+        "rao_unit": unit,
+        "full_scale": {
+            "scale": scale,
+            "freq_hz": float(f / np.sqrt(scale)),
+            "period_s": float(np.sqrt(scale) / f),
+            "wave_amplitude_m": float(wave_mm / 1000.0 * scale),
+            "rao": float(rao / scale if test.motion.unit == "deg" else rao),
+            "rao_unit": unit,
+        },
     }
 
 
-def rao_table(tests: list[RaoTest], window: tuple[float, float] | None = None,
-              scale: float = 10.0) -> list[dict[str, Any]]:
+def rao_table(
+    tests: list[RaoTest], window: tuple[float, float] | None = None, scale: float = 10.0
+) -> list[dict[str, Any]]:
     """:func:`rao_row` of every test, sorted by configuration then frequency (one RAO curve per configuration)."""
     if not tests:
         raise ProductError("no tests given")
@@ -86,8 +100,14 @@ def rao_table(tests: list[RaoTest], window: tuple[float, float] | None = None,
     return sorted(rows, key=lambda r: (r["config"], r["freq_hz"]))
 
 
-def run_test(run_dir: str | Path, quantity: str | None = None, probe: str | None = None, name: str = "",
-             config: str | None = None, zero: str = "first") -> RaoTest:
+def run_test(
+    run_dir: str | Path,
+    quantity: str | None = None,
+    probe: str | None = None,
+    name: str = "",
+    config: str | None = None,
+    zero: str = "first",
+) -> RaoTest:
     """The test a recorded run holds (see the module notes); ``probe`` names the front probe (default: first)."""
     from tankside.sessions.reconstruct.reprocess import probe_table
     from tankside.sessions.wec.tracks_nc import read_tracks
@@ -95,8 +115,9 @@ def run_test(run_dir: str | Path, quantity: str | None = None, probe: str | None
     d = Path(run_dir)
     tracks = d / TRACKS_FILE
     if not tracks.is_file():
-        raise ProductError(f"{name or d}: no {TRACKS_FILE} yet; track the markers first (Review page, or "
-                           "tankside wec track RUN_ID)")
+        raise ProductError(
+            f"{name or d}: no {TRACKS_FILE} yet; track the markers first (Review page, or tankside wec track RUN_ID)"
+        )
     names, table = probe_table(d)
     if not names or len(table) < 8:
         raise ProductError(f"{name or d}: the run holds {len(table)} probe samples; the RAO needs the front probe")
@@ -106,9 +127,15 @@ def run_test(run_dir: str | Path, quantity: str | None = None, probe: str | None
     rig = run_rig(d)
     body = rig.get("body") or {}
     if body.get("motion") == "decay":
-        raise ProductError(f"{name or d}: a free-decay run (run.json rig.body.motion = decay) has no regular-wave "
-                           "response; its RAO is meaningless. Use the free-decay analysis (tankside wec decay)")
+        raise ProductError(
+            f"{name or d}: a free-decay run (run.json rig.body.motion = decay) has no regular-wave "
+            "response; its RAO is meaningless. Use the free-decay analysis (tankside wec decay)"
+        )
     freq = rig.get("wave_freq_hz")
-    return RaoTest(name=name or str(d), motion=from_tracks(read_tracks(tracks), quantity, zero=zero),
-                   probe=Trace(table[:, 0], table[:, 1 + k], "mm", names[k]),
-                   freq_hz=float(freq) if freq else None, config=config or "")
+    return RaoTest(
+        name=name or str(d),
+        motion=from_tracks(read_tracks(tracks), quantity, zero=zero),
+        probe=Trace(table[:, 0], table[:, 1 + k], "mm", names[k]),
+        freq_hz=float(freq) if freq else None,
+        config=config or "",
+    )

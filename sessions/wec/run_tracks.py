@@ -148,8 +148,14 @@ def track_run_dir(
             if progress is not None:
                 progress(k + 1, total)
 
-    tracks = track_markers(pairs(), rf.rig, MarkerConfig(max_residual_px=max_residual_px), fps=rate,
-                           n_markers=markers, initial_uv=initial_uv)
+    tracks = track_markers(
+        pairs(),
+        rf.rig,
+        MarkerConfig(max_residual_px=max_residual_px),
+        fps=rate,
+        n_markers=markers,
+        initial_uv=initial_uv,
+    )
     tracks.t_s = np.asarray(rf.frames, dtype=np.float64) / rate  # frame id / fps: a dropped frame leaves a gap
     return tracks, calibration_sha256(rf.run_dir)
 

@@ -49,8 +49,9 @@ def unit_of(column: str) -> str:
     raise ProductError(f"column {column!r} does not name its unit; end it in one of _deg, _rad, _mm, _m")
 
 
-def from_tracks(tr: MarkerTracks, quantity: str | None, markers: tuple[int, int] = (0, 1),
-                zero: str = "first") -> Trace:
+def from_tracks(
+    tr: MarkerTracks, quantity: str | None, markers: tuple[int, int] = (0, 1), zero: str = "first"
+) -> Trace:
     n = tr.xyz.shape[1]
     q = quantity or ("pitch" if n >= 3 else "distance" if n == 2 else "z")
     if q == "distance":
@@ -62,13 +63,20 @@ def from_tracks(tr: MarkerTracks, quantity: str | None, markers: tuple[int, int]
         return Trace(tr.t_s, tr.xyz[:, k, "xyz".index(q)], "mm", f"{q} of {tr.names[k]}")
     if q in _ANGLES:
         poses = rigid_body_poses(tr.xyz, zero=zero)
-        return Trace(tr.t_s, np.degrees(poses.angles[:, _ANGLES.index(q)]), "deg",
-                     f"rigid-body {q}" + ("" if zero == "first" else f" (zero: {zero} pose)"))
+        return Trace(
+            tr.t_s,
+            np.degrees(poses.angles[:, _ANGLES.index(q)]),
+            "deg",
+            f"rigid-body {q}" + ("" if zero == "first" else f" (zero: {zero} pose)"),
+        )
     raise ProductError(f"quantity {q!r} unknown; use distance, x, y, z, roll, pitch or yaw")
 
 
 def load_trace(
-    path: str | Path, quantity: str | None = None, column: str | None = None, markers: tuple[int, int] = (0, 1),
+    path: str | Path,
+    quantity: str | None = None,
+    column: str | None = None,
+    markers: tuple[int, int] = (0, 1),
     zero: str = "first",
 ) -> Trace:
     """Read one trace from a CSV, TRACKS.nc or QTM TSV file (see the module notes)."""
@@ -95,8 +103,7 @@ def load_trace(
             notes = [n for n in d.notes if n.startswith(f"body {d.names[b]!r}")]
             if q in _ANGLES:
                 assert d.angles is not None
-                return Trace(d.t_s, np.degrees(d.angles[:, b, _ANGLES.index(q)]), "deg", f"{d.names[b]} {q}",
-                             notes)
+                return Trace(d.t_s, np.degrees(d.angles[:, b, _ANGLES.index(q)]), "deg", f"{d.names[b]} {q}", notes)
             if q in ("x", "y", "z"):
                 return Trace(d.t_s, d.xyz[:, b, "xyz".index(q)], "mm", f"{d.names[b]} {q}", notes)
             raise ProductError(f"quantity {q!r} not in a 6D export; use roll, pitch, yaw, x, y or z")

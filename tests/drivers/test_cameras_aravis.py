@@ -132,9 +132,26 @@ def test_cli_grab_from_the_fake_camera(tmp_path, clean_camera: AravisCamera) -> 
     from typer.testing import CliRunner
 
     clean_camera.close()  # the CLI opens its own connection
-    r = CliRunner().invoke(build_app(), ["cameras", "grab", "--backend", "aravis", "--frames", "5",
-                                         "--exposure-us", "1500", "--gain", "4", "--fps", "30",
-                                         "--out", str(tmp_path), "--json"])
+    r = CliRunner().invoke(
+        build_app(),
+        [
+            "cameras",
+            "grab",
+            "--backend",
+            "aravis",
+            "--frames",
+            "5",
+            "--exposure-us",
+            "1500",
+            "--gain",
+            "4",
+            "--fps",
+            "30",
+            "--out",
+            str(tmp_path),
+            "--json",
+        ],
+    )
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
     assert d["frames_delivered"] >= 5 and d["exposure_us"] == 1500 and d["gain"] == 4

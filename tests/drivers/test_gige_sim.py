@@ -144,8 +144,9 @@ def _triggered(sim: GigeSimulator, link: SerialLink, n: int, fps: float) -> tupl
     return pair, outs
 
 
-def test_board_pulses_give_one_frame_each_with_frame_ids_following_pulses(pair_sim: GigeSimulator,
-                                                                        link: SerialLink) -> None:
+def test_board_pulses_give_one_frame_each_with_frame_ids_following_pulses(
+    pair_sim: GigeSimulator, link: SerialLink
+) -> None:
     n = 24
     pair, outs = _triggered(pair_sim, link, n, 40.0)
     try:

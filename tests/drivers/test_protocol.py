@@ -88,7 +88,8 @@ def test_vector_files_are_current() -> None:
     spec.loader.exec_module(gen)
     for name, text in gen.texts().items():
         assert (VECTORS / name).read_text() == text, (
-            f"firmware/vectors/{name} is stale: run .venv/bin/python firmware/vectors/generate.py")
+            f"firmware/vectors/{name} is stale: run .venv/bin/python firmware/vectors/generate.py"
+        )
 
 
 def _segment_vectors(kind: str) -> list[dict[str, str]]:
@@ -126,7 +127,8 @@ def test_ramp_closed_form_by_hand() -> None:
     """t_k = S + floor((2^43 + k v0 + C(k,2) d0 + C(k,3) j) / 2^44), computed here with Python integers."""
     seg = Segment(300, 1, 201 << 15, -(1 << 20), 1 << 12, 10)  # 100.5 µs, -0.25 µs/step, +2^-12 µs/step²
     v0, d0, j = seg.interval << 28, seg.delta << 22, seg.jerk << 20
-    want = [1000 + ((1 << 43) + k * v0 + math.comb(k, 2) * d0 + math.comb(k, 3) * j) // (1 << 44)
-            for k in range(1, 301)]
+    want = [
+        1000 + ((1 << 43) + k * v0 + math.comb(k, 2) * d0 + math.comb(k, 3) * j) // (1 << 44) for k in range(1, 301)
+    ]
     assert sg.expand([seg], start_us=1000)[0].tolist() == want
     assert want[:3] == [1000 + 101, 1000 + 201, 1000 + 301]  # 100.5 + 0.5, +100.25, +100.0 (rounded)

@@ -40,9 +40,11 @@ def test_known_devices_and_permission_errors(monkeypatch) -> None:
         def manufacturer(self):
             raise usb.core.USBError("Access denied (insufficient permissions)")
 
-    devs = [Dev(idVendor=0x2341, idProduct=0x805A, bus=1, address=4, vision=False),
-            Dev(idVendor=0x2BA2, idProduct=0x4D55, bus=2, address=3, vision=True),
-            Dev(idVendor=0x1234, idProduct=0x0001, bus=2, address=9, vision=False)]
+    devs = [
+        Dev(idVendor=0x2341, idProduct=0x805A, bus=1, address=4, vision=False),
+        Dev(idVendor=0x2BA2, idProduct=0x4D55, bus=2, address=3, vision=True),
+        Dev(idVendor=0x1234, idProduct=0x0001, bus=2, address=9, vision=False),
+    ]
     monkeypatch.setattr(usb.core, "find", lambda **_kw: iter(devs))
     inv = ui.inventory()
     kinds = [(e.description, e.kind) for e in inv.usb]

@@ -81,8 +81,11 @@ def test_a_board_step_ceiling_lowers_the_rate_limit_and_refuses_faster_plans() -
             link.set_config(p.ConfigKey.MAX_STEP_RATE_HZ, 50_000)
         wm = Wavemaker(link, rig)
         assert wm.board_max_step_rate_hz() == 15_000 and wm.limits().max_step_rate_hz == 15_000
-        with pytest.raises(PlanLimitError, match=r"step rate \(this board steps at most 15000 Hz\) 15151\.5 Hz exceeds "
-                                                 r"the limit max_step_rate_hz = 15000 Hz, first at t = 0\.0731"):
+        with pytest.raises(
+            PlanLimitError,
+            match=r"step rate \(this board steps at most 15000 Hz\) 15151\.5 Hz exceeds "
+            r"the limit max_step_rate_hz = 15000 Hz, first at t = 0\.0731",
+        ):
             wm.run(fast)
         st = link.status()
         assert st.executed_steps == 0 and st.queued == 0 and st.position_steps == 0

@@ -68,11 +68,11 @@ class AvrRun:
     """What the simulated board did; all times are CPU cycles (16 per µs) from power-on."""
 
     frames: list[tuple[int, Frame | BadFrame]] = field(default_factory=list)
-    steps: list[tuple[int, int]] = field(default_factory=list)      # (cycle, DIR level)
-    enable: list[tuple[int, int]] = field(default_factory=list)     # (cycle, ENABLE level; 0 = on)
-    trigger: list[tuple[int, int]] = field(default_factory=list)    # (cycle, level)
-    marks: dict[str, int] = field(default_factory=dict)             # label -> cycle
-    leds: list[tuple[int, int]] = field(default_factory=list)       # (board-less sim µs, mask)
+    steps: list[tuple[int, int]] = field(default_factory=list)  # (cycle, DIR level)
+    enable: list[tuple[int, int]] = field(default_factory=list)  # (cycle, ENABLE level; 0 = on)
+    trigger: list[tuple[int, int]] = field(default_factory=list)  # (cycle, level)
+    marks: dict[str, int] = field(default_factory=dict)  # label -> cycle
+    leds: list[tuple[int, int]] = field(default_factory=list)  # (board-less sim µs, mask)
     stack_free: int | None = None
 
     def response(self, seq: int, cmd: int) -> tuple[int, Frame]:
@@ -116,8 +116,9 @@ class AvrScript:
     def execute(self, timeout_s: float = 30.0) -> AvrRun:
         bss_end = symbol_address("__bss_end")
         script = "\n".join([*self.lines, "stack", "quit"]) + "\n"
-        proc = subprocess.run([str(RUNNER), str(ELF), f"{bss_end:x}"], input=script, capture_output=True,
-                              text=True, timeout=timeout_s)
+        proc = subprocess.run(
+            [str(RUNNER), str(ELF), f"{bss_end:x}"], input=script, capture_output=True, text=True, timeout=timeout_s
+        )
         assert proc.returncode == 0, f"rig_avr_sim failed ({proc.returncode}):\n{proc.stdout[-2000:]}\n{proc.stderr}"
         return self._parse(proc.stdout)
 

@@ -66,8 +66,12 @@ def test_image_fits_flash_and_ram_with_stack_room(size_report: str) -> None:
 
 
 def test_build_refuses_an_image_that_does_not_fit(size_report: str) -> None:
-    proc = subprocess.run(["make", "-C", str(FIRMWARE / "hal_avr"), "size", "STACK_RESERVE=7000"],
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        ["make", "-C", str(FIRMWARE / "hal_avr"), "size", "STACK_RESERVE=7000"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode != 0 and "leaves less than 7000 bytes for the stack" in proc.stdout
 
 
@@ -107,8 +111,9 @@ def test_shared_vectors_hello_heartbeat_and_bad_frames(runner: Path) -> None:
     status = Status.unpack(run.response(st, Cmd.STATUS)[1].payload[1:])
     assert status.bad_frames == len(bad) and status.executed_steps == 0 and not run.steps
     assert not any(isinstance(f, BadFrame) for _, f in run.frames)  # the board's own frames are all valid
-    assert run.stack_free is not None and _stack_bytes() - run.stack_free + 256 <= _make_var("STACK_RESERVE"), \
+    assert run.stack_free is not None and _stack_bytes() - run.stack_free + 256 <= _make_var("STACK_RESERVE"), (
         f"stack high-water leaves {run.stack_free} B"
+    )
 
 
 SEGMENTS = [(20, 1, 1000), (0, 1, 5000), (10, 0, 400), (5, 1, 2500)]
@@ -139,7 +144,7 @@ def test_schedule_runs_on_the_step_pins_at_planned_times(runner: Path) -> None:
     plan = _plan_us(SEGMENTS)
     assert len(run.steps) == len(plan) == 35
     assert [d for _, d in run.steps] == [1] * 20 + [0] * 10 + [1] * 5
-    (_, done), = run.events(Evt.RUN_DONE)
+    ((_, done),) = run.events(Evt.RUN_DONE)
     executed, position = struct.unpack("<Ii", done.payload[:8])
     assert (executed, position) == (35, 15)
     # Step times relative to the first step: the ISR latency varies by tens of µs on the 16 MHz AVR.
@@ -207,7 +212,7 @@ def test_estop_pin_cuts_the_driver_at_once_and_latches(runner: Path) -> None:
     cut = [c for c, lv in run.enable if lv == 1 and c >= press]
     assert cut and cut[0] - press < 20 * CYCLES_PER_US, "ENABLE not released within 20 µs of the e-stop"
     assert 20 <= len(run.steps) and all(c < press for c, _ in run.steps)
-    (_, fault), = run.events(Evt.FAULT)
+    ((_, fault),) = run.events(Evt.FAULT)
     assert fault.payload[0] == Fault.ESTOP
     assert run.response(arm, Cmd.ARM)[1].payload[0] == Result.ESTOP_ACTIVE
     assert run.response(arm2, Cmd.ARM)[1].payload[0] == Result.OK
@@ -279,8 +284,10 @@ def test_ramp_segments_play_on_the_board_as_expanded(runner: Path) -> None:
     _boot(s)
     s.cmd(Cmd.SET_CONFIG, pack_config(ConfigKey.WATCHDOG_MS, 0))
     s.cmd(Cmd.ARM)
-    appends = [s.cmd(Cmd.APPEND, pack_segments(segs[i : i + SEGMENTS_PER_APPEND]))
-               for i in range(0, len(segs), SEGMENTS_PER_APPEND)]
+    appends = [
+        s.cmd(Cmd.APPEND, pack_segments(segs[i : i + SEGMENTS_PER_APPEND]))
+        for i in range(0, len(segs), SEGMENTS_PER_APPEND)
+    ]
     s.cmd(Cmd.END)
     st = s.cmd(Cmd.START, wait_us=plan.duration_us + 50_000)
     run = s.execute(timeout_s=120)
@@ -293,13 +300,16 @@ def test_ramp_segments_play_on_the_board_as_expanded(runner: Path) -> None:
     got_us = np.array([c for c, _ in run.steps]) / CYCLES_PER_US
     rel = got_us - got_us[0] - (want - want[0])
     late = rel - rel.min()  # no step comes before its due time: the earliest one was on time
-    print(f"\n{len(segs)} segments, {want.size} steps: lateness vs the expansion median {np.median(late):.1f}, "
-          f"max {late.max():.1f} µs")
+    print(
+        f"\n{len(segs)} segments, {want.size} steps: lateness vs the expansion median {np.median(late):.1f}, "
+        f"max {late.max():.1f} µs"
+    )
     # Interrupt latency and ramp arithmetic: 0.3 ms median, 0.7 ms worst measured; a missed wake-up (the
     # race fixed in hal_avr/clock.cpp) was a whole timer period, 32.8 ms.
     assert late.max() < 1500 and np.median(late) < 600
-    assert run.stack_free is not None and _stack_bytes() - run.stack_free + 256 <= _make_var("STACK_RESERVE"), \
+    assert run.stack_free is not None and _stack_bytes() - run.stack_free + 256 <= _make_var("STACK_RESERVE"), (
         f"stack high-water leaves {run.stack_free} B"
+    )
 
 
 def _stack_bytes() -> int:
@@ -332,17 +342,25 @@ def test_stack_high_water_is_inside_the_reserve(runner: Path) -> None:
     s.cmd(Cmd.SET_CONFIG, pack_config(ConfigKey.WATCHDOG_MS, 0))
     s.cmd(Cmd.ARM)
     s.cmd(Cmd.TRIGGER, struct.pack("<IIBI", 100_000, 2000, 2, 20), wait_us=50_000)
-    appends = [s.cmd(Cmd.APPEND, pack_segments(segs[i : i + SEGMENTS_PER_APPEND]))
-               for i in range(0, len(segs), SEGMENTS_PER_APPEND)]
+    appends = [
+        s.cmd(Cmd.APPEND, pack_segments(segs[i : i + SEGMENTS_PER_APPEND]))
+        for i in range(0, len(segs), SEGMENTS_PER_APPEND)
+    ]
     s.cmd(Cmd.END)
     s.cmd(Cmd.START, wait_us=5_000)
     for _ in range(20):  # traffic while the ramp plays
         s.cmd(Cmd.STATUS, wait_us=20_000)
         s.cmd(Cmd.HEARTBEAT, wait_us=20_000)
     s.run(200_000)
-    for key, value in ((ConfigKey.CAL_STEP_UM, 100), (ConfigKey.CAL_N_UP, 1), (ConfigKey.CAL_N_DOWN, 1),
-                       (ConfigKey.CAL_N_UP2, 0), (ConfigKey.CAL_MOVE_MS, 50), (ConfigKey.CAL_DWELL_MS, 1000),
-                       (ConfigKey.CAL_SAMPLE_HZ, 50)):
+    for key, value in (
+        (ConfigKey.CAL_STEP_UM, 100),
+        (ConfigKey.CAL_N_UP, 1),
+        (ConfigKey.CAL_N_DOWN, 1),
+        (ConfigKey.CAL_N_UP2, 0),
+        (ConfigKey.CAL_MOVE_MS, 50),
+        (ConfigKey.CAL_DWELL_MS, 1000),
+        (ConfigKey.CAL_SAMPLE_HZ, 50),
+    ):
         s.cmd(Cmd.SET_CONFIG, pack_config(key, value))
     cal = s.cmd(Cmd.CAL_START, wait_us=3_400_000)
     run = s.execute(timeout_s=120)
@@ -355,8 +373,10 @@ def test_stack_high_water_is_inside_the_reserve(runner: Path) -> None:
     assert run.stack_free is not None
     peak = _stack_bytes() - run.stack_free
     reserve = _make_var("STACK_RESERVE")
-    print(f"\nstack high-water {peak} B of {_stack_bytes()} B between .bss and RAMEND "
-          f"({run.stack_free} B never touched); STACK_RESERVE {reserve} B")
+    print(
+        f"\nstack high-water {peak} B of {_stack_bytes()} B between .bss and RAMEND "
+        f"({run.stack_free} B never touched); STACK_RESERVE {reserve} B"
+    )
     assert peak + 256 <= reserve, (peak, reserve)
 
 
@@ -373,8 +393,10 @@ def test_a_full_queue_is_accepted_and_played(runner: Path) -> None:
     s.cmd(Cmd.SET_CONFIG, pack_config(ConfigKey.WATCHDOG_MS, 0))
     s.cmd(Cmd.ARM)
     # simavr's UART takes ~45 ms of simulated time for a full APPEND frame (it ignores U2X: half the baud)
-    appends = [s.cmd(Cmd.APPEND, pack_segments(segs[i : i + SEGMENTS_PER_APPEND]), wait_us=60_000)
-               for i in range(0, cap, SEGMENTS_PER_APPEND)]
+    appends = [
+        s.cmd(Cmd.APPEND, pack_segments(segs[i : i + SEGMENTS_PER_APPEND]), wait_us=60_000)
+        for i in range(0, cap, SEGMENTS_PER_APPEND)
+    ]
     over = s.cmd(Cmd.APPEND, pack_segments([(1, 1, 200)]))
     full = s.cmd(Cmd.STATUS)
     s.cmd(Cmd.END)
@@ -386,7 +408,7 @@ def test_a_full_queue_is_accepted_and_played(runner: Path) -> None:
     status = Status.unpack(run.response(full, Cmd.STATUS)[1].payload[1:])
     assert (status.queued, status.queue_free) == (cap, 0)
     assert [d for _, d in run.steps] == [d for _, d, _ in segs]
-    (_, done), = run.events(Evt.RUN_DONE)
+    ((_, done),) = run.events(Evt.RUN_DONE)
     assert struct.unpack("<I", done.payload[:4])[0] == cap
     assert run.stack_free is not None and _stack_bytes() - run.stack_free + 256 <= _make_var("STACK_RESERVE")
 
@@ -412,10 +434,12 @@ def test_heartbeats_are_answered_while_stepping_continuously(runner: Path, inter
     s.run(50_000)
     run = s.execute(timeout_s=120)
     assert not run.events(Evt.FAULT), run.events(Evt.FAULT)
-    (_, done), = run.events(Evt.RUN_DONE)
+    ((_, done),) = run.events(Evt.RUN_DONE)
     assert struct.unpack("<I", done.payload[:4])[0] == steps == len(run.steps)
-    waits_ms = [(run.response(seq, Cmd.HEARTBEAT)[0] - run.marks[f"hb{i}"]) / CYCLES_PER_US / 1000
-                for i, seq in enumerate(beats)]
+    waits_ms = [
+        (run.response(seq, Cmd.HEARTBEAT)[0] - run.marks[f"hb{i}"]) / CYCLES_PER_US / 1000
+        for i, seq in enumerate(beats)
+    ]
     print(f"\n{1e6 / interval_us:.0f} Hz: heartbeats answered after {min(waits_ms):.1f}..{max(waits_ms):.1f} ms")
     assert max(waits_ms) < 30, waits_ms
 

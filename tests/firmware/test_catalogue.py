@@ -16,8 +16,9 @@ CATALOGUE = json.loads((FIRMWARE / "messages.json").read_text())
 
 
 def test_messages_h_is_generated_from_the_catalogue() -> None:
-    proc = subprocess.run([sys.executable, str(FIRMWARE / "tools" / "gen_messages.py"), "--check"],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, str(FIRMWARE / "tools" / "gen_messages.py"), "--check"], capture_output=True, text=True
+    )
     assert proc.returncode == 0, proc.stderr + " (fix: python3 firmware/tools/gen_messages.py)"
 
 

@@ -37,8 +37,10 @@ def test_the_100_mm_s_plan_plays_within_10_us(images: tuple) -> None:
     plan = ss.plan(wf.regular(6.0, 2.65, 2), WavemakerRig())
     assert round(1e6 / min(plan.interval_us)) == 50_000
     out = fb.mega_plan_run(runner, bench_elf, plan.segments())
-    print(f"\n6 Hz / 2.65 mm: {out['steps_played']} steps, worst {out.get('worst_late_us')} µs, "
-          f"mean {out.get('mean_late_us')} µs")
+    print(
+        f"\n6 Hz / 2.65 mm: {out['steps_played']} steps, worst {out.get('worst_late_us')} µs, "
+        f"mean {out.get('mean_late_us')} µs"
+    )
     assert set(out["appends"]) == {"OK"} and out["start"] == "OK" and not out["faults"]
     assert out["steps_played"] == out["steps_planned"] == plan.total_steps
     assert out["directions_right"] and out["worst_late_us"] <= fb.LATE_LIMIT_US
@@ -71,8 +73,13 @@ def test_trigger_edges_stay_exact_while_stepping_fast(images: tuple) -> None:
     # the runner's trigger lines are not parsed by AvrSession: read them from a plain run
     import subprocess
 
-    proc = subprocess.run([str(runner), str(bench_elf)], input="\n".join([*s.lines, "quit"]) + "\n",
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [str(runner), str(bench_elf)],
+        input="\n".join([*s.lines, "quit"]) + "\n",
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     rises = [int(ln.split()[1]) for ln in proc.stdout.splitlines() if ln.startswith("trig ") and ln.endswith(" 1")]
     steps = [int(ln.split()[1]) for ln in proc.stdout.splitlines() if ln.startswith("step ")]
     assert len(rises) == 8 and len(steps) == 4000

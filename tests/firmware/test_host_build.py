@@ -23,9 +23,21 @@ def test_host_unit_tests_pass(firmware_build: Path) -> None:
 
 def _make_cxxflags() -> list[str]:
     """The compiler flags ``make -C firmware`` really uses (its CXXFLAGS, as make expands them)."""
-    proc = subprocess.run(["make", "-s", "-C", str(FIRMWARE), "--no-print-directory",
-                           "--eval=print-cxxflags: ; @echo $(CXXFLAGS)", "print-cxxflags"],
-                          capture_output=True, text=True, timeout=60, check=True)
+    proc = subprocess.run(
+        [
+            "make",
+            "-s",
+            "-C",
+            str(FIRMWARE),
+            "--no-print-directory",
+            "--eval=print-cxxflags: ; @echo $(CXXFLAGS)",
+            "print-cxxflags",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
     return proc.stdout.split()
 
 
@@ -36,11 +48,16 @@ def test_build_turns_warnings_into_errors(firmware_build: Path, tmp_path: Path) 
     src.write_text("int f(int x) { int unused = 0; { int x = 1; return x; } }\n")
     flags = _make_cxxflags()
     assert "-Werror" in flags
-    strict = subprocess.run(["g++", *flags, "-c", str(src), "-o", str(tmp_path / "a.o")],
-                            capture_output=True, text=True, timeout=60)
+    strict = subprocess.run(
+        ["g++", *flags, "-c", str(src), "-o", str(tmp_path / "a.o")], capture_output=True, text=True, timeout=60
+    )
     assert strict.returncode != 0 and "unused" in strict.stderr, strict.stderr
-    loose = subprocess.run(["g++", *[f for f in flags if f != "-Werror"], "-c", str(src), "-o",
-                            str(tmp_path / "b.o")], capture_output=True, text=True, timeout=60)
+    loose = subprocess.run(
+        ["g++", *[f for f in flags if f != "-Werror"], "-c", str(src), "-o", str(tmp_path / "b.o")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert loose.returncode == 0 and "warning" in loose.stderr, loose.stderr
 
 

@@ -55,10 +55,12 @@ def _report(name: str) -> tuple[float, float, int]:
     segs = p.segments()
     v1 = [sg.Segment(int(n), 1, int(i)) for n, i in zip(p.steps, p.interval_us, strict=True)]
     pc, mega = sg.queue_seconds(segs, pc_capacity()), sg.queue_seconds(segs, mega_capacity())
-    print(f"\n{name}: {p.total_steps} steps in {p.duration_us / 1e6:.2f} s, {len(segs)} segments "
-          f"({len(segs) / (p.duration_us / 1e6):.0f}/s; protocol v1: {len(v1)}); queue holds {pc:.2f} s on the PC "
-          f"({pc_capacity()}), {mega:.2f} s on the Mega ({mega_capacity()}); v1 with 512: "
-          f"{sg.queue_seconds(v1, 512):.3f} s")
+    print(
+        f"\n{name}: {p.total_steps} steps in {p.duration_us / 1e6:.2f} s, {len(segs)} segments "
+        f"({len(segs) / (p.duration_us / 1e6):.0f}/s; protocol v1: {len(v1)}); queue holds {pc:.2f} s on the PC "
+        f"({pc_capacity()}), {mega:.2f} s on the Mega ({mega_capacity()}); v1 with 512: "
+        f"{sg.queue_seconds(v1, 512):.3f} s"
+    )
     return pc, mega, len(segs)
 
 

@@ -23,8 +23,15 @@ def smooth_on(t: np.ndarray, t_on: float, rise: float) -> np.ndarray:
     return 0.5 - 0.5 * np.cos(np.pi * s)
 
 
-def regular_wave(amp_mm: float, freq_hz: float, k_rad_mm: float, phase0: float = 0.0,
-                 t_on: float = 0.6, rise: float = 0.5, gain: EtaFn | None = None) -> EtaFn:
+def regular_wave(
+    amp_mm: float,
+    freq_hz: float,
+    k_rad_mm: float,
+    phase0: float = 0.0,
+    t_on: float = 0.6,
+    rise: float = 0.5,
+    gain: EtaFn | None = None,
+) -> EtaFn:
     """η = G(x,y) a cos(ω t − k x − φ0) · ramp(t); the fitted phase is then k x + φ0."""
     om = 2.0 * np.pi * freq_hz
 

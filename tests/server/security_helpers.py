@@ -42,8 +42,9 @@ def live_station(data: Path, **station: object) -> Iterator[Station]:
 def try_login(s: requests.Session, base: str, name: str, password: str, **headers: str) -> requests.Response:
     """One sign-in attempt (fetching the pre-session CSRF cookie first, as the login page does)."""
     csrf = s.get(f"{base}/api/login", headers=headers).json()["csrf"]
-    return s.post(f"{base}/api/login", json={"name": name, "password": password},
-                  headers={"X-CSRF-Token": csrf, **headers})
+    return s.post(
+        f"{base}/api/login", json={"name": name, "password": password}, headers={"X-CSRF-Token": csrf, **headers}
+    )
 
 
 def session_as(base: str, name: str, password: str = PASSWORD) -> requests.Session:

@@ -16,11 +16,14 @@ from tankside.server.error_handlers import STATUS_OF, add_error_handlers
 from tankside.sessions.errors import ProductError, SessionsError
 
 
-@pytest.mark.parametrize(("exc", "status"), [
-    (AnalysisError("window 0:1 s holds 1.0 periods, below the 3 periods limit"), 422),
-    (ProductError("run file 'x.nc' not found"), 422),
-    (DriverError("no board at /dev/ttyNOPE"), 503),
-])
+@pytest.mark.parametrize(
+    ("exc", "status"),
+    [
+        (AnalysisError("window 0:1 s holds 1.0 periods, below the 3 periods limit"), 422),
+        (ProductError("run file 'x.nc' not found"), 422),
+        (DriverError("no board at /dev/ttyNOPE"), 503),
+    ],
+)
 def test_family_error_answers_its_status_and_message(exc: Exception, status: int) -> None:
     app = FastAPI()
     add_error_handlers(app)

@@ -31,8 +31,11 @@ def decay_pitch_rad(t: np.ndarray, zeta: float, fn: float, pitch0_deg: float = 8
     tau = np.maximum(np.asarray(t, dtype=np.float64) - release_s, 0.0)
     wn = 2 * np.pi * fn
     wd = wn * np.sqrt(1 - zeta**2)
-    return np.deg2rad(pitch0_deg) * np.exp(-zeta * wn * tau) * (np.cos(wd * tau) + zeta / np.sqrt(1 - zeta**2)
-                                                                   * np.sin(wd * tau))
+    return (
+        np.deg2rad(pitch0_deg)
+        * np.exp(-zeta * wn * tau)
+        * (np.cos(wd * tau) + zeta / np.sqrt(1 - zeta**2) * np.sin(wd * tau))
+    )
 
 
 def renderer() -> FlumeRenderer:
@@ -42,9 +45,16 @@ def renderer() -> FlumeRenderer:
     return FlumeRenderer(scene=FlumeScene(cameras=cams), optics=Optics(spot_mm=2.5, blur_px=0.8), seed=3)
 
 
-def prepared_marker_run(archive: Archive, session: str = "body", seconds: float = 4.0, fps: float = 25.0,
-                        zeta: float = 0.06, fn: float = 1.2, markers: np.ndarray = DECK,
-                        mode: str = "raw") -> tuple[int, dict[str, Any]]:
+def prepared_marker_run(
+    archive: Archive,
+    session: str = "body",
+    seconds: float = 4.0,
+    fps: float = 25.0,
+    zeta: float = 0.06,
+    fn: float = 1.2,
+    markers: np.ndarray = DECK,
+    mode: str = "raw",
+) -> tuple[int, dict[str, Any]]:
     """A complete run of markers on a float in free decay; returns (run id, true body parameters).
     ``mode="dots"`` keeps raw frames every 10 frames only, as a dots-mode recording does."""
     r = renderer()
@@ -57,8 +67,10 @@ def prepared_marker_run(archive: Archive, session: str = "body", seconds: float 
     t = np.arange(n) / fps
     theta = decay_pitch_rad(t, zeta, fn)
     first = r.render_points((markers @ rotation_from_angles(0, float(theta[0]), 0).T + HINGE)[None]).images
-    store = RawWriter(d / "raw.zarr", RawLayout(2, first[0].shape[0], first[0].shape[1], "uint8", n,
-                                                    1 if mode == "raw" else settings.decimate))
+    store = RawWriter(
+        d / "raw.zarr",
+        RawLayout(2, first[0].shape[0], first[0].shape[1], "uint8", n, 1 if mode == "raw" else settings.decimate),
+    )
     write_json(r.rig, d / "calibration.json")
     body = {"motion": "decay", "damping_ratio": zeta, "natural_hz": fn, "pitch0_deg": 8.0}
     atomic_write_json(d / "run.json", {"settings": asdict(settings), "rig": {"body": body}})
@@ -68,8 +80,14 @@ def prepared_marker_run(archive: Archive, session: str = "body", seconds: float 
         store.write_frame(i, r.render_points(pts[None]).images)
         j.write("frame", id=i, t=i / fps)
     j.close()
-    archive.update_run(run.id, state="complete", started=utcnow(), ended=utcnow(), frames_recorded=n,
-                       products={"raw": "raw.zarr", "journal": "journal.jsonl", "calibration": "calibration.json"})
+    archive.update_run(
+        run.id,
+        state="complete",
+        started=utcnow(),
+        ended=utcnow(),
+        frames_recorded=n,
+        products={"raw": "raw.zarr", "journal": "journal.jsonl", "calibration": "calibration.json"},
+    )
     return run.id, body
 
 
@@ -77,8 +95,14 @@ def run_dir(archive: Archive, run_id: int) -> Path:
     return archive.run_dir(archive.get_run(run_id))
 
 
-def recorded_body_run(archive: Archive, body: str = "decay", seconds: float = 6.0, fps: float = 25.0,
-                      preroll_s: float = 0.5, session: str = "float") -> int:
+def recorded_body_run(
+    archive: Archive,
+    body: str = "decay",
+    seconds: float = 6.0,
+    fps: float = 25.0,
+    preroll_s: float = 0.5,
+    session: str = "float",
+) -> int:
     """Record a run of the simulated float (``SimRigSpec(body=…)``) through the real recorder; returns its id.
     The recording runs in real time (``seconds`` of wall clock); run.json's ``rig.body`` holds the truth."""
     from tankside.sessions.recording.runner import SimRunRequest, record_run

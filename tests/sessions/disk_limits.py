@@ -26,8 +26,9 @@ def unavailable(msg: str) -> None:
 def try_mount(path: Path, size_mb: int) -> str:
     """Mount a tmpfs of ``size_mb`` at ``path``; returns '' on success, else why not."""
     path.mkdir(parents=True, exist_ok=True)
-    p = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size_mb}m", "tmpfs", str(path)],
-                       capture_output=True, text=True)
+    p = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={size_mb}m", "tmpfs", str(path)], capture_output=True, text=True
+    )
     if p.returncode != 0:
         return f"cannot mount a {size_mb} MB tmpfs at {path}: {p.stderr.strip()} (needs root / CAP_SYS_ADMIN)"
     return ""

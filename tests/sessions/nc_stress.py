@@ -24,9 +24,14 @@ def main(no_lock: bool) -> int:
         tracks_nc.NC_LOCK = surface_nc.NC_LOCK = contextlib.nullcontext()  # type: ignore[assignment]
     root = Path(tempfile.mkdtemp(prefix="tankside-nc-"))
     T, N = 200, 4
-    tr = MarkerTracks(t_s=np.arange(T) / 100.0, xyz=np.random.default_rng(0).normal(size=(T, N, 3)),
-                      residual_px=np.zeros((T, N)), uv=np.zeros((T, 2, N, 2)), status=np.zeros((T, N), np.int8),
-                      names=[f"M{k}" for k in range(N)])
+    tr = MarkerTracks(
+        t_s=np.arange(T) / 100.0,
+        xyz=np.random.default_rng(0).normal(size=(T, N, 3)),
+        residual_px=np.zeros((T, N)),
+        uv=np.zeros((T, 2, N, 2)),
+        status=np.zeros((T, N), np.int8),
+        names=[f"M{k}" for k in range(N)],
+    )
     errors: list[str] = []
 
     def tracks_worker(k: int) -> None:

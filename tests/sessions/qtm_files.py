@@ -23,8 +23,14 @@ def _header(kind: str, n_frames: int, names: list[str], freq: float, version: st
     head = [] if version == "2010" else ["FILE_VERSION\t2.0.0"]
     head += [f"NO_OF_FRAMES\t{n_frames}", "NO_OF_CAMERAS\t8"]
     head.append(f"NO_OF_MARKERS\t{len(names)}" if kind == "3D" else f"NO_OF_BODIES\t{len(names)}")
-    head += [f"FREQUENCY\t{freq:g}", "NO_OF_ANALOG\t0", "ANALOG_FREQUENCY\t0", "DESCRIPTION\t--",
-             "TIME_STAMP\t2010-11-03, 14:21:07\t95211.20311477", f"DATA_INCLUDED\t{kind}"]
+    head += [
+        f"FREQUENCY\t{freq:g}",
+        "NO_OF_ANALOG\t0",
+        "ANALOG_FREQUENCY\t0",
+        "DESCRIPTION\t--",
+        "TIME_STAMP\t2010-11-03, 14:21:07\t95211.20311477",
+        f"DATA_INCLUDED\t{kind}",
+    ]
     if kind == "3D":
         head.append("MARKER_NAMES\t" + "\t".join(names))
         if version != "2010":
@@ -34,9 +40,18 @@ def _header(kind: str, n_frames: int, names: list[str], freq: float, version: st
     return head
 
 
-def qtm_3d(path: Path, t: np.ndarray, xyz: np.ndarray, names: list[str], *, version: str = "current",
-           freq: float = 100.0, frame_time: bool = True, column_names: bool | None = None,
-           column_labels: list[str] | None = None) -> Path:
+def qtm_3d(
+    path: Path,
+    t: np.ndarray,
+    xyz: np.ndarray,
+    names: list[str],
+    *,
+    version: str = "current",
+    freq: float = 100.0,
+    frame_time: bool = True,
+    column_names: bool | None = None,
+    column_labels: list[str] | None = None,
+) -> Path:
     """xyz (T, N, 3) mm, NaN = missing (written as 0 0 0).  ``column_labels`` overrides the names in the
     column-name row (to write a file whose row disagrees with MARKER_NAMES)."""
     head = _header("3D", len(t), names, freq, version)
@@ -59,10 +74,19 @@ def zyx_angles(R: np.ndarray) -> np.ndarray:
     return np.stack([yaw, pitch, roll], axis=-1)
 
 
-def qtm_6d(path: Path, t: np.ndarray, bodies: list[tuple[str, np.ndarray, np.ndarray]], *, freq: float = 100.0,
-           frame_time: bool = True, column_names: bool = True, separators: bool = False,
-           euler: str = "Roll Pitch Yaw", unsolved: dict[int, list[int]] | None = None,
-           version: str = "current") -> Path:
+def qtm_6d(
+    path: Path,
+    t: np.ndarray,
+    bodies: list[tuple[str, np.ndarray, np.ndarray]],
+    *,
+    freq: float = 100.0,
+    frame_time: bool = True,
+    column_names: bool = True,
+    separators: bool = False,
+    euler: str = "Roll Pitch Yaw",
+    unsolved: dict[int, list[int]] | None = None,
+    version: str = "current",
+) -> Path:
     """bodies: (name, position (T, 3) mm, rotation (T, 3, 3)).  ``euler`` "Roll Pitch Yaw" (Qualisys standard,
     R = Rx·Ry·Rz) or "Yaw Pitch Roll" (R = Rz·Ry·Rx, as an older custom definition).  ``unsolved``: body index
     → frames (0-based) QTM could not solve (all 0, Residual −1)."""
@@ -93,26 +117,48 @@ def qtm_6d(path: Path, t: np.ndarray, bodies: list[tuple[str, np.ndarray, np.nda
     return path
 
 
-def body_motion(t: np.ndarray, seed: int = 0, yaw0_deg: float = 20.0, yaw_amp_deg: float = 15.0,
-                pitch_amp_deg: float = 8.0) -> tuple[np.ndarray, np.ndarray]:
+def body_motion(
+    t: np.ndarray, seed: int = 0, yaw0_deg: float = 20.0, yaw_amp_deg: float = 15.0, pitch_amp_deg: float = 8.0
+) -> tuple[np.ndarray, np.ndarray]:
     """A floating body: position (T, 3) mm and rotation (T, 3, 3) from roll/pitch/yaw (Qualisys standard)."""
     rng = np.random.default_rng(seed)
     ph = rng.uniform(0, 2 * np.pi, 3)
-    rpy = np.stack([3.0 * np.sin(2 * np.pi * 0.5 * t + ph[0]), pitch_amp_deg * np.sin(2 * np.pi * 0.7 * t + ph[1]),
-                    yaw0_deg + yaw_amp_deg * np.sin(2 * np.pi * 0.2 * t + ph[2])], 1)
+    rpy = np.stack(
+        [
+            3.0 * np.sin(2 * np.pi * 0.5 * t + ph[0]),
+            pitch_amp_deg * np.sin(2 * np.pi * 0.7 * t + ph[1]),
+            yaw0_deg + yaw_amp_deg * np.sin(2 * np.pi * 0.2 * t + ph[2]),
+        ],
+        1,
+    )
     pos = np.stack([-195 + 20 * np.sin(2 * np.pi * 0.3 * t), 2 + 5 * np.cos(2 * np.pi * 0.3 * t), 1 + 0 * t], 1)
     R = np.stack([rotation_from_angles(*np.deg2rad(a)) for a in rpy])
     return pos, R
 
 
-def write_qtm_3d(path: Path, t: np.ndarray, xyz: np.ndarray, names: list[str], freq: float = 100.0,
-                 with_columns: bool = True, frames: int | None = None) -> Path:
+def write_qtm_3d(
+    path: Path,
+    t: np.ndarray,
+    xyz: np.ndarray,
+    names: list[str],
+    freq: float = 100.0,
+    with_columns: bool = True,
+    frames: int | None = None,
+) -> Path:
     """A QTM 3D export: keyword header, column-name row, frame/time and X Y Z per marker; missing = 0."""
     head = [
-        "FILE_VERSION\t2.0.0", f"NO_OF_FRAMES\t{len(t) if frames is None else frames}", "NO_OF_CAMERAS\t7",
-        f"NO_OF_MARKERS\t{len(names)}", f"FREQUENCY\t{freq:g}", "NO_OF_ANALOG\t0", "ANALOG_FREQUENCY\t0",
-        "DESCRIPTION\t--", "TIME_STAMP\t2024-04-15, 10:39:38.777\t406646.66137317", "DATA_INCLUDED\t3D",
-        "EVENT\tstart\t3\t0.02000", "MARKER_NAMES\t" + "\t".join(names),
+        "FILE_VERSION\t2.0.0",
+        f"NO_OF_FRAMES\t{len(t) if frames is None else frames}",
+        "NO_OF_CAMERAS\t7",
+        f"NO_OF_MARKERS\t{len(names)}",
+        f"FREQUENCY\t{freq:g}",
+        "NO_OF_ANALOG\t0",
+        "ANALOG_FREQUENCY\t0",
+        "DESCRIPTION\t--",
+        "TIME_STAMP\t2024-04-15, 10:39:38.777\t406646.66137317",
+        "DATA_INCLUDED\t3D",
+        "EVENT\tstart\t3\t0.02000",
+        "MARKER_NAMES\t" + "\t".join(names),
         "TRAJECTORY_TYPES\t" + "\t".join(["Measured"] * len(names)),
     ]
     if with_columns:
@@ -128,11 +174,19 @@ def write_qtm_3d(path: Path, t: np.ndarray, xyz: np.ndarray, names: list[str], f
 
 def write_qtm_6d(path: Path, t: np.ndarray, pos: np.ndarray, rpy_deg: np.ndarray, name: str = "FENDER") -> Path:
     """A QTM 6DOF export (``_6D.tsv``): X Y Z Roll Pitch Yaw Residual Rot[0..8] (column by column)."""
-    head = [f"NO_OF_FRAMES\t{len(t)}", "NO_OF_CAMERAS\t4", "NO_OF_BODIES\t1", "FREQUENCY\t100", "NO_OF_ANALOG\t0",
-            "ANALOG_FREQUENCY\t0", "DESCRIPTION\t--", "TIME_STAMP\t2020-01-22, 17:47:17\t22107.99179716",
-            "DATA_INCLUDED\t6D", f"BODY_NAMES\t{name}",
-            "Frame\tTime\t" + f"{name} X\tY\tZ\tRoll\tPitch\tYaw\tResidual\t"
-            + "\t".join(f"Rot[{k}]" for k in range(9))]
+    head = [
+        f"NO_OF_FRAMES\t{len(t)}",
+        "NO_OF_CAMERAS\t4",
+        "NO_OF_BODIES\t1",
+        "FREQUENCY\t100",
+        "NO_OF_ANALOG\t0",
+        "ANALOG_FREQUENCY\t0",
+        "DESCRIPTION\t--",
+        "TIME_STAMP\t2020-01-22, 17:47:17\t22107.99179716",
+        "DATA_INCLUDED\t6D",
+        f"BODY_NAMES\t{name}",
+        "Frame\tTime\t" + f"{name} X\tY\tZ\tRoll\tPitch\tYaw\tResidual\t" + "\t".join(f"Rot[{k}]" for k in range(9)),
+    ]
     rows = []
     for i, ti in enumerate(t):
         R = rotation_from_angles(*np.deg2rad(rpy_deg[i]))

@@ -37,20 +37,39 @@ def sim_wavemaker(speed: float = 1.0) -> Iterator[RunDevices]:
     link = ProcessLink("sim", sim=SimOptions(speed=speed))
     link.open()
     try:
-        yield RunDevices(wavemaker=Wavemaker(link, WavemakerRig.from_toml(None)),
-                         board_pid=link.sim.pid if link.sim else None)
+        yield RunDevices(
+            wavemaker=Wavemaker(link, WavemakerRig.from_toml(None)), board_pid=link.sim.pid if link.sim else None
+        )
     finally:
         link.close()
 
 
 def record_cmd(data: Path, plan: Path, duration: float, session: str = "S", *extra: str) -> list[str]:
-    return [*TANKSIDE, "record", "--session", session, "--plan", str(plan), "--duration", str(duration),
-            "--json", "--data-dir", str(data), *extra]
+    return [
+        *TANKSIDE,
+        "record",
+        "--session",
+        session,
+        "--plan",
+        str(plan),
+        "--duration",
+        str(duration),
+        "--json",
+        "--data-dir",
+        str(data),
+        *extra,
+    ]
 
 
 def run_cli(*args: str, check: bool = True, stdin: str | None = None) -> subprocess.CompletedProcess[str]:
-    p = subprocess.run([*TANKSIDE, *args], capture_output=True, text=True, timeout=120, input=stdin,
-                       env={**os.environ, "COLUMNS": "200"})
+    p = subprocess.run(
+        [*TANKSIDE, *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        input=stdin,
+        env={**os.environ, "COLUMNS": "200"},
+    )
     if check and p.returncode != 0:
         raise AssertionError(f"tankside {' '.join(args)} exited {p.returncode}:\n{p.stdout}\n{p.stderr}")
     return p

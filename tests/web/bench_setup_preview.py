@@ -32,17 +32,21 @@ def main(seconds: float = 10.0) -> None:
         page = b.new_page()
         sign_in(page, f"http://127.0.0.1:{port}", "technician")
         page.wait_for("(window.tankside.cameras.cam1||{}).frames > 20", timeout=60)
-        page.eval("window.lat = {cam0: [], cam1: []}; for (const n of ['cam0','cam1']) {"
-                  " const c = window.tankside.cameras[n]; c.img.addEventListener('load',"
-                  " () => window.lat[n].push(Date.now() - c.meta.t_capture_unix * 1000)); }")
+        page.eval(
+            "window.lat = {cam0: [], cam1: []}; for (const n of ['cam0','cam1']) {"
+            " const c = window.tankside.cameras[n]; c.img.addEventListener('load',"
+            " () => window.lat[n].push(Date.now() - c.meta.t_capture_unix * 1000)); }"
+        )
         f0 = page.eval("[window.tankside.cameras.cam0.frames, window.tankside.cameras.cam1.frames]")
         time.sleep(seconds)
         f1 = page.eval("[window.tankside.cameras.cam0.frames, window.tankside.cameras.cam1.frames]")
         lat = page.eval("window.lat")
         for i, n in enumerate(("cam0", "cam1")):
             v = sorted(lat[n])
-            print(f"{n}: {(f1[i] - f0[i]) / seconds:.1f} fps displayed, latency (exposure start → image decoded) "
-                  f"median {v[len(v) // 2]:.0f} ms, p95 {v[int(len(v) * 0.95)]:.0f} ms, peaking on, 1024×768")
+            print(
+                f"{n}: {(f1[i] - f0[i]) / seconds:.1f} fps displayed, latency (exposure start → image decoded) "
+                f"median {v[len(v) // 2]:.0f} ms, p95 {v[int(len(v) * 0.95)]:.0f} ms, peaking on, 1024×768"
+            )
     finally:
         b.close()
         live.stop()

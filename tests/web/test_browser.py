@@ -34,8 +34,13 @@ PAGES = {
 
 
 @contextmanager
-def running_station(data: Path, name: str, roles: Sequence[str] = ("technician",), viser: bool = False,
-                    prepare: Callable[[Any], None] | None = None) -> Iterator[tuple[Any, str]]:
+def running_station(
+    data: Path,
+    name: str,
+    roles: Sequence[str] = ("technician",),
+    viser: bool = False,
+    prepare: Callable[[Any], None] | None = None,
+) -> Iterator[tuple[Any, str]]:
     """A station on a free port (data folder ``data``, users ``roles`` with PASSWORD): (app, base URL)."""
     port = free_port()
     app = create_app(parse_config({"station": {"data_dir": str(data), "viser": viser, "port": port}}, name))
@@ -54,16 +59,22 @@ def running_station(data: Path, name: str, roles: Sequence[str] = ("technician",
 
 @pytest.fixture(scope="module")
 def station(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, str]]:
-    with running_station(tmp_path_factory.mktemp("station"), "browser-test", ("technician", "supervisor"),
-                         viser=True) as st:
+    with running_station(
+        tmp_path_factory.mktemp("station"), "browser-test", ("technician", "supervisor"), viser=True
+    ) as st:
         yield st
 
 
 def wait_run_finished(page: Page) -> str:
     """The Record page's message once the run it started is complete or aborted."""
-    return str(page.wait_for("(() => { const t = document.getElementById('rec-message').textContent;"
-                             " return t.includes('complete') || t.includes('aborted') ? t : false })()",
-                             timeout=60, what="run finished"))
+    return str(
+        page.wait_for(
+            "(() => { const t = document.getElementById('rec-message').textContent;"
+            " return t.includes('complete') || t.includes('aborted') ? t : false })()",
+            timeout=60,
+            what="run finished",
+        )
+    )
 
 
 def take_control(page: Page, name: str = "technician") -> None:

@@ -29,12 +29,12 @@ def listeners(text: str) -> list[tuple[str, list[str], int]]:
     out = []
     for m in CALL.finditer(text):
         line = text.count("\n", 0, m.start()) + 1
-        if text[text.rfind("\n", 0, m.start()) + 1:m.start()].lstrip().startswith("//"):
+        if text[text.rfind("\n", 0, m.start()) + 1 : m.start()].lstrip().startswith("//"):
             continue
-        if text[max(0, m.start() - 16):m.start()].endswith("export function "):
+        if text[max(0, m.start() - 16) : m.start()].endswith("export function "):
             continue  # the definition itself
         lit = LITERAL.match(text, m.start())
-        assert lit, f"line {line}: write on(\"type\", [\"field\", …], handler) with a literal type and field list"
+        assert lit, f'line {line}: write on("type", ["field", …], handler) with a literal type and field list'
         out.append((lit.group(1), re.findall(r'"([^"]*)"', lit.group(2)), line))
     return out
 
@@ -58,8 +58,17 @@ def test_every_listener_names_a_sent_event_and_its_fields() -> None:
                 problems.append(f"{where}: reads {extra} of {kind!r}, which has only {sorted(fields(kind))}")
     assert not problems, "\n".join(problems)
     # the shell, the store and the pages hear the events they are built on
-    assert {"hello", "health", "lease", "run", "alarm", "alarm_ack", "wavemaker", "probe_cal",
-            "record.progress"} <= seen
+    assert {
+        "hello",
+        "health",
+        "lease",
+        "run",
+        "alarm",
+        "alarm_ack",
+        "wavemaker",
+        "probe_cal",
+        "record.progress",
+    } <= seen
 
 
 def test_the_checker_catches_an_unknown_event_and_an_unknown_field() -> None:
@@ -83,12 +92,20 @@ def test_exported_schema_is_current() -> None:
     want = json.dumps(event_schema.json_schema(), indent=1, sort_keys=True) + "\n"
     assert EXPORT.is_file() and EXPORT.read_text() == want, (
         "web/lib/events.schema.json is stale: run `python -m tankside.server.live.event_schema > "
-        "web/lib/events.schema.json`")
+        "web/lib/events.schema.json`"
+    )
 
 
 def test_events_off_the_schema_are_refused_by_name() -> None:
-    ok = {"type": "alarm", "id": 3, "level": "error", "text": "wavemaker stopped", "at": 1.0, "acked_by": None,
-          "acked_at": None}
+    ok = {
+        "type": "alarm",
+        "id": 3,
+        "level": "error",
+        "text": "wavemaker stopped",
+        "at": 1.0,
+        "acked_by": None,
+        "acked_at": None,
+    }
     validate_event(ok)
     with pytest.raises(ValueError, match=r"'alarm'.*colour"):
         validate_event({**ok, "colour": "red"})

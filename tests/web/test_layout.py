@@ -44,8 +44,12 @@ def show(page: Page, name: str) -> None:
 
 
 def box(page: Page, element_id: str) -> dict[str, float]:
-    return dict(page.eval(f"(b => ({{top: b.top, bottom: b.bottom, left: b.left, right: b.right}}))"
-                          f"(document.getElementById('{element_id}').getBoundingClientRect())"))
+    return dict(
+        page.eval(
+            f"(b => ({{top: b.top, bottom: b.bottom, left: b.left, right: b.right}}))"
+            f"(document.getElementById('{element_id}').getBoundingClientRect())"
+        )
+    )
 
 
 def test_no_page_scrolls_sideways_and_the_estop_is_always_on_screen(signed_in: tuple[Any, str, Page]) -> None:
@@ -56,8 +60,9 @@ def test_no_page_scrolls_sideways_and_the_estop_is_always_on_screen(signed_in: t
         for name in PAGES:
             show(page, name)
             page.screenshot(LAYOUT_SHOTS / f"{name}-{w}x{h}.png")
-            widths[(w, name)] = page.eval("[document.documentElement.scrollWidth,"
-                                          " document.documentElement.clientWidth]")
+            widths[(w, name)] = page.eval(
+                "[document.documentElement.scrollWidth, document.documentElement.clientWidth]"
+            )
             stop = box(page, "estop")
             assert 0 <= stop["top"] and stop["bottom"] <= h and stop["right"] <= w, (name, w, stop)
             page.eval("window.scrollTo(0, document.documentElement.scrollHeight)")  # the header sticks
@@ -71,13 +76,17 @@ def test_one_header_row_at_1366_and_the_run_buttons_above_the_fold(signed_in: tu
     _, _, page = signed_in
     size(page, 1366, 900)
     show(page, "setup")
-    tops = page.eval("[...document.querySelector('header').children].filter(e => e.offsetParent !== null)"
-                     ".map(e => Math.round(e.getBoundingClientRect().top + e.getBoundingClientRect().height / 2))")
+    tops = page.eval(
+        "[...document.querySelector('header').children].filter(e => e.offsetParent !== null)"
+        ".map(e => Math.round(e.getBoundingClientRect().top + e.getBoundingClientRect().height / 2))"
+    )
     assert len(tops) >= 4 and max(tops) - min(tops) <= 4, f"header items' centres (px): {tops}"
     assert page.eval("document.querySelector('header').getBoundingClientRect().height") < 60
     size(page, 1024, 700)
-    for name, ids in (("wavemaker", ("wm-arm", "wm-start", "wm-stop", "wm-state")),
-                      ("probes", ("pr-start", "pr-stop", "pr-accept", "pr-redo", "pr-state"))):
+    for name, ids in (
+        ("wavemaker", ("wm-arm", "wm-start", "wm-stop", "wm-state")),
+        ("probes", ("pr-start", "pr-stop", "pr-accept", "pr-redo", "pr-state")),
+    ):
         show(page, name)
         for i in ids:
             b = box(page, i)
@@ -120,15 +129,21 @@ def test_estop_shortcut_is_esc_twice(signed_in: tuple[Any, str, Page]) -> None:
     assert page.eval("document.getElementById('estop-hint').hidden")
     esc(page)
     esc(page)
-    page.wait_for("[...document.querySelectorAll('#devices .chip')].every(e => e.textContent.includes('stopped'))",
-                  timeout=15, what="every chip stopped after Esc Esc")
+    page.wait_for(
+        "[...document.querySelectorAll('#devices .chip')].every(e => e.textContent.includes('stopped'))",
+        timeout=15,
+        what="every chip stopped after Esc Esc",
+    )
     assert app.state.station.estop_reason == "emergency stop by technician"
     show(page, "setup")
     page.wait_for("!document.getElementById('rearm-button').hidden", what="re-arm offered")
     assert box(page, "rearm-button")["bottom"] <= 700  # above the fold, before the cameras
     page.click("#rearm-button")
-    page.wait_for("[...document.querySelectorAll('#devices .chip')].every(e => !e.textContent.includes('stopped'))",
-                  timeout=15, what="re-armed")
+    page.wait_for(
+        "[...document.querySelectorAll('#devices .chip')].every(e => !e.textContent.includes('stopped'))",
+        timeout=15,
+        what="re-armed",
+    )
 
 
 def test_every_page_script_is_a_module_and_preloaded() -> None:

@@ -36,12 +36,14 @@ def test_pages_say_the_plot_library_is_missing(bare_station: str) -> None:
     try:
         page = b.new_page()
         sign_in(page, bare_station, "technician")
-        banner = page.wait_for("(e => !e.hidden && e.textContent)(document.getElementById('vendor-banner'))",
-                               what="missing-library banner")
+        banner = page.wait_for(
+            "(e => !e.hidden && e.textContent)(document.getElementById('vendor-banner'))", what="missing-library banner"
+        )
         assert "uPlot is not installed" in banner and "npm ci" in banner
         page.click("#nav a[href='#wavemaker']")
-        assert page.eval("['wm-plot', 'pr-plot', 'pr-resid'].every(id => "
-                         "document.querySelector(`#${id} .plot-missing`) !== null)")
+        assert page.eval(
+            "['wm-plot', 'pr-plot', 'pr-resid'].every(id => document.querySelector(`#${id} .plot-missing`) !== null)"
+        )
         assert page.eval("document.querySelector('.uplot')") is None
         page.screenshot(SHOTS / "plot-library-missing.png")
     finally:

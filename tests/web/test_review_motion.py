@@ -30,18 +30,22 @@ def station(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, str
 
 def _record(page: Page, scene: str, mode: str, duration: str, fps: str) -> int:
     page.click("#nav a[href='#record']")
-    page.eval(f"document.getElementById('rec-duration').value = '{duration}';"
-              f"document.getElementById('rec-fps').value = '{fps}';"
-              f"document.getElementById('rec-mode').value = '{mode}';"
-              f"document.getElementById('rec-body').value = '{scene}';"
-              "document.getElementById('rec-body').dispatchEvent(new Event('change'));"
-              "document.getElementById('rec-session').value = 'float';"
-              "document.getElementById('rec-message').textContent = ''")
+    page.eval(
+        f"document.getElementById('rec-duration').value = '{duration}';"
+        f"document.getElementById('rec-fps').value = '{fps}';"
+        f"document.getElementById('rec-mode').value = '{mode}';"
+        f"document.getElementById('rec-body').value = '{scene}';"
+        "document.getElementById('rec-body').dispatchEvent(new Event('change'));"
+        "document.getElementById('rec-session').value = 'float';"
+        "document.getElementById('rec-message').textContent = ''"
+    )
     page.click("#rec-start")
-    started = page.wait_for("(() => { const t = document.getElementById('rec-message').textContent;"
-                            " if (t.startsWith('refused')) return t;"
-                            " const m = /run (\\d+) (recording|complete)/.exec(t); return m ? m[1] : false })()",
-                            what="run started")
+    started = page.wait_for(
+        "(() => { const t = document.getElementById('rec-message').textContent;"
+        " if (t.startsWith('refused')) return t;"
+        " const m = /run (\\d+) (recording|complete)/.exec(t); return m ? m[1] : false })()",
+        what="run started",
+    )
     assert started.isdigit(), started
     done = wait_run_finished(page)
     assert "complete" in done, done
@@ -50,10 +54,12 @@ def _record(page: Page, scene: str, mode: str, duration: str, fps: str) -> int:
 
 def _click_pixel(page: Page, camera: int, u: float, v: float) -> None:
     """A real mouse click (CDP Input events) on image pixel (u, v) of one camera's view."""
-    pos = page.eval(f"(() => {{ const s = document.getElementById('mc-svg-{camera}');"
-                    " s.scrollIntoView({block: 'center'}); const r = s.getBoundingClientRect(), vb = s.viewBox.baseVal;"
-                    f" return [r.left + ({u} + 0.5) * r.width / vb.width,"
-                    f" r.top + ({v} + 0.5) * r.height / vb.height] }})()")
+    pos = page.eval(
+        f"(() => {{ const s = document.getElementById('mc-svg-{camera}');"
+        " s.scrollIntoView({block: 'center'}); const r = s.getBoundingClientRect(), vb = s.viewBox.baseVal;"
+        f" return [r.left + ({u} + 0.5) * r.width / vb.width,"
+        f" r.top + ({v} + 0.5) * r.height / vb.height] }})()"
+    )
     for kind in ("mousePressed", "mouseReleased"):
         page.s.call("Input.dispatchMouseEvent", type=kind, x=pos[0], y=pos[1], button="left", clickCount=1)
 
@@ -67,9 +73,12 @@ def test_click_pairs_track_decay_power(browser: Browser, station: tuple[Any, str
     assert page.eval("document.getElementById('rec-mode').value") == "raw"  # a body is recorded in raw mode
     page.eval(f"document.getElementById('rv-run').value = '{rid}'; location.hash = '#review'")
     page.click("#rv-open")
-    page.wait_for("!document.getElementById('mc-body').hidden && ['mc-img-0', 'mc-img-1'].every(i => {"
-                  " const m = document.getElementById(i); return m.complete && m.naturalWidth === 320 })",
-                  timeout=30, what="first frame pair shown")
+    page.wait_for(
+        "!document.getElementById('mc-body').hidden && ['mc-img-0', 'mc-img-1'].every(i => {"
+        " const m = document.getElementById(i); return m.complete && m.naturalWidth === 320 })",
+        timeout=30,
+        what="first frame pair shown",
+    )
     status = page.eval("document.getElementById('mc-status').textContent")
     assert "Simulated float (decay; true ζ 0.06" in status and "4 candidate(s) left, 4 right" in status, status
     assert page.eval("document.querySelectorAll('#mc-svg-0 .mc-cand').length") == 4
@@ -88,32 +97,46 @@ def test_click_pairs_track_decay_power(browser: Browser, station: tuple[Any, str
     sent = page.eval("JSON.stringify([...document.querySelectorAll('#mc-pairs li')].map(l => l.textContent))")
     assert len(json.loads(sent)) == 4
     page.click("#mc-track")
-    page.wait_for("document.getElementById('mc-track-status').textContent.startsWith('Tracked 150 frame pairs')",
-                  timeout=60, what="tracking finished")
+    page.wait_for(
+        "document.getElementById('mc-track-status').textContent.startsWith('Tracked 150 frame pairs')",
+        timeout=60,
+        what="tracking finished",
+    )
     assert "4 markers, 100.0 % measured" in page.eval("document.getElementById('mc-track-status').textContent")
-    page.wait_for("(() => { const u = tankside.plotChart(document.getElementById('mc-plot-z'));"
-                  " return !!u && u.series.length === 5"
-                  " && u.data.slice(1).every(c => c.filter(v => v !== null).length > 100) })()",
-                  what="z of 4 markers plotted")
-    n_pitch = page.eval("tankside.plotChart(document.getElementById('mc-plot-body')).data[1]"
-                        ".filter(v => v !== null).length")
+    page.wait_for(
+        "(() => { const u = tankside.plotChart(document.getElementById('mc-plot-z'));"
+        " return !!u && u.series.length === 5"
+        " && u.data.slice(1).every(c => c.filter(v => v !== null).length > 100) })()",
+        what="z of 4 markers plotted",
+    )
+    n_pitch = page.eval(
+        "tankside.plotChart(document.getElementById('mc-plot-body')).data[1].filter(v => v !== null).length"
+    )
     assert n_pitch > 100
     assert page.eval("document.getElementById('mc-start').value") == "0.5"  # the release time, from run.json
-    page.eval("document.getElementById('mc-inertia').value = '1.4533';"
-              " document.getElementById('mc-stiffness').value = '62.4'")
+    page.eval(
+        "document.getElementById('mc-inertia').value = '1.4533'; document.getElementById('mc-stiffness').value = '62.4'"
+    )
     page.click("#mc-decay-run")
-    text = page.wait_for("(() => { const t = document.getElementById('mc-decay-result').textContent;"
-                         " return t.includes('ζ') ? t : false })()", what="ζ printed")
+    text = page.wait_for(
+        "(() => { const t = document.getElementById('mc-decay-result').textContent;"
+        " return t.includes('ζ') ? t : false })()",
+        what="ζ printed",
+    )
     zeta = float(re.search(r"ζ \(damping ratio\)([0-9.]+)", text).group(1))  # type: ignore[union-attr]
     assert zeta == pytest.approx(0.06, rel=0.01), text
     assert "critical damping" in text and "N·m·s/rad" in text
-    peaks = page.eval("tankside.plotChart(document.getElementById('mc-plot-decay')).data[2]"
-                      ".filter(v => v !== null).length")
+    peaks = page.eval(
+        "tankside.plotChart(document.getElementById('mc-plot-decay')).data[2].filter(v => v !== null).length"
+    )
     assert peaks >= 6
     page.eval("document.getElementById('mc-window').value = '0.5:5'")
     page.click("#mc-power-run")
-    ptext = page.wait_for("(() => { const t = document.getElementById('mc-power-result').textContent;"
-                          " return t.includes('full scale') ? t : false })()", what="mean power printed")
+    ptext = page.wait_for(
+        "(() => { const t = document.getElementById('mc-power-result').textContent;"
+        " return t.includes('full scale') ? t : false })()",
+        what="mean power printed",
+    )
     assert "mean power, model" in ptext and "W" in ptext
     page.eval("document.getElementById('mc-window').value = '9:1'")
     page.click("#mc-power-run")
@@ -153,8 +176,11 @@ def _record_and_track(page: Page, scene: str, duration: str, fps: str) -> int:
     rid = _record(page, scene, "raw", duration, fps)
     st = page.eval(f"tankside.api('POST', '/api/runs/{rid}/tracks', {{}}).then(r => r.status)")
     assert st == 202, st
-    page.wait_for(f"fetch('/api/runs/{rid}/tracks/status').then(r => r.json()).then(s => s.state === 'done')",
-                  timeout=60, what="tracked")
+    page.wait_for(
+        f"fetch('/api/runs/{rid}/tracks/status').then(r => r.json()).then(s => s.state === 'done')",
+        timeout=60,
+        what="tracked",
+    )
     return rid
 
 
@@ -177,8 +203,9 @@ def test_compare_with_a_qtm_6d_export(browser: Browser, station: tuple[Any, str]
     t_q = np.arange(0.0, 6.2, 0.01)
     pitch = np.degrees(body.pitch_rad(t_q - lead)) + np.random.default_rng(3).normal(0, 0.005, t_q.size)
     z = np.zeros_like(t_q)
-    ref = write_qtm_6d(tmp_path / "float_6D.tsv", t_q, np.stack([z, z, z + 50], 1), np.stack([z, pitch, z], 1),
-                       name="FLOAT")
+    ref = write_qtm_6d(
+        tmp_path / "float_6D.tsv", t_q, np.stack([z, z, z + 50], 1), np.stack([z, pitch, z], 1), name="FLOAT"
+    )
 
     page.eval(f"document.getElementById('rv-run').value = '{rid}'; location.hash = '#review'")
     page.click("#rv-open")
@@ -190,27 +217,40 @@ def test_compare_with_a_qtm_6d_export(browser: Browser, station: tuple[Any, str]
 
     page.eval("document.getElementById('mc-cmp-q').value = 'distance'")  # a 6D file holds no marker distance
     page.click("#mc-compare-run")
-    refused = page.wait_for("(() => { const t = document.getElementById('mc-compare-status').textContent;"
-                            " return t.startsWith('Comparison refused') ? t : false })()", what="refusal shown")
+    refused = page.wait_for(
+        "(() => { const t = document.getElementById('mc-compare-status').textContent;"
+        " return t.startsWith('Comparison refused') ? t : false })()",
+        what="refusal shown",
+    )
     assert "(422)" in refused and "not in a 6D export" in refused, refused
 
-    page.eval("document.getElementById('mc-cmp-q').value = 'pitch';"
-              " document.getElementById('mc-cmp-offset').checked = true;"
-              " document.getElementById('mc-cmp-min').value = '2'")
+    page.eval(
+        "document.getElementById('mc-cmp-q').value = 'pitch';"
+        " document.getElementById('mc-cmp-offset').checked = true;"
+        " document.getElementById('mc-cmp-min').value = '2'"
+    )
     page.click("#mc-compare-run")
-    page.wait_for("document.getElementById('mc-compare-status').textContent.includes('against FLOAT pitch')",
-                  timeout=30, what="comparison shown")
-    page.wait_for("(() => { const u = tankside.plotChart(document.getElementById('mc-plot-cmp'));"
-                  " return !!u && u.series.length === 3 && u.data.slice(1).every(c => c.filter(v => v !== null).length"
-                  " > 100) })()", what="both traces plotted")
+    page.wait_for(
+        "document.getElementById('mc-compare-status').textContent.includes('against FLOAT pitch')",
+        timeout=30,
+        what="comparison shown",
+    )
+    page.wait_for(
+        "(() => { const u = tankside.plotChart(document.getElementById('mc-plot-cmp'));"
+        " return !!u && u.series.length === 3 && u.data.slice(1).every(c => c.filter(v => v !== null).length"
+        " > 100) })()",
+        what="both traces plotted",
+    )
     diff = page.eval("tankside.plotChart(document.getElementById('mc-plot-diff')).data[1].filter(v => v !== null)")
     assert len(diff) > 100 and max(abs(v) for v in diff) < 0.3  # degrees: S − Q after the offset
     text = page.eval("document.getElementById('mc-compare-result').textContent")
     lag = float(re.search(r"lag \(S behind Q\)(-?[0-9.]+) s", text).group(1))  # type: ignore[union-attr]
     offset = float(re.search(r"offset removed(-?[0-9.]+) deg", text).group(1))  # type: ignore[union-attr]
     rmse = float(re.search(r"RMSE \(eq. 4.7\)([0-9.e-]+) deg", text).group(1))  # type: ignore[union-attr]
-    print(f"\nthrough the page: lag {lag} s (true {-lead}), offset {offset}° (release {body.pitch0_deg}°), "
-          f"RMSE {rmse}°; {text}")
+    print(
+        f"\nthrough the page: lag {lag} s (true {-lead}), offset {offset}° (release {body.pitch0_deg}°), "
+        f"RMSE {rmse}°; {text}"
+    )
     assert lag == pytest.approx(-lead, abs=0.004)
     assert offset == pytest.approx(-body.pitch0_deg, abs=0.05)
     assert rmse < 0.05 and "mean % difference" in text
@@ -231,15 +271,26 @@ def test_rao_panel(browser: Browser, station: tuple[Any, str]) -> None:
     def open_run(rid: int, motion: str) -> None:  # once per run: a reopen would reset the panel under a click
         page.eval(f"document.getElementById('rv-run').value = '{rid}'; location.hash = '#review'")
         page.click("#rv-open")
-        page.wait_for(f"document.getElementById('mc-status').textContent.includes('Simulated float ({motion};')"
-                      " && !document.getElementById('mc-results').hidden", timeout=30, what=f"{motion} run's tracks")
+        page.wait_for(
+            f"document.getElementById('mc-status').textContent.includes('Simulated float ({motion};')"
+            " && !document.getElementById('mc-results').hidden",
+            timeout=30,
+            what=f"{motion} run's tracks",
+        )
 
     def rao(window: str, words: str) -> str:
-        page.eval(f"document.getElementById('mc-rao-window').value = '{window}';"
-                  " document.getElementById('mc-rao-result').textContent = ''")
+        page.eval(
+            f"document.getElementById('mc-rao-window').value = '{window}';"
+            " document.getElementById('mc-rao-result').textContent = ''"
+        )
         page.click("#mc-rao-run")
-        return str(page.wait_for("(() => { const t = document.getElementById('mc-rao-result').textContent;"
-                                 f" return t.includes({json.dumps(words)}) ? t : false }})()", what=words))
+        return str(
+            page.wait_for(
+                "(() => { const t = document.getElementById('mc-rao-result').textContent;"
+                f" return t.includes({json.dumps(words)}) ? t : false }})()",
+                what=words,
+            )
+        )
 
     open_run(_tracked_run(page, app), "decay")
     text = rao("", "refused")
@@ -252,8 +303,11 @@ def test_rao_panel(browser: Browser, station: tuple[Any, str]) -> None:
     assert "(from the probe)" in text and "deg/m" in text, text
     value = float(re.search(r"RAO, model([0-9.]+) deg/m", text).group(1))  # type: ignore[union-attr]
     assert value == pytest.approx(2000.0, rel=0.01), text  # SimRigSpec.BODY_RAO_DEG_PER_MM × 1000
-    page.wait_for("(() => { const u = tankside.plotChart(document.getElementById('mc-plot-rao'));"
-                  " return !!u && u.series.length === 3 && u.data.slice(1).every(c => c.filter(v => v !== null).length"
-                  " > 50) })()", what="motion and probe plotted")
+    page.wait_for(
+        "(() => { const u = tankside.plotChart(document.getElementById('mc-plot-rao'));"
+        " return !!u && u.series.length === 3 && u.data.slice(1).every(c => c.filter(v => v !== null).length"
+        " > 50) })()",
+        what="motion and probe plotted",
+    )
     page.eval("document.getElementById('mc-rao').scrollIntoView({block: 'center'})")
     page.screenshot(SHOTS / "review-rao.png")

@@ -32,8 +32,9 @@ CHIPS = "[...document.querySelectorAll('#devices .chip')]"
 @pytest.fixture(scope="module")
 def station(tmp_path_factory: pytest.TempPathFactory, simulator: None) -> Iterator[tuple[Any, str]]:
     port = free_port()
-    cfg = parse_config({"station": {"data_dir": str(tmp_path_factory.mktemp("truth")), "viser": False,
-                                    "port": port}}, "status-truth")
+    cfg = parse_config(
+        {"station": {"data_dir": str(tmp_path_factory.mktemp("truth")), "viser": False, "port": port}}, "status-truth"
+    )
     app = create_app(cfg)
     app.state.board_sim = SimOptions(speed=1.0)  # real time: faster, the 250 ms watchdog is missed on a loaded machine
     for role in ("technician", "supervisor"):
@@ -67,8 +68,10 @@ def text(page: Page, el: str) -> str:
 
 
 def select(page: Page, el: str, value: str) -> None:
-    page.eval(f"(() => {{ const s = document.getElementById('{el}'); s.value = {json.dumps(value)};"
-              " s.dispatchEvent(new Event('change', {bubbles: true})); })()")
+    page.eval(
+        f"(() => {{ const s = document.getElementById('{el}'); s.value = {json.dumps(value)};"
+        " s.dispatchEvent(new Event('change', {bubbles: true})); })()"
+    )
 
 
 def enter(page: Page, **fields: object) -> None:
@@ -82,27 +85,38 @@ def arm_and_start(page: Page, steps_over: int = 500) -> None:
     page.click("#wm-arm")
     page.wait_for("!document.getElementById('wm-start').disabled", what="start enabled")
     page.click("#wm-start")
-    page.wait_for(f"(m => m && +m[1] > {steps_over})"
-                  "(document.getElementById('wm-state').textContent.match(/running: (\\d+)/))", timeout=30,
-                  what="run under way")
+    page.wait_for(
+        f"(m => m && +m[1] > {steps_over})(document.getElementById('wm-state').textContent.match(/running: (\\d+)/))",
+        timeout=30,
+        what="run under way",
+    )
 
 
 def test_wavemaker_preview_never_shows_the_previous_request(page: Page) -> None:
     page.click("#nav a[href='#wavemaker']")
     select(page, "wm-type", "jonswap")
     enter(page, hs_mm=4, tp_s=1.1, duration_s=20)
-    page.wait_for("(u => u && u.data[0].length > 0 && u.data[0][u.data[0].length - 1] > 15)"
-                  "(tankside.plotChart(document.getElementById('wm-plot')))", timeout=30, what="JONSWAP preview (20 s)")
+    page.wait_for(
+        "(u => u && u.data[0].length > 0 && u.data[0][u.data[0].length - 1] > 15)"
+        "(tankside.plotChart(document.getElementById('wm-plot')))",
+        timeout=30,
+        what="JONSWAP preview (20 s)",
+    )
     # the same instant the form says "regular, 2 Hz, 3 cycles" (1.5 s), the 20 s JONSWAP plot must be gone
-    last_x = page.eval("(() => { const s = document.getElementById('wm-type'); s.value = 'regular';"
-                       " s.dispatchEvent(new Event('change', {bubbles: true}));"
-                       " const u = tankside.plotChart(document.getElementById('wm-plot'));"
-                       " return u && u.data[0].length ? u.data[0][u.data[0].length - 1] : null })()")
+    last_x = page.eval(
+        "(() => { const s = document.getElementById('wm-type'); s.value = 'regular';"
+        " s.dispatchEvent(new Event('change', {bubbles: true}));"
+        " const u = tankside.plotChart(document.getElementById('wm-plot'));"
+        " return u && u.data[0].length ? u.data[0][u.data[0].length - 1] : null })()"
+    )
     assert last_x is None, f"the JONSWAP preview (x up to {last_x} s) is still drawn under the regular-wave form"
     enter(page, freq_hz=2, amp_mm=1.5, cycles=3)
     page.wait_for("document.getElementById('wm-check').textContent === \"Within the rig's limits\"", what="plan ok")
-    last = page.wait_for("(u => u && u.data[0].length ? u.data[0][u.data[0].length - 1] : false)"
-                         "(tankside.plotChart(document.getElementById('wm-plot')))", what="regular preview")
+    last = page.wait_for(
+        "(u => u && u.data[0].length ? u.data[0][u.data[0].length - 1] : false)"
+        "(tankside.plotChart(document.getElementById('wm-plot')))",
+        what="regular preview",
+    )
     assert last < 5, last  # 1.5 s of waves (+ the plot's margins), not the 20 s sea state
     drawn_for = json.loads(page.eval("document.getElementById('wm-plot').dataset.request"))
     assert drawn_for["type"] == "regular" and drawn_for["freq_hz"] == 2 and drawn_for["amp_mm"] == 1.5
@@ -117,29 +131,36 @@ def test_estop_every_chip_says_stopped_and_alarms_are_acknowledged(page: Page, s
     arm_and_start(page)
     page.click("#estop")
     t0 = time.monotonic()
-    chips = page.wait_for(f"(c => c.length === 5 && c.every(e => e.textContent.includes(': stopped')) &&"
-                          f" c.map(e => e.textContent))({CHIPS})", what="every chip stopped")
+    chips = page.wait_for(
+        f"(c => c.length === 5 && c.every(e => e.textContent.includes(': stopped')) &&"
+        f" c.map(e => e.textContent))({CHIPS})",
+        what="every chip stopped",
+    )
     took = time.monotonic() - t0
     assert all(d.state == DeviceState.STOPPED for d in app.state.station.registry)
     assert any(c.startswith("wavemaker: stopped") for c in chips), chips
     page.screenshot(SHOTS / "truth-estop-chips.png")
     print(f"chips all 'stopped' {took:.2f} s after the click: {chips}")
     # the e-stop alarm can be acknowledged; every page shows who did
-    li = ("[...document.querySelectorAll('#alarms li')]"
-          ".find(l => l.textContent.includes('EMERGENCY STOP by technician'))")
+    li = (
+        "[...document.querySelectorAll('#alarms li')].find(l => l.textContent.includes('EMERGENCY STOP by technician'))"
+    )
     page.wait_for(f"(l => !!l && !!l.querySelector('button.ack'))({li})", what="Acknowledge on the e-stop alarm")
     assert not page.eval("document.getElementById('alarm-count').hidden")
     page.eval(f"{li}.querySelector('button.ack').click()")
-    page.wait_for(f"(l => l && l.textContent.includes('acknowledged by technician') && !l.querySelector('button.ack'))"
-                  f"({li})", what="alarm acknowledged")
+    page.wait_for(
+        f"(l => l && l.textContent.includes('acknowledged by technician') && !l.querySelector('button.ack'))({li})",
+        what="alarm acknowledged",
+    )
     acked = [a for a in app.state.station.hub.alarms if "EMERGENCY STOP" in a["text"]]
     assert acked and acked[-1]["acked_by"] == "technician"
     page.screenshot(SHOTS / "truth-alarm-acked.png")
     page.click("#nav a[href='#setup']")
     page.wait_for("!document.getElementById('rearm-button').hidden", what="re-arm button")
     page.click("#rearm-button")
-    page.wait_for(f"(c => c.length === 5 && c.every(e => !e.textContent.includes('stopped')))({CHIPS})",
-                  what="chips re-armed")
+    page.wait_for(
+        f"(c => c.length === 5 && c.every(e => !e.textContent.includes('stopped')))({CHIPS})", what="chips re-armed"
+    )
 
 
 def test_board_fault_watchdog_reaches_the_alarm_list(page: Page, station: tuple[Any, str]) -> None:
@@ -152,17 +173,23 @@ def test_board_fault_watchdog_reaches_the_alarm_list(page: Page, station: tuple[
     time.sleep(0.4)  # the board's watchdog is 250 ms ; a request waits 1 s
     os.kill(pid, signal.SIGCONT)
     try:
-        alarm = page.wait_for("(l => l && l.textContent)([...document.querySelectorAll('#alarms li')]"
-                              ".find(l => /WATCHDOG|UNDERRUN/.test(l.textContent)))", timeout=20,
-                              what="board fault alarm")
+        alarm = page.wait_for(
+            "(l => l && l.textContent)([...document.querySelectorAll('#alarms li')]"
+            ".find(l => /WATCHDOG|UNDERRUN/.test(l.textContent)))",
+            timeout=20,
+            what="board fault alarm",
+        )
     except AssertionError:
-        print(text(page, "alarms"), "|", text(page, "wm-state"), "|", text(page, "wm-message"), "|",
-              text(page, "devices"))
+        print(
+            text(page, "alarms"), "|", text(page, "wm-state"), "|", text(page, "wm-message"), "|", text(page, "devices")
+        )
         raise
     assert "wavemaker stopped" in alarm and "Acknowledge" in alarm, alarm
     page.wait_for("document.getElementById('wm-state').textContent === 'stopped'", what="run stopped")
-    page.wait_for("document.getElementById('devices').textContent"
-                  ".includes('wavemaker: stopped (board fault WATCHDOG)')", what="the wavemaker chip names the fault")
+    page.wait_for(
+        "document.getElementById('devices').textContent.includes('wavemaker: stopped (board fault WATCHDOG)')",
+        what="the wavemaker chip names the fault",
+    )
     page.screenshot(SHOTS / "truth-watchdog-alarm.png")
     assert not page.eval("document.getElementById('alarm-count').hidden")  # the header says so on every page
 
@@ -191,11 +218,30 @@ def _fit_waiting(app: Any, probe: str = "P3", gain: float = 200.0) -> None:
             self.app = a
 
     board = get_board(_R(app))
-    shown = [{"index": pt.index, "position_mm": pt.position_mm, "reading": float(pt.samples.mean()),
-              "pass": passes[pt.index], "samples": int(pt.samples.size)} for pt in points]
-    publish_job(st, _state(board), "probe_cal", state="fitted", probe=probe, request=req.model_dump(), points=shown,
-                expected=settings.points, fit=_fit_json(cal), _cal=cal, finished_at=time.time(),
-                message=f"{len(points)} points fitted: accept or redo")
+    shown = [
+        {
+            "index": pt.index,
+            "position_mm": pt.position_mm,
+            "reading": float(pt.samples.mean()),
+            "pass": passes[pt.index],
+            "samples": int(pt.samples.size),
+        }
+        for pt in points
+    ]
+    publish_job(
+        st,
+        _state(board),
+        "probe_cal",
+        state="fitted",
+        probe=probe,
+        request=req.model_dump(),
+        points=shown,
+        expected=settings.points,
+        fit=_fit_json(cal),
+        _cal=cal,
+        finished_at=time.time(),
+        message=f"{len(points)} points fitted: accept or redo",
+    )
 
 
 def test_probes_never_idle_beside_enabled_buttons(browser: Browser, page: Page, station: tuple[Any, str]) -> None:
@@ -205,13 +251,16 @@ def test_probes_never_idle_beside_enabled_buttons(browser: Browser, page: Page, 
     page.wait_for("document.getElementById('pr-state').textContent.startsWith('fitted')", what="fit")
     # a second tab opening the Probes page while the fit waits: every frame of its loading is sampled
     other = browser.new_page()
-    other.s.call("Page.addScriptToEvaluateOnNewDocument", source="""
+    other.s.call(
+        "Page.addScriptToEvaluateOnNewDocument",
+        source="""
         window.__snaps = [];
         const snap = () => { const g = (id) => document.getElementById(id);
           if (g('pr-state') && g('pr-accept')) window.__snaps.push({ state: g('pr-state').textContent,
             accept: !g('pr-accept').disabled, redo: !g('pr-redo').disabled, stop: !g('pr-stop').disabled });
           requestAnimationFrame(snap); };
-        requestAnimationFrame(snap);""")
+        requestAnimationFrame(snap);""",
+    )
     other.goto(base + "/#probes")
     other.wait_for("document.getElementById('pr-state').textContent.startsWith('fitted')", what="fit in the new tab")
     snaps = other.eval("window.__snaps")
@@ -255,13 +304,33 @@ def test_probe_routine_shows_rail_position_and_time_left(page: Page, station: tu
 
     req = CalibrateRequest(probe="P5")  # the thesis routine: 13 up, 26 down, 13 up (53 points), 6 s a point
     settings = req.settings()
-    points = [{"index": i, "position_mm": 4.0 * min(i, 12) - 4.0 * max(0, i - 12), "reading": 0.0,
-               "pass": settings.passes()[i], "samples": 150} for i in range(20)]
+    points = [
+        {
+            "index": i,
+            "position_mm": 4.0 * min(i, 12) - 4.0 * max(0, i - 12),
+            "reading": 0.0,
+            "pass": settings.passes()[i],
+            "samples": 150,
+        }
+        for i in range(20)
+    ]
     page.click("#nav a[href='#probes']")
-    publish_job(app.state.station, _state(get_board(_R(app))), "probe_cal",
-                state="running", probe="P5", request=req.model_dump(), points=points, expected=settings.points,
-                fit=None, started_at=time.time(), finished_at=None, duration_s=settings.duration_s, time_scale=2.0,
-                message="calibrating P5")
+    publish_job(
+        app.state.station,
+        _state(get_board(_R(app))),
+        "probe_cal",
+        state="running",
+        probe="P5",
+        request=req.model_dump(),
+        points=points,
+        expected=settings.points,
+        fit=None,
+        started_at=time.time(),
+        finished_at=None,
+        duration_s=settings.duration_s,
+        time_scale=2.0,
+        message="calibrating P5",
+    )
     left = settings.duration_s / 2.0 * (1 - 20 / 53)
     want = f"running: 20 / 53 points (P5); rail at {points[-1]['position_mm']:g} mm; about {left:.0f} s left"
     page.wait_for(f"document.getElementById('pr-state').textContent === {json.dumps(want)}", what=want)

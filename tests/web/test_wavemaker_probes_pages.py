@@ -27,8 +27,9 @@ GAIN = 200.0  # simulated probe, ADC counts per mm
 @pytest.fixture(scope="module")
 def station(tmp_path_factory: pytest.TempPathFactory, simulator: None) -> Iterator[tuple[Any, str]]:
     port = free_port()
-    cfg = parse_config({"station": {"data_dir": str(tmp_path_factory.mktemp("wm")), "viser": False, "port": port}},
-                       "browser-test")
+    cfg = parse_config(
+        {"station": {"data_dir": str(tmp_path_factory.mktemp("wm")), "viser": False, "port": port}}, "browser-test"
+    )
     app = create_app(cfg)
     app.state.board_sim = SimOptions(speed=10.0, probe_gain=GAIN)
     for role in ("technician", "supervisor"):
@@ -61,26 +62,32 @@ def enter(page: Page, **fields: object) -> None:
 
 
 def select(page: Page, el: str, value: str) -> None:
-    page.eval(f"(() => {{ const s = document.getElementById('{el}'); s.value = {json.dumps(value)};"
-              " s.dispatchEvent(new Event('change', {bubbles: true})); })()")
+    page.eval(
+        f"(() => {{ const s = document.getElementById('{el}'); s.value = {json.dumps(value)};"
+        " s.dispatchEvent(new Event('change', {bubbles: true})); })()"
+    )
 
 
 def canvas_inked(page: Page, el: str) -> int:
     """How many pixels of the plot's canvas (uPlot's, inside the element) are neither white nor the grid's
     light grey nor the black of the axes (something was drawn)."""
-    return int(page.eval(f"""(() => {{ const c = document.querySelector('#{el} .uplot canvas');
+    return int(
+        page.eval(f"""(() => {{ const c = document.querySelector('#{el} .uplot canvas');
         const g = c.getContext('2d');
         const d = g.getImageData(0, 0, c.width, c.height).data; let n = 0;
         for (let i = 0; i < d.length; i += 4) if (d[i] < 200 && (d[i+1] > d[i] + 40 || d[i+2] > d[i] + 40)) n++;
-        return n; }})()"""))
+        return n; }})()""")
+    )
 
 
 def red_inked(page: Page, el: str) -> int:
     """How many pixels of the plot's canvas are clearly red (the residual points), not white, grey or black."""
-    return int(page.eval(f"""(() => {{ const c = document.querySelector('#{el} .uplot canvas');
+    return int(
+        page.eval(f"""(() => {{ const c = document.querySelector('#{el} .uplot canvas');
         const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data; let n = 0;
         for (let i = 0; i < d.length; i += 4) if (d[i] > 120 && d[i] > d[i+1] + 60 && d[i] > d[i+2] + 60) n++;
-        return n; }})()"""))
+        return n; }})()""")
+    )
 
 
 def test_wavemaker_preview_limit_run_and_estop(page: Page, station: tuple[Any, str]) -> None:
@@ -96,8 +103,9 @@ def test_wavemaker_preview_limit_run_and_estop(page: Page, station: tuple[Any, s
     page.screenshot(SHOTS / "wavemaker-preview.png")
 
     enter(page, freq_hz=4, amp_mm=5)
-    msg = page.wait_for("(t => t.includes('exceeds') && t)(document.getElementById('wm-check').textContent)",
-                        what="limit message")
+    msg = page.wait_for(
+        "(t => t.includes('exceeds') && t)(document.getElementById('wm-check').textContent)", what="limit message"
+    )
     assert "plunger speed" in msg and "max_speed_mm_s = 100 mm/s" in msg and "first at t = 0.0366" in msg
     assert "reaches 125.7 mm/s" in msg
     assert page.eval("document.getElementById('wm-amp_mm').getAttribute('aria-invalid')") == "true"
@@ -121,8 +129,10 @@ def test_wavemaker_preview_limit_run_and_estop(page: Page, station: tuple[Any, s
     page.click("#wm-arm")
     page.wait_for("!document.getElementById('wm-start').disabled", what="start enabled")
     page.click("#wm-start")
-    page.wait_for("(m => m && +m[1] > 500)(document.getElementById('wm-state').textContent.match(/running: (\\d+)/))",
-                  what="run under way")
+    page.wait_for(
+        "(m => m && +m[1] > 500)(document.getElementById('wm-state').textContent.match(/running: (\\d+)/))",
+        what="run under way",
+    )
     page.click("#estop")
     page.wait_for("document.getElementById('wm-state').textContent === 'stopped'", what="stopped by e-stop")
     assert "ESTOP" in text(page, "wm-message")

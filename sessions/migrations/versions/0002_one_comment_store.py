@@ -20,8 +20,14 @@ depends_on = None
 
 
 def _comments_table() -> sa.TableClause:
-    return sa.table("comments", sa.column("id", sa.Integer), sa.column("at", sa.DateTime),
-                    sa.column("user", sa.String), sa.column("subject", sa.String), sa.column("text", sa.Text))
+    return sa.table(
+        "comments",
+        sa.column("id", sa.Integer),
+        sa.column("at", sa.DateTime),
+        sa.column("user", sa.String),
+        sa.column("subject", sa.String),
+        sa.column("text", sa.Text),
+    )
 
 
 def upgrade() -> None:
@@ -36,12 +42,20 @@ def upgrade() -> None:
             sa.Column("text", sa.Text, nullable=False),
         )
         op.create_index("ix_comments_subject", "comments", ["subject"])
-    old = sa.table("archive_run_comments", sa.column("id", sa.Integer), sa.column("run_id", sa.Integer),
-                   sa.column("at", sa.DateTime), sa.column("user", sa.String), sa.column("text", sa.Text))
+    old = sa.table(
+        "archive_run_comments",
+        sa.column("id", sa.Integer),
+        sa.column("run_id", sa.Integer),
+        sa.column("at", sa.DateTime),
+        sa.column("user", sa.String),
+        sa.column("text", sa.Text),
+    )
     rows = bind.execute(sa.select(old.c.run_id, old.c.at, old.c.user, old.c.text).order_by(old.c.id)).all()
     if rows:
-        op.bulk_insert(_comments_table(), [{"at": at, "user": user, "subject": f"run/{run_id}", "text": text}
-                                           for run_id, at, user, text in rows])
+        op.bulk_insert(
+            _comments_table(),
+            [{"at": at, "user": user, "subject": f"run/{run_id}", "text": text} for run_id, at, user, text in rows],
+        )
     op.drop_index("ix_archive_run_comments_run_id", table_name="archive_run_comments")
     op.drop_table("archive_run_comments")
 
@@ -60,12 +74,20 @@ def downgrade() -> None:
     c = _comments_table()
     runs = {r for (r,) in bind.execute(sa.text("SELECT id FROM archive_runs")).all()}
     back = []
-    for at, user, subject, text in bind.execute(sa.select(c.c.at, c.c.user, c.c.subject, c.c.text)
-                                                .where(c.c.subject.like("run/%")).order_by(c.c.id)).all():
+    for at, user, subject, text in bind.execute(
+        sa.select(c.c.at, c.c.user, c.c.subject, c.c.text).where(c.c.subject.like("run/%")).order_by(c.c.id)
+    ).all():
         rid = subject.removeprefix("run/")
         if rid.isdigit() and int(rid) in runs:
             back.append({"run_id": int(rid), "at": at, "user": user, "text": text})
     if back:
-        op.bulk_insert(sa.table("archive_run_comments", sa.column("run_id", sa.Integer),
-                                sa.column("at", sa.DateTime), sa.column("user", sa.String),
-                                sa.column("text", sa.Text)), back)
+        op.bulk_insert(
+            sa.table(
+                "archive_run_comments",
+                sa.column("run_id", sa.Integer),
+                sa.column("at", sa.DateTime),
+                sa.column("user", sa.String),
+                sa.column("text", sa.Text),
+            ),
+            back,
+        )

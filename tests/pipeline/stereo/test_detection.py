@@ -156,6 +156,6 @@ def test_a_dot_on_a_sloping_background_is_rejected_as_a_misfit():
         m = refine_dots(img, centres, DetectorConfig())
         right = centres[:, 0] > 200
         assert (m.reason[~right] == 0).all()
-        assert ((m.reason[right] == MISFIT).all() if expect_misfit else (m.reason[right] == 0).all()), m.reason
+        assert (m.reason[right] == MISFIT).all() if expect_misfit else (m.reason[right] == 0).all(), m.reason
     off = refine_dots(np.clip(np.rint(slope), 0, 255).astype(np.uint8), centres, DetectorConfig(max_gradient=0.0))
     assert (off.reason[~right] == 0).all() and (off.reason[right] == 0).sum() >= 7  # 0 turns the test off

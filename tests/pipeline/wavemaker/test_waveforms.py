@@ -14,10 +14,28 @@ from tankside.pipeline.waves import stokes5
 from tankside.pipeline.waves.dispersion import wavenumber
 
 # Fenton (1985) Table 2: coefficients at kd = 0.753982 (column 3) and in deep water (column 1).
-FENTON_KD_0753982 = {"B22": 2.502414, "B31": -5.731666, "B42": -32.407508, "B44": 14.033758,
-                     "B53": -103.445369, "B55": 37.200027, "C0": 0.798448, "C2": 1.940215, "C4": -12.970403}
-FENTON_DEEP = {"B22": 0.5, "B31": -0.375, "B42": 1 / 3, "B44": 1 / 3, "B53": 0.7734375, "B55": 0.3255208,
-               "C0": 1.0, "C2": 0.5, "C4": 0.125}
+FENTON_KD_0753982 = {
+    "B22": 2.502414,
+    "B31": -5.731666,
+    "B42": -32.407508,
+    "B44": 14.033758,
+    "B53": -103.445369,
+    "B55": 37.200027,
+    "C0": 0.798448,
+    "C2": 1.940215,
+    "C4": -12.970403,
+}
+FENTON_DEEP = {
+    "B22": 0.5,
+    "B31": -0.375,
+    "B42": 1 / 3,
+    "B44": 1 / 3,
+    "B53": 0.7734375,
+    "B55": 0.3255208,
+    "C0": 1.0,
+    "C2": 0.5,
+    "C4": 0.125,
+}
 
 
 @pytest.mark.parametrize(("kd", "table", "rtol"), [(0.753982, FENTON_KD_0753982, 1e-5), (50.0, FENTON_DEEP, 1e-6)])

@@ -13,8 +13,7 @@ from tankside.pipeline.waves.harmonic import harmonic_fit, unwrap_phase
 @pytest.mark.parametrize(
     ("amp", "freq", "wavelength", "phi0", "noise"), [(3.0, 2.0, 350.0, 0.3, 0.05), (1.0, 1.5, 500.0, -2.0, 0.015)]
 )
-def test_amplitude_and_phase_recovered(amp: float, freq: float, wavelength: float, phi0: float,
-                                       noise: float) -> None:
+def test_amplitude_and_phase_recovered(amp: float, freq: float, wavelength: float, phi0: float, noise: float) -> None:
     """Every node within 1 % / 0.02 rad at a per-frame noise of 1.5-1.7 % of the amplitude."""
     k = 2 * np.pi / wavelength
     ds = make_run(regular_wave(amp, freq, k, phi0), noise_mm=noise, nan_fraction=0.03, seed=3)

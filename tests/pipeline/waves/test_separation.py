@@ -15,7 +15,7 @@ def _probes(x: np.ndarray, a_i: float, a_r: float) -> np.ndarray:
     t = np.arange(400) / FS  # 4 s = 8 periods: F falls on an FFT bin
     k = float(wavenumber(F, H))
     om = 2 * np.pi * F
-    return (a_i * np.cos(om * t[:, None] - k * x[None]) + a_r * np.cos(om * t[:, None] + k * x[None] + 0.7))
+    return a_i * np.cos(om * t[:, None] - k * x[None]) + a_r * np.cos(om * t[:, None] + k * x[None] + 0.7)
 
 
 @pytest.mark.parametrize("x", [np.array([300.0, 370.0]), np.array([300.0, 340.0, 395.0, 460.0])])

@@ -13,8 +13,9 @@ def _smoothstep(t: np.ndarray, t0: float, dur: float) -> np.ndarray:
     return 0.5 - 0.5 * np.cos(np.pi * u)
 
 
-def _decay(zeta: float, fn: float, amp: float = 5.0, noise: float = 0.0, hold_s: float = 0.0, seed: int = 0,
-           drift: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def _decay(
+    zeta: float, fn: float, amp: float = 5.0, noise: float = 0.0, hold_s: float = 0.0, seed: int = 0, drift: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     t = np.arange(0, 40, 0.01)
     wn = 2 * np.pi * fn
     tr = np.clip(t - hold_s, 0, None)  # held displaced until hold_s, then released
@@ -25,8 +26,9 @@ def _decay(zeta: float, fn: float, amp: float = 5.0, noise: float = 0.0, hold_s:
 def test_person_standing_up_and_sitting_down_is_refused() -> None:
     """Head height of a person (mm): sit, stand, sit, stand, sit, with sway and sensor noise."""
     t = np.arange(0, 25, 0.01)
-    z = 820 + 450 * (_smoothstep(t, 4, 1.6) - _smoothstep(t, 10.5, 1.9) + _smoothstep(t, 15, 1.4)
-                     - _smoothstep(t, 19.2, 2.1))
+    z = 820 + 450 * (
+        _smoothstep(t, 4, 1.6) - _smoothstep(t, 10.5, 1.9) + _smoothstep(t, 15, 1.4) - _smoothstep(t, 19.2, 2.1)
+    )
     z = z + 3 * np.sin(2 * np.pi * 0.9 * t) + np.random.default_rng(3).normal(0, 1.5, t.size)
     with pytest.raises(DecayRefused) as e:
         free_decay(t, z)

@@ -52,8 +52,10 @@ def test_rigid_body_tracking_accuracy_default_rig() -> None:
     assert tr.measured.all()
     err = np.linalg.norm(tr.xyz - truth[:, order], axis=2)
     rmse = float(np.sqrt(np.mean(err**2)))
-    print(f"\n3D marker tracking RMSE {rmse * 1000:.1f} µm (max {err.max() * 1000:.1f} µm), "
-          f"median residual {np.median(tr.residual_px):.4f} px")
+    print(
+        f"\n3D marker tracking RMSE {rmse * 1000:.1f} µm (max {err.max() * 1000:.1f} µm), "
+        f"median residual {np.median(tr.residual_px):.4f} px"
+    )
     assert rmse < 0.05
     assert np.nanmax(err) < 0.15
     poses = rigid_body_poses(tr.xyz)
@@ -96,8 +98,13 @@ def test_crossing_markers_never_swap(layout: str) -> None:
 def test_gap_is_nan_then_reacquired() -> None:
     r = FlumeRenderer(scene=_small_scene(), optics=MARKER_OPTICS, seed=3)
     t = np.arange(80) / 100.0
-    truth = np.stack([np.stack([20 * np.sin(2 * np.pi * 0.6 * t), np.zeros_like(t), 50 + 0 * t], 1),
-                      np.stack([-10 + 0 * t, 30 + 5 * np.sin(2 * np.pi * 0.6 * t), 55 + 0 * t], 1)], axis=1)
+    truth = np.stack(
+        [
+            np.stack([20 * np.sin(2 * np.pi * 0.6 * t), np.zeros_like(t), 50 + 0 * t], 1),
+            np.stack([-10 + 0 * t, 30 + 5 * np.sin(2 * np.pi * 0.6 * t), 55 + 0 * t], 1),
+        ],
+        axis=1,
+    )
     present = np.ones((80, 2), dtype=bool)
     present[20:50, 0] = False  # hidden for 30 frames, longer than max_gap_frames = 20
     tr = track_markers(_render(r, truth, present), r.rig, fps=100.0)

@@ -44,8 +44,10 @@ def test_free_decay_recovers_damping_and_frequency(zeta: float, fn: float, noise
 def test_decay_critical_and_pto_damping_table_4_2() -> None:
     c_c = critical_damping(1.4533, 62.4)  # the thesis' fender: I = 1.4533 kg m², k = 62.4 N m/rad
     assert c_c == pytest.approx(2 * np.sqrt(1.4533 * 62.4))
-    res = {name: free_decay(*decay_trace(z, 0.71), inertia=1.4533, stiffness=62.4)
-           for name, z in (("6 holes", 0.136), ("no PTO", 0.089))}
+    res = {
+        name: free_decay(*decay_trace(z, 0.71), inertia=1.4533, stiffness=62.4)
+        for name, z in (("6 holes", 0.136), ("no PTO", 0.089))
+    }
     assert res["6 holes"].critical_damping == pytest.approx(c_c)
     assert res["6 holes"].damping == pytest.approx(0.136 * c_c, rel=0.01)
     pto = pto_damping(res, "no PTO")

@@ -37,8 +37,9 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     def irregular(x, y, t):  # type: ignore[no-untyped-def]
         return np.interp(t - x / 1000.0, ts, series) * (t > 1.0)
 
-    make_run(irregular, rows=4, cols=5, fps=50.0, duration_s=40.0, noise_mm=0.0,
-             nan_fraction=0.0).to_netcdf(paths["irr"])
+    make_run(irregular, rows=4, cols=5, fps=50.0, duration_s=40.0, noise_mm=0.0, nan_fraction=0.0).to_netcdf(
+        paths["irr"]
+    )
     return paths
 
 
@@ -68,8 +69,9 @@ def test_analyze_writes_products(runs: dict[str, Path], tmp_path: Path) -> None:
         (["--freq", "2", "--flume-length", "1400", "--depth", "50"], "reflection-free window"),
     ],
 )
-def test_analyze_bad_input_exits_nonzero_without_output(runs: dict[str, Path], tmp_path: Path,
-                                                        args: list[str], message: str) -> None:
+def test_analyze_bad_input_exits_nonzero_without_output(
+    runs: dict[str, Path], tmp_path: Path, args: list[str], message: str
+) -> None:
     out = tmp_path / "p.nc"
     r = _cli("analyze", str(runs["without"]), "--out", str(out), *args)
     assert r.exit_code == 2
@@ -79,8 +81,21 @@ def test_analyze_bad_input_exits_nonzero_without_output(runs: dict[str, Path], t
 
 def test_rao_with_png(runs: dict[str, Path], tmp_path: Path) -> None:
     out, png = tmp_path / "rao.nc", tmp_path / "rao.png"
-    r = _cli("rao", str(runs["with"]), str(runs["without"]), "--freq", "2", "--window", "1.5:5",
-             "--out", str(out), "--png", str(png), "--outline", "750,-50;850,-50;850,50;750,50")
+    r = _cli(
+        "rao",
+        str(runs["with"]),
+        str(runs["without"]),
+        "--freq",
+        "2",
+        "--window",
+        "1.5:5",
+        "--out",
+        str(out),
+        "--png",
+        str(png),
+        "--outline",
+        "750,-50;850,-50;850,50;750,50",
+    )
     assert r.exit_code == 0, r.output
     with xr.open_dataset(out) as ds:
         assert float(np.nanmax(ds["rao"])) == pytest.approx(1.4, rel=0.02)
@@ -90,8 +105,7 @@ def test_rao_with_png(runs: dict[str, Path], tmp_path: Path) -> None:
 
 def test_rao_unmatched_grids_refused(runs: dict[str, Path], tmp_path: Path) -> None:
     out = tmp_path / "rao.nc"
-    r = _cli("rao", str(runs["with"]), str(runs["small"]), "--freq", "2", "--window", "1.5:4.5",
-             "--out", str(out))
+    r = _cli("rao", str(runs["with"]), str(runs["small"]), "--freq", "2", "--window", "1.5:4.5", "--out", str(out))
     assert r.exit_code == 2 and "grids cannot be matched" in r.output
     assert not out.exists()
 

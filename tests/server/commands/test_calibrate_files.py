@@ -32,22 +32,42 @@ def opencv_sample(tmp_path_factory: pytest.TempPathFactory) -> Path:
     d = tmp_path_factory.mktemp("sample")
     rng = np.random.default_rng(0)
     for i in range(9):
-        Rb, o = board_pose(rng.uniform(-25, 25), rng.uniform(-25, 25), rng.uniform(-20, 20),
-                           (rng.uniform(-150, -50), rng.uniform(-100, 0), rng.uniform(-50, 50)))
+        Rb, o = board_pose(
+            rng.uniform(-25, 25),
+            rng.uniform(-25, 25),
+            rng.uniform(-20, 20),
+            (rng.uniform(-150, -50), rng.uniform(-100, 0), rng.uniform(-50, 50)),
+        )
         shift = np.array([3.0, 0, 0]) if i == 4 else np.zeros(3)
         for side, cam, s in (("left", RIG[0], i), ("right", RIG[1], 50 + i)):
             img = render_checkerboard(cam, Rb, o + (shift if side == "right" else 0), (9, 6), 30.0, seed=s)
             cv2.imwrite(str(d / f"{side}{i + 1:02d}.jpg"), img, [cv2.IMWRITE_JPEG_QUALITY, 95])
-    (d / "stereo_calib.xml").write_text("<?xml version=\"1.0\"?>\n<opencv_storage><imagelist>\n"
-                                        + "".join(f"\"left{i:02d}.jpg\"\n\"right{i:02d}.jpg\"\n" for i in range(1, 10))
-                                        + "</imagelist></opencv_storage>\n")
+    (d / "stereo_calib.xml").write_text(
+        '<?xml version="1.0"?>\n<opencv_storage><imagelist>\n'
+        + "".join(f'"left{i:02d}.jpg"\n"right{i:02d}.jpg"\n' for i in range(1, 10))
+        + "</imagelist></opencv_storage>\n"
+    )
     return d
 
 
 def test_jpeg_pairs_in_one_folder_and_a_dropped_pair_named(opencv_sample: Path, tmp_path: Path) -> None:
     out = tmp_path / "stereo.json"
-    res = _cli("calibrate", "stereo", "--left", f"{opencv_sample}/left*.jpg", "--right", f"{opencv_sample}/right*.jpg",
-               "--board", "9x6", "--square", "30", "--max-pair-error-px", "0.3", "--out", out)
+    res = _cli(
+        "calibrate",
+        "stereo",
+        "--left",
+        f"{opencv_sample}/left*.jpg",
+        "--right",
+        f"{opencv_sample}/right*.jpg",
+        "--board",
+        "9x6",
+        "--square",
+        "30",
+        "--max-pair-error-px",
+        "0.3",
+        "--out",
+        out,
+    )
     assert res.exit_code == 0, res.output + res.stderr
     assert "warning: dropped 1 pair(s) above --max-pair-error-px 0.3 px: 4 (left05.jpg," in res.stderr
     rig = read_calibration(out)
@@ -57,8 +77,22 @@ def test_jpeg_pairs_in_one_folder_and_a_dropped_pair_named(opencv_sample: Path, 
 
 
 def test_pairs_over_the_cut_are_refused_or_kept_on_request(opencv_sample: Path, tmp_path: Path) -> None:
-    args = ["calibrate", "stereo", "--left", f"{opencv_sample}/left*.jpg", "--right", f"{opencv_sample}/right*.jpg",
-            "--board", "9x6", "--square", "30", "--max-pair-error-px", "0.01", "--out", tmp_path / "c.json"]
+    args = [
+        "calibrate",
+        "stereo",
+        "--left",
+        f"{opencv_sample}/left*.jpg",
+        "--right",
+        f"{opencv_sample}/right*.jpg",
+        "--board",
+        "9x6",
+        "--square",
+        "30",
+        "--max-pair-error-px",
+        "0.01",
+        "--out",
+        tmp_path / "c.json",
+    ]
     res = _cli(*args)
     assert res.exit_code == 2 and not (tmp_path / "c.json").exists()
     assert "exceed the maximum pair error 0.01 px" in res.stderr and "(need ≥ 3)" in res.stderr

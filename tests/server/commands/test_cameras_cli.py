@@ -14,9 +14,30 @@ runner = CliRunner()
 
 
 def test_grab_sim_json_contract(tmp_path: Path) -> None:
-    r = runner.invoke(build_app(), ["cameras", "grab", "--backend", "sim", "--device", "sim1", "--frames", "4",
-                                    "--binning", "4", "--exposure-us", "3000", "--gain", "6", "--fps", "20",
-                                    "--out", str(tmp_path), "--json"])
+    r = runner.invoke(
+        build_app(),
+        [
+            "cameras",
+            "grab",
+            "--backend",
+            "sim",
+            "--device",
+            "sim1",
+            "--frames",
+            "4",
+            "--binning",
+            "4",
+            "--exposure-us",
+            "3000",
+            "--gain",
+            "6",
+            "--fps",
+            "20",
+            "--out",
+            str(tmp_path),
+            "--json",
+        ],
+    )
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
     assert d["frames_delivered"] == 4 and d["frames_dropped"] == 0 and d["frames_incomplete"] == 0
@@ -31,8 +52,10 @@ def test_grab_sim_json_contract(tmp_path: Path) -> None:
 
 
 def test_grab_refuses_out_of_bounds_setting(tmp_path: Path) -> None:
-    r = runner.invoke(build_app(), ["cameras", "grab", "--backend", "sim", "--frames", "1", "--gain", "40",
-                                    "--out", str(tmp_path / "x")])
+    r = runner.invoke(
+        build_app(),
+        ["cameras", "grab", "--backend", "sim", "--frames", "1", "--gain", "40", "--out", str(tmp_path / "x")],
+    )
     assert r.exit_code == 2
     assert "gain_db 40 dB exceeds the maximum 24 dB" in r.output
     assert not (tmp_path / "x").exists()

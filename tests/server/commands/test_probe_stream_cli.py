@@ -13,8 +13,24 @@ pytestmark = pytest.mark.usefixtures("simulator")
 
 
 def test_stream_prints_samples_rate_and_channels_as_json() -> None:
-    res = CliRunner().invoke(build_app(), ["probe", "stream", "--port", "sim", "--seconds", "1", "--rate-hz", "150",
-                                           "--sim-speed", "5", "--sim-wave", "1.5:2", "--json"])
+    res = CliRunner().invoke(
+        build_app(),
+        [
+            "probe",
+            "stream",
+            "--port",
+            "sim",
+            "--seconds",
+            "1",
+            "--rate-hz",
+            "150",
+            "--sim-speed",
+            "5",
+            "--sim-wave",
+            "1.5:2",
+            "--json",
+        ],
+    )
     assert res.exit_code == 0, res.output
     out = json.loads(res.output)
     assert out["channels"] == [0] and out["period_us"] == 6667
@@ -28,6 +44,7 @@ def test_stream_prints_samples_rate_and_channels_as_json() -> None:
 
 
 def test_a_channel_the_board_lacks_is_refused() -> None:
-    res = CliRunner().invoke(build_app(), ["probe", "stream", "--port", "sim", "--seconds", "0.2", "--channels",
-                                           "0,1", "--sim-speed", "5"])
+    res = CliRunner().invoke(
+        build_app(), ["probe", "stream", "--port", "sim", "--seconds", "0.2", "--channels", "0,1", "--sim-speed", "5"]
+    )
     assert res.exit_code == 1 and "BAD_VALUE" in res.output, res.output

@@ -27,8 +27,13 @@ def plan(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _record(data: Path, plan: Path, rig: str, duration: float, fps: float) -> tuple[int, dict]:
-    p = subprocess.run(record_cmd(data, plan, duration, "G", "--config", rig, "--fps", str(fps)),
-                       capture_output=True, text=True, timeout=300, env={**os.environ, "COLUMNS": "200"})
+    p = subprocess.run(
+        record_cmd(data, plan, duration, "G", "--config", rig, "--fps", str(fps)),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "COLUMNS": "200"},
+    )
     assert p.stdout.strip(), f"tankside record printed nothing (exit {p.returncode}): {p.stderr[-3000:]}"
     return p.returncode, json.loads(p.stdout.strip().splitlines()[-1])
 
@@ -82,8 +87,12 @@ def test_lost_packets_are_counted_per_camera_and_never_stored(tmp_path: Path, pl
 def test_a_camera_that_stops_delivering_ends_the_run_with_the_reason(tmp_path: Path, plan: Path) -> None:
     data = tmp_path / "data"
     with sim_gige(tmp_path, serials("K")) as sim:
-        proc = subprocess.Popen([*record_cmd(data, plan, 4.0, "G", "--config", sim["rig"], "--fps", "40")],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        proc = subprocess.Popen(
+            [*record_cmd(data, plan, 4.0, "G", "--config", sim["rig"], "--fps", "40")],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         try:
             run = None
             end = time.monotonic() + 120
@@ -110,9 +119,27 @@ def test_a_camera_that_stops_delivering_ends_the_run_with_the_reason(tmp_path: P
 
 def test_record_refuses_a_rig_with_one_genicam_camera(tmp_path: Path, plan: Path) -> None:
     rig = tmp_path / "rig.toml"
-    rig.write_text('[[cameras]]\nname = "cam0"\ndriver = "aravis"\ndevice_id = "X"\n\n'
-                   '[[cameras]]\nname = "cam1"\ndriver = "sim"\n')
-    p = subprocess.run([*TANKSIDE, "record", "--session", "S", "--plan", str(plan), "--duration", "1", "--json",
-                        "--data-dir", str(tmp_path / "data"), "--config", str(rig)],
-                       capture_output=True, text=True, timeout=120)
-    assert p.returncode == 2 and "driver = \"aravis\"" in p.stderr and "['aravis', 'sim']" in p.stderr
+    rig.write_text(
+        '[[cameras]]\nname = "cam0"\ndriver = "aravis"\ndevice_id = "X"\n\n[[cameras]]\nname = "cam1"\ndriver = "sim"\n'
+    )
+    p = subprocess.run(
+        [
+            *TANKSIDE,
+            "record",
+            "--session",
+            "S",
+            "--plan",
+            str(plan),
+            "--duration",
+            "1",
+            "--json",
+            "--data-dir",
+            str(tmp_path / "data"),
+            "--config",
+            str(rig),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert p.returncode == 2 and 'driver = "aravis"' in p.stderr and "['aravis', 'sim']" in p.stderr

@@ -22,8 +22,11 @@ def _buoy(path: Path, unit: str = "m") -> tuple[Path, np.ndarray, np.ndarray]:
     S = jonswap_spectrum(f, 100.0, 1.5)
     t, eta = random_phase_series(f, S, 1800.0, 10.0, seed=11)
     scale = 1e-3 if unit == "m" else 1.0
-    path.write_text(f"# buoy record\nt_s,eta_{unit}\n" + "\n".join(f"{a:.2f},{b * scale:.7f}"
-                                                                   for a, b in zip(t, eta, strict=True)) + "\n")
+    path.write_text(
+        f"# buoy record\nt_s,eta_{unit}\n"
+        + "\n".join(f"{a:.2f},{b * scale:.7f}" for a, b in zip(t, eta, strict=True))
+        + "\n"
+    )
     return path, f, S
 
 

@@ -64,8 +64,9 @@ def test_power_json(tmp_path: Path) -> None:
     p = tmp_path / "pitch.csv"
     p.write_text("t_s,pitch_deg\n" + "\n".join(f"{a:.4f},{b:.6f}" for a, b in zip(t, th_deg, strict=True)))
     win = f"5:{5 + 10 / 0.6:.6f}"
-    res = _cli("wec", "power", p, "--damping", "0.876", "--stiffness", "62.4", "--scale", "10", "--window", win,
-               "--json")
+    res = _cli(
+        "wec", "power", p, "--damping", "0.876", "--stiffness", "62.4", "--scale", "10", "--window", win, "--json"
+    )
     assert res.exit_code == 0, res.output
     d = json.loads(res.output)
     expect = 0.876 * np.deg2rad(5.0) ** 2 * (2 * np.pi * 0.6) ** 2 / 2
@@ -90,8 +91,14 @@ def test_compare_json_against_qtm_tsv(tmp_path: Path) -> None:
     xyz = np.zeros((ts.size, 2, 3))
     xyz[:, 0] = np.stack([0 * ts + 10, d_true, 0 * ts + 5], 1) + rng.normal(0, 0.02, (ts.size, 3))
     xyz[:, 1] = [10.0, 0.0, 5.0]
-    tr = MarkerTracks(t_s=ts, xyz=xyz, residual_px=np.zeros((ts.size, 2)), uv=np.zeros((ts.size, 2, 2, 2)),
-                      status=np.zeros((ts.size, 2), np.int8), names=["M0", "M1"])
+    tr = MarkerTracks(
+        t_s=ts,
+        xyz=xyz,
+        residual_px=np.zeros((ts.size, 2)),
+        uv=np.zeros((ts.size, 2, 2, 2)),
+        status=np.zeros((ts.size, 2), np.int8),
+        names=["M0", "M1"],
+    )
     nc = write_tracks(tmp_path / "TRACKS.nc", tr)
     res = _cli("wec", "compare", nc, q, "--json")
     assert res.exit_code == 0, res.output
@@ -115,13 +122,30 @@ def test_track_end_to_end(tmp_path: Path) -> None:
     specs = [CameraSpec(position_mm=(-150.0, y, 1950.0), image_size=(640, 480)) for y in (-400.0, 400.0)]
     r = FlumeRenderer(scene=FlumeScene(cameras=specs), optics=Optics(spot_mm=1.0), seed=7)
     t = np.arange(25) / 100.0
-    truth = np.stack([np.stack([10 * np.sin(2 * np.pi * t), 0 * t, 50 + 0 * t], 1),
-                      np.stack([-20 + 0 * t, 30 + 0 * t, 60 + 5 * np.sin(2 * np.pi * t)], 1)], 1)
+    truth = np.stack(
+        [
+            np.stack([10 * np.sin(2 * np.pi * t), 0 * t, 50 + 0 * t], 1),
+            np.stack([-20 + 0 * t, 30 + 0 * t, 60 + 5 * np.sin(2 * np.pi * t)], 1),
+        ],
+        1,
+    )
     _write_pairs(tmp_path, r, truth)
     write_json(r.rig, tmp_path / "cal.json")
     out = tmp_path / "TRACKS.nc"
-    args = ["wec", "track", "--left", tmp_path / "left", "--right", tmp_path / "right",
-            "--calibration", tmp_path / "cal.json", "--out", out, "--markers", "2"]
+    args = [
+        "wec",
+        "track",
+        "--left",
+        tmp_path / "left",
+        "--right",
+        tmp_path / "right",
+        "--calibration",
+        tmp_path / "cal.json",
+        "--out",
+        out,
+        "--markers",
+        "2",
+    ]
     res = _cli(*args)
     assert res.exit_code == 0, res.output
     tr = read_tracks(out)
@@ -153,8 +177,11 @@ def test_decay_refuses_a_person_standing_up_with_the_figures(tmp_path: Path) -> 
     """Not a free decay (sit, stand, sit, stand, sit): exit 2, the figures measured, no ζ printed."""
     t = np.arange(0, 25, 0.01)
     u = lambda t0, d: 0.5 - 0.5 * np.cos(np.pi * np.clip((t - t0) / d, 0, 1))  # noqa: E731
-    z = 820 + 450 * (u(4, 1.6) - u(10.5, 1.9) + u(15, 1.4) - u(19.2, 2.1)) + np.random.default_rng(3).normal(0, 1.5,
-                                                                                                         t.size)
+    z = (
+        820
+        + 450 * (u(4, 1.6) - u(10.5, 1.9) + u(15, 1.4) - u(19.2, 2.1))
+        + np.random.default_rng(3).normal(0, 1.5, t.size)
+    )
     p = tmp_path / "head.csv"
     p.write_text("t_s,z_mm\n" + "\n".join(f"{a:.2f},{b:.3f}" for a, b in zip(t, z, strict=True)) + "\n")
     for args in ((), ("--json",)):

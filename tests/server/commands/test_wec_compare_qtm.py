@@ -23,18 +23,28 @@ def _cli(*args: object):  # type: ignore[no-untyped-def]
 
 
 def _rpy(t: np.ndarray, yaw0: float = 0.0, yaw_amp: float = 15.0, tilt: float = 1.0) -> np.ndarray:
-    return np.stack([tilt * 10 * np.sin(2 * np.pi * 0.5 * t) * np.sin(2 * np.pi * 0.0473 * t),
-                     tilt * 8 * np.sin(2 * np.pi * 0.7 * t) * np.sin(2 * np.pi * 0.04 * t + 0.3),
-                     yaw0 + yaw_amp * np.sin(2 * np.pi * 0.2 * t) * np.sin(2 * np.pi * 0.03 * t + 0.2)], 1)
+    return np.stack(
+        [
+            tilt * 10 * np.sin(2 * np.pi * 0.5 * t) * np.sin(2 * np.pi * 0.0473 * t),
+            tilt * 8 * np.sin(2 * np.pi * 0.7 * t) * np.sin(2 * np.pi * 0.04 * t + 0.3),
+            yaw0 + yaw_amp * np.sin(2 * np.pi * 0.2 * t) * np.sin(2 * np.pi * 0.03 * t + 0.2),
+        ],
+        1,
+    )
 
 
 def _tracks(path: Path, t: np.ndarray, rpy_deg: np.ndarray) -> Path:
     R = np.stack([rotation_from_angles(*np.deg2rad(a)) for a in rpy_deg])
     pos = np.stack([100 + 0 * t, 20 * np.sin(t), 5 * np.cos(t)], 1)
-    xyz = np.einsum("tij,kj->tki", R, BODY) + pos[:, None] + np.random.default_rng(5).normal(0, 0.02,
-                                                                                             (len(t), 4, 3))
-    tr = MarkerTracks(t_s=t, xyz=xyz, residual_px=np.zeros((len(t), 4)), uv=np.zeros((len(t), 2, 4, 2)),
-                      status=np.zeros((len(t), 4), np.int8), names=["M0", "M1", "M2", "M3"])
+    xyz = np.einsum("tij,kj->tki", R, BODY) + pos[:, None] + np.random.default_rng(5).normal(0, 0.02, (len(t), 4, 3))
+    tr = MarkerTracks(
+        t_s=t,
+        xyz=xyz,
+        residual_px=np.zeros((len(t), 4)),
+        uv=np.zeros((len(t), 2, 4, 2)),
+        status=np.zeros((len(t), 4), np.int8),
+        names=["M0", "M1", "M2", "M3"],
+    )
     return write_tracks(path, tr)
 
 
@@ -62,8 +72,15 @@ def test_second_body_of_an_older_multi_body_export(tmp_path: Path) -> None:
     ts, tq = np.arange(0, 40, 0.02), np.arange(0, 40, 0.01)
     nc = _tracks(tmp_path / "T.nc", ts, _rpy(ts))
     other = _body(tq, _rpy(tq[::-1]))
-    ref = qtm_6d(tmp_path / "old_6D.tsv", tq, [("FRAME", *other), ("FLOAT", *_body(tq, _rpy(tq))), ("PTO", *other)],
-                 frame_time=False, separators=True, column_names=False, version="2010")
+    ref = qtm_6d(
+        tmp_path / "old_6D.tsv",
+        tq,
+        [("FRAME", *other), ("FLOAT", *_body(tq, _rpy(tq))), ("PTO", *other)],
+        frame_time=False,
+        separators=True,
+        column_names=False,
+        version="2010",
+    )
     res = _cli("wec", "compare", nc, ref, "--quantity", "pitch", "--column", "FLOAT", "--json")
     assert res.exit_code == 0, res.output
     assert json.loads(res.output)["rmse_deg"] < 0.05
@@ -77,8 +94,9 @@ def test_yaw_across_180_and_a_clock_35_s_late(tmp_path: Path) -> None:
     tq = np.arange(0, 60, 0.01)
     rpy_s = _rpy(ts, yaw0=170.0, yaw_amp=25.0, tilt=0.0)
     nc = _tracks(tmp_path / "T.nc", ts, rpy_s)
-    ref = qtm_6d(tmp_path / "yaw_6D.tsv", tq, [("FLOAT", *_body(tq, _rpy(tq + 35.0, yaw0=170.0, yaw_amp=25.0,
-                                                                          tilt=0.0)))])
+    ref = qtm_6d(
+        tmp_path / "yaw_6D.tsv", tq, [("FLOAT", *_body(tq, _rpy(tq + 35.0, yaw0=170.0, yaw_amp=25.0, tilt=0.0)))]
+    )
     res = _cli("wec", "compare", nc, ref, "--quantity", "yaw", "--remove-offset", "--json")
     assert res.exit_code == 0, res.output
     d = json.loads(res.output)

@@ -35,8 +35,13 @@ def _sweep(tmp_path: Path) -> tuple[list[str], dict[tuple[str, float], float]]:
             wave = 2.0 * np.sin(2 * np.pi * f * t) + rng.normal(0, 0.02, t.size)
             pitch = rao * 2.0e-3 * np.sin(2 * np.pi * f * t - 0.7) + rng.normal(0, 0.01, t.size)
             name = f"{config.replace(' ', '')}_{f}"
-            args += [str(_csv(tmp_path / f"{name}_pitch.csv", t, "pitch_deg", pitch)),
-                     "--probe", str(_csv(tmp_path / f"{name}_probe.csv", t, "front_mm", wave)), "--config", config]
+            args += [
+                str(_csv(tmp_path / f"{name}_pitch.csv", t, "pitch_deg", pitch)),
+                "--probe",
+                str(_csv(tmp_path / f"{name}_probe.csv", t, "front_mm", wave)),
+                "--config",
+                config,
+            ]
             truth[(config, f)] = rao
     return args, truth
 

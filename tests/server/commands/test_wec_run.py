@@ -35,8 +35,7 @@ def _body(run_dir: Path) -> PitchingBody:
 @pytest.fixture(scope="module")
 def decay_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, PitchingBody]:
     data = tmp_path_factory.mktemp("wec") / "data"
-    res = _cli("record", "--session", "wec decay", "--duration", "5", "--body", "decay", "--data-dir", data,
-               "--json")
+    res = _cli("record", "--session", "wec decay", "--duration", "5", "--body", "decay", "--data-dir", data, "--json")
     assert res.exit_code == 0, res.output
     rec = json.loads(res.output)
     assert rec["state"] == "complete" and rec["frames_dropped"] == 0 and "surface" not in rec["products"]
@@ -62,12 +61,28 @@ def test_track_recorded_run_against_the_true_markers(decay_run: tuple[Path, Path
 
 def test_decay_of_the_recorded_run(decay_run: tuple[Path, Path, PitchingBody], tmp_path: Path) -> None:
     _run_dir, out, body = decay_run
-    res = _cli("wec", "decay", out, "--quantity", "pitch", "--start", body.release_s, "--json",
-               "--inertia", "0.8", "--stiffness", "45", "--plot", tmp_path / "decay.png")
+    res = _cli(
+        "wec",
+        "decay",
+        out,
+        "--quantity",
+        "pitch",
+        "--start",
+        body.release_s,
+        "--json",
+        "--inertia",
+        "0.8",
+        "--stiffness",
+        "45",
+        "--plot",
+        tmp_path / "decay.png",
+    )
     assert res.exit_code == 0, res.output
     d = json.loads(res.output)
-    print(f"\nζ {d['damping_ratio']:.5f} (true {body.damping_ratio}), f_n {d['natural_frequency_hz']:.5f} Hz "
-          f"(true {body.natural_hz}), {d['peaks_used']} extrema")
+    print(
+        f"\nζ {d['damping_ratio']:.5f} (true {body.damping_ratio}), f_n {d['natural_frequency_hz']:.5f} Hz "
+        f"(true {body.natural_hz}), {d['peaks_used']} extrema"
+    )
     assert d["damping_ratio"] == pytest.approx(body.damping_ratio, rel=0.01)
     assert d["natural_frequency_hz"] == pytest.approx(body.natural_hz, rel=0.01)
     assert d["damped_frequency_hz"] == pytest.approx(body.damped_hz, rel=0.01)
@@ -93,20 +108,53 @@ def test_pitch_against_a_qtm_6d_reference(decay_run: tuple[Path, Path, PitchingB
     rng = np.random.default_rng(3)
     pitch = np.degrees(body.pitch_rad(t_q - lead)) + rng.normal(0, 0.005, t_q.size)
     zeros = np.zeros_like(t_q)
-    ref = write_qtm_6d(tmp_path / "float_6D.tsv", t_q, np.stack([zeros, zeros, zeros + 50], 1),
-                       np.stack([zeros, pitch, zeros], 1), name="FLOAT")
+    ref = write_qtm_6d(
+        tmp_path / "float_6D.tsv",
+        t_q,
+        np.stack([zeros, zeros, zeros + 50], 1),
+        np.stack([zeros, pitch, zeros], 1),
+        name="FLOAT",
+    )
     fig = tmp_path / "pitch_vs_qtm.png"
-    res = _cli("wec", "compare", out, ref, "--quantity", "pitch", "--remove-offset", "--min-reference", "2",
-               "--json", "--plot", fig)
+    res = _cli(
+        "wec",
+        "compare",
+        out,
+        ref,
+        "--quantity",
+        "pitch",
+        "--remove-offset",
+        "--min-reference",
+        "2",
+        "--json",
+        "--plot",
+        fig,
+    )
     assert res.exit_code == 0, res.output
     d = json.loads(res.output)
-    print(f"\npitch vs QTM 6D: lag {d['lag_s']:.4f} s, offset {d['offset']:.4f}°, RMSE {d['rmse_deg']:.4f}°, "
-          f"mean difference {d['mean_percent_difference']:.3f} % (SD {d['sd_percent_difference']:.3f} %)")
+    print(
+        f"\npitch vs QTM 6D: lag {d['lag_s']:.4f} s, offset {d['offset']:.4f}°, RMSE {d['rmse_deg']:.4f}°, "
+        f"mean difference {d['mean_percent_difference']:.3f} % (SD {d['sd_percent_difference']:.3f} %)"
+    )
     assert d["lag_s"] == pytest.approx(-lead, abs=0.002)  # the stereo trace runs early on the QTM clock
     assert d["offset"] == pytest.approx(-body.pitch0_deg, abs=0.05)
     assert d["rmse_deg"] < 0.05 and d["mean_percent_difference"] < 1.0
-    last = json.loads(_cli("wec", "compare", out, ref, "--quantity", "pitch", "--remove-offset", "--zero", "last",
-                           "--min-reference", "2", "--json").output)  # zero at the last frame, t = 4.99 s
+    last = json.loads(
+        _cli(
+            "wec",
+            "compare",
+            out,
+            ref,
+            "--quantity",
+            "pitch",
+            "--remove-offset",
+            "--zero",
+            "last",
+            "--min-reference",
+            "2",
+            "--json",
+        ).output
+    )  # zero at the last frame, t = 4.99 s
     assert last["offset"] == pytest.approx(-np.degrees(body.pitch_rad(4.99)), abs=0.05)
     assert last["rmse_deg"] == pytest.approx(d["rmse_deg"], rel=0.05)
     img = cv2.imread(str(fig))
@@ -115,8 +163,7 @@ def test_pitch_against_a_qtm_6d_reference(decay_run: tuple[Path, Path, PitchingB
     assert json.loads(plain.output)["rmse_deg"] > 5  # without the offset the zeros differ by the release angle
 
 
-def test_positions_against_qtm_3d_in_its_own_frame(decay_run: tuple[Path, Path, PitchingBody],
-                                                    tmp_path: Path) -> None:
+def test_positions_against_qtm_3d_in_its_own_frame(decay_run: tuple[Path, Path, PitchingBody], tmp_path: Path) -> None:
     """QTM's L-frame is turned 90° about Z and shifted from the stereo world; its clock leads by 0.08 s.
     --align-space maps its markers (in the tracks' order) onto the stereo ones before comparing z."""
     _run_dir, out, body = decay_run
@@ -131,9 +178,11 @@ def test_positions_against_qtm_3d_in_its_own_frame(decay_run: tuple[Path, Path, 
     res = _cli("wec", "compare", out, ref, "--quantity", "z", "--pair", "2,0", "--align-space", "--json")
     assert res.exit_code == 0, res.output
     d = json.loads(res.output)
-    print(f"\nz of marker 2 vs QTM 3D after alignment: lag {d['lag_s']:.4f} s, frames aligned to "
-          f"{d['space_rms_mm']:.4f} mm RMS, RMSE {d['rmse_mm']:.4f} mm, mean difference "
-          f"{d['mean_percent_difference']:.4f} %")
+    print(
+        f"\nz of marker 2 vs QTM 3D after alignment: lag {d['lag_s']:.4f} s, frames aligned to "
+        f"{d['space_rms_mm']:.4f} mm RMS, RMSE {d['rmse_mm']:.4f} mm, mean difference "
+        f"{d['mean_percent_difference']:.4f} %"
+    )
     assert d["lag_s"] == pytest.approx(-0.08, abs=0.002)
     assert np.allclose(d["rotation"], R, atol=2e-3)
     assert d["rmse_mm"] < 0.1 and d["space_rms_mm"] < 0.1 and d["mean_percent_difference"] < 0.2
@@ -146,8 +195,9 @@ def test_positions_against_qtm_3d_in_its_own_frame(decay_run: tuple[Path, Path, 
 def test_body_run_refusals(tmp_path: Path) -> None:
     bad = _cli("record", "--session", "s", "--duration", "1", "--body", "heave", "--data-dir", tmp_path)
     assert bad.exit_code == 2 and "--body 'heave'" in bad.output
-    bad = _cli("record", "--session", "s", "--duration", "1", "--body", "decay", "--mode", "dots",
-               "--data-dir", tmp_path)
+    bad = _cli(
+        "record", "--session", "s", "--duration", "1", "--body", "decay", "--mode", "dots", "--data-dir", tmp_path
+    )
     assert bad.exit_code == 2 and "--mode raw" in bad.output
     assert not (tmp_path / "runs").exists()
 
@@ -159,8 +209,20 @@ def test_rao_of_a_recorded_regular_wave_run(tmp_path: Path) -> None:
 
     data = tmp_path / "data"
     plan = write_plan(tmp_path / "PLAN.csv", freq_hz=1.4, amp_mm=1.0, cycles=8)
-    res = _cli("record", "--session", "sweep", "--plan", plan, "--duration", "5", "--body", "regular",
-               "--data-dir", data, "--json")
+    res = _cli(
+        "record",
+        "--session",
+        "sweep",
+        "--plan",
+        plan,
+        "--duration",
+        "5",
+        "--body",
+        "regular",
+        "--data-dir",
+        data,
+        "--json",
+    )
     assert res.exit_code == 0, res.output
     rec = json.loads(res.output)
     run_dir = data / rec["directory"]
@@ -178,8 +240,10 @@ def test_rao_of_a_recorded_regular_wave_run(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     row = json.loads(res.output)["tests"][0]
     true_rao = SimRigSpec.BODY_RAO_DEG_PER_MM * 1000.0
-    print(f"\nRAO {row['rao']:.1f} deg/m (true {true_rao:g}), wave {row['wave_amplitude_mm']:.4f} mm, "
-          f"pitch {row['motion_amplitude']:.4f}°, f {row['freq_hz']} Hz ({row['frequency_from']})")
+    print(
+        f"\nRAO {row['rao']:.1f} deg/m (true {true_rao:g}), wave {row['wave_amplitude_mm']:.4f} mm, "
+        f"pitch {row['motion_amplitude']:.4f}°, f {row['freq_hz']} Hz ({row['frequency_from']})"
+    )
     assert row["frequency_from"] == "plan" and row["freq_hz"] == pytest.approx(1.4)
     assert row["rao"] == pytest.approx(true_rao, rel=0.01) and row["rao_unit"] == "deg/m"
     assert row["full_scale"]["rao"] == pytest.approx(row["rao"] / 10) and row["config"] == "no PTO"

@@ -14,8 +14,13 @@ from typer.testing import CliRunner
 
 runner = CliRunner()
 TABLE_4_1 = [  # thesis Table 4.1: H_f (m), T_f (s) → H_m (m), T_m (s) at 1:10
-    (0.15, 3.501, 0.015, 1.107), (0.15, 4.5, 0.015, 1.423), (0.15, 6.5, 0.015, 2.055), (0.15, 7.498, 0.015, 2.371),
-    (0.15, 8.5, 0.015, 2.688), (0.35, 6.5, 0.035, 2.056), (0.75, 8.498, 0.075, 2.687),
+    (0.15, 3.501, 0.015, 1.107),
+    (0.15, 4.5, 0.015, 1.423),
+    (0.15, 6.5, 0.015, 2.055),
+    (0.15, 7.498, 0.015, 2.371),
+    (0.15, 8.5, 0.015, 2.688),
+    (0.35, 6.5, 0.035, 2.056),
+    (0.75, 8.498, 0.075, 2.687),
 ]
 
 
@@ -34,8 +39,21 @@ def test_sea_states_reproduce_table_4_1() -> None:
 
 
 def test_sea_state_plans_all_or_nothing(tmp_path: Path) -> None:
-    ok = _cli("wec", "sea-states", "--state", "0.15,3.5", "--state", "0.2,6.5", "--scale", "50", "--plans", tmp_path,
-              "--duration", "20", "--json")
+    ok = _cli(
+        "wec",
+        "sea-states",
+        "--state",
+        "0.15,3.5",
+        "--state",
+        "0.2,6.5",
+        "--scale",
+        "50",
+        "--plans",
+        tmp_path,
+        "--duration",
+        "20",
+        "--json",
+    )
     assert ok.exit_code == 0, ok.output
     rows = json.loads(ok.output)["sea_states"]
     for r in rows:
@@ -44,13 +62,27 @@ def test_sea_state_plans_all_or_nothing(tmp_path: Path) -> None:
         assert json.loads(plan.header["parameters"])["tp_s"] == pytest.approx(r["tp_model_s"])
     other = tmp_path / "other"
     other.mkdir()
-    bad = _cli("wec", "sea-states", "--state", "0.15,3.5", "--state", "0.75,8.5", "--scale", "50", "--plans", other,
-               "--duration", "20")
+    bad = _cli(
+        "wec",
+        "sea-states",
+        "--state",
+        "0.15,3.5",
+        "--state",
+        "0.75,8.5",
+        "--scale",
+        "50",
+        "--plans",
+        other,
+        "--duration",
+        "20",
+    )
     assert bad.exit_code == 2 and "sea state 2 (Hs 0.75 m, Tp 8.5 s" in bad.output and "exceeds the limit" in bad.output
     assert list(other.iterdir()) == []  # the first state's plan is not written either
-    for args, msg in ((["--state", "0.15,-3"], "Tp -3.0 s must be finite and > 0"),
-                      (["--state", "1"], "must read HS,TP"),
-                      (["--state", "0.1,3", "--plans", tmp_path / "none"], "folder does not exist")):
+    for args, msg in (
+        (["--state", "0.15,-3"], "Tp -3.0 s must be finite and > 0"),
+        (["--state", "1"], "must read HS,TP"),
+        (["--state", "0.1,3", "--plans", tmp_path / "none"], "folder does not exist"),
+    ):
         bad = _cli("wec", "sea-states", *args)
         assert bad.exit_code == 2 and msg in bad.output
 
@@ -89,6 +121,5 @@ def test_power_over_sea_states(tmp_path: Path) -> None:
     assert one.exit_code == 0 and (tmp_path / "p.png").stat().st_size > 10_000
     bad = _cli("wec", "power", *args[:4], "--damping", c)  # two traces, one sea state
     assert bad.exit_code == 2 and "--sea-state given 1 time(s) for 2 trace(s)" in bad.output
-    twice = _cli("wec", "power", args[0], "--sea-state", "0.15,3.5", args[0], "--sea-state", "0.15,3.5",
-                 "--damping", c)
+    twice = _cli("wec", "power", args[0], "--sea-state", "0.15,3.5", args[0], "--sea-state", "0.15,3.5", "--damping", c)
     assert twice.exit_code == 2 and "given twice" in twice.output

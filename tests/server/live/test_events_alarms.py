@@ -44,18 +44,30 @@ def test_board_faults_of_jobs_become_alarms_once() -> None:
     assert [a["text"] for a in hub.alarms] == [f"wavemaker stopped: {fault}"]
     assert hub.alarms[0]["level"] == "error" and hub.alarms[0]["acked_by"] is None
     cal: dict[str, Any] = {"state": "running"}
-    publish_job(st, cal, "probe_cal", state="stopped", finished_at=6.0,
-                message="probe calibration stopped by the board: UNDERRUN")
-    publish_job(st, cal, "probe_cal", state="failed", finished_at=7.0,
-                message="received 12 calibration points, expected 53")
+    publish_job(
+        st,
+        cal,
+        "probe_cal",
+        state="stopped",
+        finished_at=6.0,
+        message="probe calibration stopped by the board: UNDERRUN",
+    )
+    publish_job(
+        st, cal, "probe_cal", state="failed", finished_at=7.0, message="received 12 calibration points, expected 53"
+    )
     # on purpose: the user's Stop, the Stop button's ESTOP, the emergency stop's latch, a disarm
-    for msg in ("stopped by the user: wavemaker stopped by the board: ESTOP at position 3 steps",
-                "probe calibration stopped by the board: ESTOP",
-                "emergency stop (ESTOP) latched: ARM not sent; re-arm the devices first", "disarmed"):
+    for msg in (
+        "stopped by the user: wavemaker stopped by the board: ESTOP at position 3 steps",
+        "probe calibration stopped by the board: ESTOP",
+        "emergency stop (ESTOP) latched: ARM not sent; re-arm the devices first",
+        "disarmed",
+    ):
         publish_job(st, wm, "wavemaker", state="stopped", finished_at=8.0, message=msg)
     texts = [a["text"] for a in hub.alarms]
-    assert texts[1:] == ["probe calibration stopped: probe calibration stopped by the board: UNDERRUN",
-                         "probe calibration failed: received 12 calibration points, expected 53"], texts
+    assert texts[1:] == [
+        "probe calibration stopped: probe calibration stopped by the board: UNDERRUN",
+        "probe calibration failed: received 12 calibration points, expected 53",
+    ], texts
     assert len({a["id"] for a in hub.alarms}) == 3 and hub.unacked == 3
 
 

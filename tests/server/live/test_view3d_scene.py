@@ -24,9 +24,18 @@ from tankside.server.live.scene_geometry import measured_region, sim_rig
 from tankside.server.live.view3d import SceneView
 from tankside.sessions.recording.sim_rig import SimRigSpec
 
-CAMERA = {"type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0], "position": [0.0, 0.0, 1.0], "fov": 1.0,
-          "near": 0.01, "far": 100.0, "image_height": 600, "image_width": 800, "look_at": [0.0, 0.0, 0.0],
-          "up_direction": [0.0, 0.0, 1.0]}
+CAMERA = {
+    "type": "ViewerCameraMessage",
+    "wxyz": [1.0, 0.0, 0.0, 0.0],
+    "position": [0.0, 0.0, 1.0],
+    "fov": 1.0,
+    "near": 0.01,
+    "far": 100.0,
+    "image_height": 600,
+    "image_width": 800,
+    "look_at": [0.0, 0.0, 0.0],
+    "up_direction": [0.0, 0.0, 1.0],
+}
 
 
 @pytest.fixture
@@ -44,8 +53,11 @@ def _viewers(view: SceneView, n: int) -> tuple[asyncio.AbstractEventLoop, list[A
     async def connect() -> list[Any]:
         out = []
         for _ in range(n):
-            ws = await websockets.connect(f"ws://127.0.0.1:{view.port}/", max_size=None,
-                                          subprotocols=[websockets.Subprotocol(f"viser-v{viser.__version__}")])
+            ws = await websockets.connect(
+                f"ws://127.0.0.1:{view.port}/",
+                max_size=None,
+                subprotocols=[websockets.Subprotocol(f"viser-v{viser.__version__}")],
+            )
             await ws.send(msgspec.msgpack.encode(CAMERA))
             out.append(ws)
         return out
@@ -77,8 +89,18 @@ def test_framed_on_the_measured_region_and_labelled(view: SceneView) -> None:
     dist = np.linalg.norm(view.home_position_mm - look)
     assert dist < 4 * max(x1 - x0, y1 - y0)  # … from close enough that it fills the view (was: the tank's end)
     nodes = set(view.server.scene._handle_from_node_name)
-    for name in ("/labels/wavemaker", "/labels/probe0", "/labels/probe2", "/labels/cam0", "/labels/cam1",
-                 "/labels/scale", "/scale/bar", "/region/outline", "/tank/wavemaker", "/probes/probe1"):
+    for name in (
+        "/labels/wavemaker",
+        "/labels/probe0",
+        "/labels/probe2",
+        "/labels/cam0",
+        "/labels/cam1",
+        "/labels/scale",
+        "/scale/bar",
+        "/region/outline",
+        "/tank/wavemaker",
+        "/probes/probe1",
+    ):
         assert name in nodes, name
     # the tank is drawn from the wavemaker's end, upstream of the measured region
     edges = view.server.scene._handle_from_node_name["/tank/edges"]
@@ -141,8 +163,9 @@ def test_a_run_is_shown_as_an_animation_through_the_api(app_factory: Callable[..
     login(c, "supervisor")  # viewing only: any signed-in user
     st = c.app.state.station  # type: ignore[attr-defined]
     a = open_archive(c.app, st)
-    row = record_run(a, SimRunRequest("V", None, RecordSettings(duration_s=0.5, fps=20.0, preroll_s=0.0),
-                                      wavemaker=False))
+    row = record_run(
+        a, SimRunRequest("V", None, RecordSettings(duration_s=0.5, fps=20.0, preroll_s=0.0), wavemaker=False)
+    )
     r = c.post(f"/api/runs/{row.id}/view", params={"frame": 3})
     assert r.status_code == 200, r.text
     assert r.json()["frames"] == 10 and r.json()["shown"] is True

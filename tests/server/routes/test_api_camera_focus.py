@@ -21,8 +21,11 @@ def test_threshold_bounds(as_role: Callable[[str], TestClient]) -> None:
     sup = as_role("supervisor")  # peaking and focus ROI change no hardware: any signed-in user
     cam = sup.get("/api/cameras").json()["cameras"][0]
     assert cam["peaking_threshold_max"] == 1442  # 4·√2·255, Mono8
-    for bad, text in ((0, "must be above 0 DN/px"), (-5, "must be above 0 DN/px"),
-                      (2000, "exceeds the maximum 1442 DN/px (the largest Sobel magnitude of Mono8)")):
+    for bad, text in (
+        (0, "must be above 0 DN/px"),
+        (-5, "must be above 0 DN/px"),
+        (2000, "exceeds the maximum 1442 DN/px (the largest Sobel magnitude of Mono8)"),
+    ):
         r = sup.post("/api/cameras/cam0/peaking", json={"on": False, "threshold": bad})
         assert r.status_code == 400 and f"cam0: peaking threshold {bad:g} DN/px" in r.json()["detail"], r.text
         assert text in r.json()["detail"]
@@ -38,10 +41,12 @@ def test_focus_roi_bounds_and_effect(as_role: Callable[[str], TestClient]) -> No
     cam = sup.get("/api/cameras").json()["cameras"][1]
     w, h = cam["settings"]["roi"][2:]
     assert (w, h) == (1024, 768) and cam["focus_roi"] is None
-    cases = [([0, 0, 10, 50], "focus ROI 10x50 px is below the minimum 16x16 px"),
-             ([-1, 0, 100, 100], "origin x=-1 y=0 px is below the minimum 0 px"),
-             ([1000, 700, 100, 100], "exceeds the image 1024x768 px (right edge 1100 px, bottom 800 px)"),
-             ([0, 0, 100], "needs 4 numbers [x, y, width, height] px, got 3")]
+    cases = [
+        ([0, 0, 10, 50], "focus ROI 10x50 px is below the minimum 16x16 px"),
+        ([-1, 0, 100, 100], "origin x=-1 y=0 px is below the minimum 0 px"),
+        ([1000, 700, 100, 100], "exceeds the image 1024x768 px (right edge 1100 px, bottom 800 px)"),
+        ([0, 0, 100], "needs 4 numbers [x, y, width, height] px, got 3"),
+    ]
     for roi, text in cases:
         r = sup.post("/api/cameras/cam1/focus", json={"roi": roi})
         assert r.status_code == 400 and text in r.json()["detail"] and r.json()["detail"].startswith("cam1: "), r.text

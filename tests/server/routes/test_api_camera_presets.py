@@ -19,8 +19,10 @@ def test_save_and_apply_preset(client: TestClient, as_role: Callable[[str], Test
     assert fresh.status_code == 200 and fresh.json()["session"] == "new-on-setup", fresh.text
     assert "new-on-setup" in {x["name"] for x in tech.get("/api/sessions").json()["sessions"]}
     assert tech.post("/api/cameras/presets/save", json={"session": "a/b"}).status_code == 422
-    r = tech.post("/api/cameras/cam0/settings", json={"exposure_us": 2500, "gain_db": 7.5, "pixel_format": "Mono12",
-                                                       "focus_mm": 2600})
+    r = tech.post(
+        "/api/cameras/cam0/settings",
+        json={"exposure_us": 2500, "gain_db": 7.5, "pixel_format": "Mono12", "focus_mm": 2600},
+    )
     assert r.status_code == 200, r.text
     tech.post("/api/cameras/cam1/settings", json={"exposure_us": 3500, "frame_rate_hz": 30})
     cams = {c["name"]: c["settings"] for c in tech.get("/api/cameras").json()["cameras"]}
@@ -50,8 +52,11 @@ def test_a_refused_preset_changes_no_camera(client: TestClient, as_role: Callabl
     tech.post("/api/sessions", json={"name": "S2"})
     tech.post("/api/control/take", json={})
     a: Archive = client.app.state.archive
-    save_camera_presets(a, "S2", {"cameras": {"cam0": {"exposure_us": 3000, "gain_db": 5},
-                                            "cam1": {"exposure_us": 4000, "gain_db": 30}}})
+    save_camera_presets(
+        a,
+        "S2",
+        {"cameras": {"cam0": {"exposure_us": 3000, "gain_db": 5}, "cam1": {"exposure_us": 4000, "gain_db": 30}}},
+    )
     before = {c["name"]: c["settings"] for c in tech.get("/api/cameras").json()["cameras"]}
     r = tech.post("/api/cameras/presets/apply", json={"session": "S2"})
     assert r.status_code == 400 and "cam1: gain_db 30 dB exceeds the maximum 24 dB" in r.json()["detail"]

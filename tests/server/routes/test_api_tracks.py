@@ -26,8 +26,9 @@ def body_run(client: TestClient) -> tuple[int, dict[str, Any]]:
     return prepared_marker_run(_archive(client), seconds=8.0, fps=25.0)
 
 
-def test_roles_and_frames(client: TestClient, as_role: Callable[[str], TestClient],
-                          body_run: tuple[int, dict[str, Any]]) -> None:
+def test_roles_and_frames(
+    client: TestClient, as_role: Callable[[str], TestClient], body_run: tuple[int, dict[str, Any]]
+) -> None:
     rid, _ = body_run
     assert client.get(f"/api/runs/{rid}/markers/first").status_code == 401
     assert client.post(f"/api/runs/{rid}/tracks", json={}).status_code in (401, 403)
@@ -65,8 +66,9 @@ def test_dots_mode_refused(client: TestClient, as_role: Callable[[str], TestClie
     assert tech.post(f"/api/runs/{rid}/tracks", json={}).status_code == 409
 
 
-def test_bad_input_changes_nothing(client: TestClient, as_role: Callable[[str], TestClient],
-                                   body_run: tuple[int, dict[str, Any]]) -> None:
+def test_bad_input_changes_nothing(
+    client: TestClient, as_role: Callable[[str], TestClient], body_run: tuple[int, dict[str, Any]]
+) -> None:
     rid, _ = body_run
     tech = as_role("technician")
     cands = tech.get(f"/api/runs/{rid}/markers/first").json()["cameras"]
@@ -117,12 +119,16 @@ def test_track_decay_power_end_to_end(client: TestClient, as_role: Callable[[str
     pitch = np.array(tr["angles_deg"]["pitch"], dtype=float)
     assert np.ptp(pitch) == pytest.approx(2 * truth["pitch0_deg"], abs=2.0)  # held at 8°, first swing to ≈ −6.5°
 
-    dec = sup.get(f"/api/runs/{rid}/tracks/decay", params={"quantity": "pitch", "inertia": 1.4533,
-                                                           "stiffness": 62.4, "start": truth["release_s"]})
+    dec = sup.get(
+        f"/api/runs/{rid}/tracks/decay",
+        params={"quantity": "pitch", "inertia": 1.4533, "stiffness": 62.4, "start": truth["release_s"]},
+    )
     assert dec.status_code == 200, dec.text
     dd = dec.json()
-    print(f"free decay: ζ {dd['damping_ratio']:.4f} (true {truth['damping_ratio']}), f_n "
-          f"{dd['natural_frequency_hz']:.4f} Hz (true {truth['natural_hz']}), {dd['peaks_used']} extrema")
+    print(
+        f"free decay: ζ {dd['damping_ratio']:.4f} (true {truth['damping_ratio']}), f_n "
+        f"{dd['natural_frequency_hz']:.4f} Hz (true {truth['natural_hz']}), {dd['peaks_used']} extrema"
+    )
     assert dd["damping_ratio"] == pytest.approx(truth["damping_ratio"], rel=0.01)  # the 1 % target
     assert dd["natural_frequency_hz"] == pytest.approx(truth["natural_hz"], rel=0.005)
     assert dd["critical_damping"] == pytest.approx(2 * np.sqrt(1.4533 * 62.4))
@@ -140,9 +146,12 @@ def test_track_decay_power_end_to_end(client: TestClient, as_role: Callable[[str
     assert pd["mean_power_full_w"] == pytest.approx(pd["mean_power_w"] * 10**3.5)
     assert len(pd["t_s"]) == len(pd["power_w"]) and min(p for p in pd["power_w"] if p is not None) >= 0
     cases: tuple[tuple[dict[str, Any], str], ...] = (
-        ({"damping": -1}, "damping -1"), ({"damping": 1, "scale": 0}, "scale 0"),
-        ({"damping": 1, "window": "4:1"}, "t0 < t1"), ({"damping": 1, "window": "a"}, "t0:t1"),
-        ({"damping": 1, "window": "0:99"}, "outside the record"))
+        ({"damping": -1}, "damping -1"),
+        ({"damping": 1, "scale": 0}, "scale 0"),
+        ({"damping": 1, "window": "4:1"}, "t0 < t1"),
+        ({"damping": 1, "window": "a"}, "t0:t1"),
+        ({"damping": 1, "window": "0:99"}, "outside the record"),
+    )
     for params, words in cases:
         bad = sup.get(f"/api/runs/{rid}/tracks/power", params=params)
         assert bad.status_code == 422 and words in bad.json()["detail"], (params, bad.text)
@@ -155,11 +164,14 @@ def test_cli_tracks_an_archived_run(client: TestClient, body_run: tuple[int, dic
     rid, _ = body_run
     a = _archive(client)
     out = a.data_dir / "cli-tracks.nc"
-    res = CliRunner().invoke(build_app(), ["wec", "track", str(rid), "--out", str(out), "--data", str(a.data_dir),
-                                           "--markers", "4"])
+    res = CliRunner().invoke(
+        build_app(), ["wec", "track", str(rid), "--out", str(out), "--data", str(a.data_dir), "--markers", "4"]
+    )
     assert res.exit_code == 0, res.output
     assert "200 frames, 4 markers, 100.0 % measured" in res.output
     assert read_tracks(out).measured.all()
-    bad = CliRunner().invoke(build_app(), ["wec", "track", str(rid), "--out", str(a.data_dir / "x.nc"),
-                                           "--data", str(a.data_dir), "--markers", "3"])
+    bad = CliRunner().invoke(
+        build_app(),
+        ["wec", "track", str(rid), "--out", str(a.data_dir / "x.nc"), "--data", str(a.data_dir), "--markers", "3"],
+    )
     assert bad.exit_code == 2 and "expected 3" in bad.output and not (a.data_dir / "x.nc").exists()

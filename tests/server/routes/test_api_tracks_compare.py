@@ -42,8 +42,9 @@ def _qtm_6d(tmp: Path, body: PitchingBody) -> str:
     t_q = np.arange(0.0, 6.2, 0.01)
     pitch = np.degrees(body.pitch_rad(t_q - LEAD_6D_S)) + np.random.default_rng(3).normal(0, 0.005, t_q.size)
     z = np.zeros_like(t_q)
-    return write_qtm_6d(tmp / "float_6D.tsv", t_q, np.stack([z, z, z + 50], 1), np.stack([z, pitch, z], 1),
-                        name="FLOAT").read_text()
+    return write_qtm_6d(
+        tmp / "float_6D.tsv", t_q, np.stack([z, z, z + 50], 1), np.stack([z, pitch, z], 1), name="FLOAT"
+    ).read_text()
 
 
 def _snapshot(d: Path) -> dict[str, float]:
@@ -58,14 +59,22 @@ def test_pitch_against_qtm_6d(tracked: tuple[TestClient, int, Path, PitchingBody
     anon, rid, d, body = tracked
     sup = signed_in(anon.app, "supervisor")  # reading: any signed-in user, no control lease
     before, tmp_before = _snapshot(d), _leftovers()
-    req = {"name": "float_6D.tsv", "content": _qtm_6d(tmp_path, body), "quantity": "pitch",
-           "remove_offset": True, "min_reference": 2, "max_points": 100}
+    req = {
+        "name": "float_6D.tsv",
+        "content": _qtm_6d(tmp_path, body),
+        "quantity": "pitch",
+        "remove_offset": True,
+        "min_reference": 2,
+        "max_points": 100,
+    }
     r = sup.post(f"/api/runs/{rid}/tracks/compare", json=req)
     assert r.status_code == 200, r.text
     c = r.json()
-    print(f"\npitch vs QTM 6D via the API: lag {c['lag_s']:.4f} s (true {-LEAD_6D_S}), offset {c['offset']:.4f}° "
-          f"(release {body.pitch0_deg}°), RMSE {c['rmse_deg']:.4f}°, mean difference "
-          f"{c['mean_percent_difference']:.3f} % (SD {c['sd_percent_difference']:.3f} %), {c['n_samples']} samples")
+    print(
+        f"\npitch vs QTM 6D via the API: lag {c['lag_s']:.4f} s (true {-LEAD_6D_S}), offset {c['offset']:.4f}° "
+        f"(release {body.pitch0_deg}°), RMSE {c['rmse_deg']:.4f}°, mean difference "
+        f"{c['mean_percent_difference']:.3f} % (SD {c['sd_percent_difference']:.3f} %), {c['n_samples']} samples"
+    )
     assert c["lag_s"] == pytest.approx(-LEAD_6D_S, abs=0.004)
     assert c["offset"] == pytest.approx(-body.pitch0_deg, abs=0.05)
     assert c["rmse_deg"] < 0.05 and c["rmse"] == c["rmse_deg"] and c["mean_percent_difference"] < 1.0
@@ -92,28 +101,34 @@ def test_z_against_qtm_3d_in_a_lab_frame(tracked: tuple[TestClient, int, Path, P
     order = np.linalg.norm(tr.xyz[0][:, None] - world[i0][None], axis=2).argmin(axis=1)
     assert sorted(order.tolist()) == [0, 1, 2, 3]
     R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    lab = (world[:, order] - np.array([300.0, -120.0, 40.0])) @ R + np.random.default_rng(4).normal(0, 0.01,
-                                                                                                     world.shape)
+    lab = (world[:, order] - np.array([300.0, -120.0, 40.0])) @ R + np.random.default_rng(4).normal(
+        0, 0.01, world.shape
+    )
     text = write_qtm_3d(tmp_path / "float.tsv", t_q, lab, ["M0", "M1", "M2", "M3"]).read_text()
     tech = signed_in(anon.app, "technician")
     req = {"name": "float.tsv", "content": text, "quantity": "z", "pair": [2, 0], "align_space": True}
     r = tech.post(f"/api/runs/{rid}/tracks/compare", json=req)
     assert r.status_code == 200, r.text
     c = r.json()
-    print(f"\nz of M2 vs QTM 3D after alignment via the API: lag {c['lag_s']:.4f} s (true {-LEAD_3D_S}), frames "
-          f"aligned to {c['space_rms_mm']:.4f} mm RMS, RMSE {c['rmse_mm']:.4f} mm, mean difference "
-          f"{c['mean_percent_difference']:.4f} %")
+    print(
+        f"\nz of M2 vs QTM 3D after alignment via the API: lag {c['lag_s']:.4f} s (true {-LEAD_3D_S}), frames "
+        f"aligned to {c['space_rms_mm']:.4f} mm RMS, RMSE {c['rmse_mm']:.4f} mm, mean difference "
+        f"{c['mean_percent_difference']:.4f} %"
+    )
     assert c["lag_s"] == pytest.approx(-LEAD_3D_S, abs=0.004)
     assert np.allclose(c["rotation"], R, atol=2e-3)
     assert c["rmse_mm"] < 0.1 and c["space_rms_mm"] < 0.1 and c["unit"] == "mm"
     raw = tech.post(f"/api/runs/{rid}/tracks/compare", json={**req, "align_space": False}).json()
     assert raw["rmse_mm"] > 30 and "rotation" not in raw  # as exported, z differs by the 40 mm shift
-    dist = tech.post(f"/api/runs/{rid}/tracks/compare", json={**req, "quantity": "distance", "pair": [0, 1],
-                                                               "align_space": False})
+    dist = tech.post(
+        f"/api/runs/{rid}/tracks/compare", json={**req, "quantity": "distance", "pair": [0, 1], "align_space": False}
+    )
     assert dist.status_code == 200 and dist.json()["rmse_mm"] < 0.1  # a distance needs no frame alignment
-    csv = "t_s,pitch_deg\n" + "\n".join(f"{t:.3f},{np.degrees(body.pitch_rad(t)):.5f}" for t in np.arange(0, 6, .02))
-    r = tech.post(f"/api/runs/{rid}/tracks/compare", json={"name": "truth.csv", "content": csv, "quantity": "pitch",
-                                                           "remove_offset": True})
+    csv = "t_s,pitch_deg\n" + "\n".join(f"{t:.3f},{np.degrees(body.pitch_rad(t)):.5f}" for t in np.arange(0, 6, 0.02))
+    r = tech.post(
+        f"/api/runs/{rid}/tracks/compare",
+        json={"name": "truth.csv", "content": csv, "quantity": "pitch", "remove_offset": True},
+    )
     assert r.status_code == 200, r.text
     assert abs(r.json()["lag_s"]) < 0.004 and r.json()["reference_name"] == "pitch_deg"
 
@@ -159,6 +174,8 @@ def test_no_tracks_yet(tracked: tuple[TestClient, int, Path, PitchingBody], tmp_
     anon, _rid, _d, body = tracked
     app: Any = anon.app
     other, _ = prepared_marker_run(open_archive(app, app.state.station), seconds=1.0)
-    r = signed_in(anon.app, "supervisor").post(f"/api/runs/{other}/tracks/compare",
-                                     json={"name": "f_6D.tsv", "content": _qtm_6d(tmp_path, body), "quantity": "pitch"})
+    r = signed_in(anon.app, "supervisor").post(
+        f"/api/runs/{other}/tracks/compare",
+        json={"name": "f_6D.tsv", "content": _qtm_6d(tmp_path, body), "quantity": "pitch"},
+    )
     assert r.status_code == 404 and "no marker tracks yet" in r.json()["detail"]

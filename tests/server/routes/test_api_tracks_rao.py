@@ -32,8 +32,12 @@ def test_rao_of_a_tracked_regular_run(tmp_path_factory: pytest.TempPathFactory) 
         assert len(d["motion"]["t_s"]) <= 100 and len(d["probe"]["eta_mm"]) <= 100
         fixed = sup.get(f"/api/runs/{rid}/tracks/rao", params={"window": "2:4.9", "freq_hz": 2.0}).json()
         assert fixed["frequency_from"] == "given" and fixed["rao"] == pytest.approx(d["rao"], rel=0.01)
-        for params, words in (({"quantity": "heave"}, "quantity 'heave'"), ({"freq_hz": -1}, "-1.0 Hz must be"),
-                              ({"window": "4:1"}, "t0 < t1"), ({"probe": "nope"}, "no probe 'nope'"),
-                              ({"zero": "middle"}, "angle zero 'middle'")):
+        for params, words in (
+            ({"quantity": "heave"}, "quantity 'heave'"),
+            ({"freq_hz": -1}, "-1.0 Hz must be"),
+            ({"window": "4:1"}, "t0 < t1"),
+            ({"probe": "nope"}, "no probe 'nope'"),
+            ({"zero": "middle"}, "angle zero 'middle'"),
+        ):
             bad = sup.get(f"/api/runs/{rid}/tracks/rao", params=params)
             assert bad.status_code == 422 and words in bad.json()["detail"], (params, bad.text)

@@ -47,16 +47,19 @@ def test_plan_preview_matches_the_waveform(as_role: Callable[[str], TestClient])
 
 def test_every_waveform_type_plans(client: TestClient, as_role: Callable[[str], TestClient]) -> None:
     t = as_role("technician")
-    for body in ({"type": "stokes", "freq_hz": 2.0, "wave_height_mm": 3.0, "ramp_cycles": 1},
-                 {"type": "solitary", "wave_height_mm": 1.0},
-                 {"type": "jonswap", "hs_mm": 4.0, "tp_s": 1.1, "duration_s": 20.0, "seed": 2},
-                 {"type": "regular", "freq_hz": 1.0, "wave_height_mm": 2.0, "transfer": "theory"},
-                 {**REGULAR, "method": "pulse-rate"}):
+    for body in (
+        {"type": "stokes", "freq_hz": 2.0, "wave_height_mm": 3.0, "ramp_cycles": 1},
+        {"type": "solitary", "wave_height_mm": 1.0},
+        {"type": "jonswap", "hs_mm": 4.0, "tp_s": 1.1, "duration_s": 20.0, "seed": 2},
+        {"type": "regular", "freq_hz": 1.0, "wave_height_mm": 2.0, "transfer": "theory"},
+        {**REGULAR, "method": "pulse-rate"},
+    ):
         r = t.post("/api/wavemaker/plan", json=body)
         assert r.status_code == 200, (body, r.text)
         assert r.json()["summary"]["total_steps"] > 0
-    eta = np.array(t.post("/api/wavemaker/plan", json={"type": "solitary", "wave_height_mm": 1.0})
-                   .json()["preview"]["eta_mm"])
+    eta = np.array(
+        t.post("/api/wavemaker/plan", json={"type": "solitary", "wave_height_mm": 1.0}).json()["preview"]["eta_mm"]
+    )
     assert eta.max() == pytest.approx(1.0, rel=0.02)  # the volume relation gives back the asked height
     series = "t_s,x_mm\n" + "\n".join(f"{k * 0.01:.2f},{2 * np.sin(np.pi * k / 200) ** 2:.6f}" for k in range(201))
     up = t.post("/api/wavemaker/csv", json={"filename": "bump.csv", "text": series})
@@ -134,8 +137,11 @@ def test_refused_plan_sends_no_frame(client: TestClient, tech: TestClient) -> No
     assert sent == []  # nothing reached the board
     assert sorted((client.app.state.station.data_dir / "wavemaker" / "plans").iterdir()) == plans
     after = link.status()
-    assert (after.executed_steps, after.position_steps, after.queued) == (before.executed_steps,
-                                                                        before.position_steps, 0)
+    assert (after.executed_steps, after.position_steps, after.queued) == (
+        before.executed_steps,
+        before.position_steps,
+        0,
+    )
     assert tech.get("/api/wavemaker/state").json()["summary"]["total_steps"] == 2000  # previous arm kept
 
 

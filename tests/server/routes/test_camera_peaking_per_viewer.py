@@ -26,8 +26,10 @@ def _red(img: np.ndarray) -> int:
 
 def test_peaking_is_each_viewers_own(as_role: Callable[[str], TestClient]) -> None:
     tech, sup = as_role("technician"), as_role("supervisor")
-    with (tech.websocket_connect("/api/cameras/cam0/live?peaking=1") as mine,
-          sup.websocket_connect("/api/cameras/cam0/live?peaking=0") as theirs):
+    with (
+        tech.websocket_connect("/api/cameras/cam0/live?peaking=1") as mine,
+        sup.websocket_connect("/api/cameras/cam0/live?peaking=0") as theirs,
+    ):
         for _ in range(3):  # past any frame encoded before both sockets were counted
             m_meta, m_img = _frame(mine)
             t_meta, t_img = _frame(theirs)

@@ -55,8 +55,14 @@ def _wait(cond, timeout_s: float, what: str) -> None:  # type: ignore[no-untyped
 
 def test_estop_during_a_recording_stops_the_wavemaker_and_aborts_the_run(station) -> None:  # type: ignore[no-untyped-def]
     c, plan, data = station
-    body = {"session": "E", "plan_path": "plans/PLAN.csv", "duration_s": 10.0, "fps": 50.0, "preroll_s": 0.5,
-            "prerender": True}
+    body = {
+        "session": "E",
+        "plan_path": "plans/PLAN.csv",
+        "duration_s": 10.0,
+        "fps": 50.0,
+        "preroll_s": 0.5,
+        "prerender": True,
+    }
     r = c.post("/api/record", json=body)
     assert r.status_code == 202, r.text
     run_id = r.json()["run_id"]
@@ -77,8 +83,10 @@ def test_estop_during_a_recording_stops_the_wavemaker_and_aborts_the_run(station
     later = board.link.status()
     assert at_answer.mode == 0 and later.executed_steps == at_answer.executed_steps, "the plunger moved after the stop"
     assert before < at_answer.executed_steps < plan.total_steps
-    print(f"e-stop answered in {answered_ms:.1f} ms, wavemaker stopped after {stop_ms} ms; board stopped at "
-          f"{at_answer.executed_steps} of {plan.total_steps} steps")
+    print(
+        f"e-stop answered in {answered_ms:.1f} ms, wavemaker stopped after {stop_ms} ms; board stopped at "
+        f"{at_answer.executed_steps} of {plan.total_steps} steps"
+    )
     _wait(lambda: not c.get("/api/record").json()["running"], 60, "run end")
     run = c.get(f"/api/runs/{run_id}").json()
     assert run["state"] == "aborted" and "emergency stop by technician" in run["reason"], run["reason"]
@@ -87,8 +95,10 @@ def test_estop_during_a_recording_stops_the_wavemaker_and_aborts_the_run(station
     assert not any(e.get("name") == "motor_done" for e in _journal(run_dir))
     refused = c.post("/api/record", json=body)
     assert refused.status_code == 409 and "emergency stop by technician" in refused.json()["detail"]
-    assert c.post("/api/wavemaker/arm", json={"type": "regular", "freq_hz": 1.0, "amp_mm": 1.0,
-                                              "cycles": 2}).status_code == 409
+    assert (
+        c.post("/api/wavemaker/arm", json={"type": "regular", "freq_hz": 1.0, "amp_mm": 1.0, "cycles": 2}).status_code
+        == 409
+    )
     assert c.post("/api/devices/rearm").status_code == 200
     short = {**body, "duration_s": 1.0, "plan_path": None}
     r = c.post("/api/record", json=short)

@@ -33,8 +33,9 @@ def test_tags_note_and_reference_are_kept(as_role: Callable[[str], TestClient]) 
     comma = tech.post("/api/record", json={**base, "tags": ["a,b"]})
     assert comma.status_code == 422 and "'a,b'" in comma.json()["detail"]
     assert len(tech.get("/api/runs").json()["runs"]) == runs_before  # refused: nothing was added
-    r = tech.post("/api/record", json={**base, "tags": ["calm", " repeat "], "note": "lid closed",
-                                       "reference_run_id": ref})
+    r = tech.post(
+        "/api/record", json={**base, "tags": ["calm", " repeat "], "note": "lid closed", "reference_run_id": ref}
+    )
     assert r.status_code == 202, r.text
     _until_done(tech)
     run = tech.get(f"/api/runs/{r.json()['run_id']}").json()

@@ -26,8 +26,10 @@ def _archived_pair(a: Archive, cols_without: int) -> tuple[int, Path, Path]:
     ref = a.add_run(session.id, state="complete")
     run = a.add_run(session.id, state="complete", reference_run_id=ref.id)
     paths = []
-    for row, cols, eta, seed in ((run, 20, regular_wave(2.0, 2.0, K, gain=focused_gain(700.0, 0.0, 1.4, 150.0)), 1),
-                                 (ref, cols_without, regular_wave(2.0, 2.0, K), 2)):
+    for row, cols, eta, seed in (
+        (run, 20, regular_wave(2.0, 2.0, K, gain=focused_gain(700.0, 0.0, 1.4, 150.0)), 1),
+        (ref, cols_without, regular_wave(2.0, 2.0, K), 2),
+    ):
         d = a.run_dir(row)
         d.mkdir(parents=True, exist_ok=True)
         make_run(eta, rows=9, cols=cols, duration_s=3.0, seed=seed).to_netcdf(d / "run.nc")
@@ -48,8 +50,9 @@ def _page_rao(tech: TestClient, run_id: int) -> np.ndarray:
     return np.array([[np.nan if v is None else v for v in row] for row in rao])
 
 
-def test_same_pair_same_map_through_cli_api_and_page(client: TestClient, as_role: Callable[[str], TestClient],
-                                                     tmp_path: Path) -> None:
+def test_same_pair_same_map_through_cli_api_and_page(
+    client: TestClient, as_role: Callable[[str], TestClient], tmp_path: Path
+) -> None:
     tech = as_role("technician")
     a: Archive = client.app.state.archive
     # the reference run's grid differs (fewer columns over the same span): tolerant node matching, not a ratio of
@@ -67,8 +70,9 @@ def test_same_pair_same_map_through_cli_api_and_page(client: TestClient, as_role
     assert png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_grids_that_cannot_be_matched_give_no_map_and_say_why(client: TestClient,
-                                                              as_role: Callable[[str], TestClient]) -> None:
+def test_grids_that_cannot_be_matched_give_no_map_and_say_why(
+    client: TestClient, as_role: Callable[[str], TestClient]
+) -> None:
     tech = as_role("technician")
     a: Archive = client.app.state.archive
     run_id, _w, without_p = _archived_pair(a, cols_without=20)

@@ -76,7 +76,8 @@ def live(tmp_path: Path) -> Iterator[Live]:
     data = tmp_path / "data"
     (data / "plans").mkdir(parents=True)
     step_schedule.plan(waveforms.regular(2.0, 1.0, 2, 0), WavemakerRig.from_toml(None)).write_csv(
-        data / "plans" / "PLAN.csv")
+        data / "plans" / "PLAN.csv"
+    )
     app = create_app(make_config(data))
     add_user(app.state.station.db, "technician", "technician", PASSWORD)
     server = LiveServer(app, log_level="critical")
@@ -97,8 +98,9 @@ def _key(op: Any) -> tuple[str, str]:
     return op.method.upper(), op.path
 
 
-def _fuzz(op: Any, session: requests.Session, base: str, known: dict[str, Any], allowed: set[int] | None,
-          bad: list[str]) -> list[int]:
+def _fuzz(
+    op: Any, session: requests.Session, base: str, known: dict[str, Any], allowed: set[int] | None, bad: list[str]
+) -> list[int]:
     """Send up to MAX_EXAMPLES generated requests for ``op``; return the status codes and append one line
     per unexpected status (5xx, or outside ``allowed``) to ``bad``."""
     strategies = [op.as_strategy(generation_mode=GenerationMode.POSITIVE)]
@@ -116,8 +118,14 @@ def _fuzz(op: Any, session: requests.Session, base: str, known: dict[str, Any], 
         strategies.append(op.as_strategy(query={"a": known["run_id"], "b": known["run_id"]}))
     codes: list[int] = []
 
-    @settings(max_examples=MAX_EXAMPLES, derandomize=True, database=None, deadline=None,
-              phases=[Phase.explicit, Phase.generate], suppress_health_check=list(HealthCheck))
+    @settings(
+        max_examples=MAX_EXAMPLES,
+        derandomize=True,
+        database=None,
+        deadline=None,
+        phases=[Phase.explicit, Phase.generate],
+        suppress_health_check=list(HealthCheck),
+    )
     @given(case=st.one_of(strategies))
     def run(case: Any) -> None:
         r = case.call(base_url=base, session=session, timeout=60)
@@ -143,8 +151,9 @@ def _is_number(schema: dict[str, Any]) -> bool:
     return schema.get("type") == "number" or any(_is_number(a) for a in schema.get("anyOf", []))
 
 
-def _hostile(op: Any, session: requests.Session, base: str, known: dict[str, Any], allowed: set[int] | None,
-             bad: list[str]) -> int:
+def _hostile(
+    op: Any, session: requests.Session, base: str, known: dict[str, Any], allowed: set[int] | None, bad: list[str]
+) -> int:
     """Send the hostile requests of ``op`` (module docstring); append one line per wrong answer to ``bad``
     (a 5xx, a 2xx/3xx, or outside ``allowed``); return how many were sent."""
     path = re.sub(r"\{(\w+)[^}]*\}", lambda m: str(known.get(m.group(1), 1)), op.path)
@@ -163,10 +172,16 @@ def _hostile(op: Any, session: requests.Session, base: str, known: dict[str, Any
         except Exception:
             props = []
         field = props[0] if props else "x"
-        for raw in (f'{{"{field}": NaN}}', f'{{"{field}": 1e400}}', f'{{"{field}": -Infinity}}',
-                    json.dumps({field: _deep(300)})):
-            check(f"body {raw[:40]}", session.request(method, url, data=raw, timeout=60,
-                                                       headers={"Content-Type": "application/json"}))
+        for raw in (
+            f'{{"{field}": NaN}}',
+            f'{{"{field}": 1e400}}',
+            f'{{"{field}": -Infinity}}',
+            json.dumps({field: _deep(300)}),
+        ):
+            check(
+                f"body {raw[:40]}",
+                session.request(method, url, data=raw, timeout=60, headers={"Content-Type": "application/json"}),
+            )
     for q in op.query:
         if _is_number(q.definition.get("schema", {})):
             for v in ("nan", "inf", "1e400"):
@@ -186,8 +201,10 @@ def _sign_in(base: str) -> requests.Session:
 def _seed(s: requests.Session, base: str) -> dict[str, Any]:
     """A short recorded run and a campaign for the generated requests to find; returns known path values."""
     assert s.post(f"{base}/api/control/take", json={}).status_code == 200
-    r = s.post(f"{base}/api/record", json={"session": "fuzz", "plan_path": "plans/PLAN.csv", "duration_s": 0.5,
-                                           "fps": 20, "preroll_s": 0})
+    r = s.post(
+        f"{base}/api/record",
+        json={"session": "fuzz", "plan_path": "plans/PLAN.csv", "duration_s": 0.5, "fps": 20, "preroll_s": 0},
+    )
     assert r.status_code == 202, r.text
     rid = r.json()["run_id"]
     end = time.monotonic() + 60
@@ -198,8 +215,14 @@ def _seed(s: requests.Session, base: str) -> dict[str, Any]:
     c = s.post(f"{base}/api/campaigns", json={"session": "fuzz", "name": "m", "matrix": matrix})
     assert c.status_code == 201, c.text
     files = s.get(f"{base}/api/runs/{rid}").json()["files"]
-    return {"run_id": rid, "campaign_id": c.json()["id"], "name": "cam0", "probe": "P1", "fmt": "csv",
-            "path": f"{rid}/{sorted(files)[0]}" if files else "x"}
+    return {
+        "run_id": rid,
+        "campaign_id": c.json()["id"],
+        "name": "cam0",
+        "probe": "P1",
+        "fmt": "csv",
+        "path": f"{rid}/{sorted(files)[0]}" if files else "x",
+    }
 
 
 def test_no_session_gets_401_never_5xx(live: Live) -> None:

@@ -47,8 +47,9 @@ def test_vendor_files_need_a_session_and_stay_in_their_folder(client: TestClient
     assert f'import("{UPLOT}")' in client.get("/static/lib/plot.js").text
 
 
-def test_missing_vendor_files_are_logged_and_named(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                                   caplog: pytest.LogCaptureFixture) -> None:
+def test_missing_vendor_files_are_logged_and_named(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
     monkeypatch.setattr(pages, "NODE_MODULES", tmp_path / "node_modules")  # as on a clone before `npm ci`
     app = create_app(make_config(tmp_path / "data"))
     add_user(app.state.station.db, "technician", "technician", PASSWORD)

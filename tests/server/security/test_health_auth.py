@@ -36,11 +36,7 @@ def test_health_reports_version_and_every_device_without_auth(client: TestClient
     assert body["status"] == "ok"
     assert re.match(r"^\d+\.\d+", body["version"])
     st = client.app.state.station  # type: ignore[attr-defined]
-    assert (
-        set(body["devices"])
-        == {d.name for d in st.registry}
-        == {"cam0", "cam1", "wavemaker", "trigger", "probes"}
-    )
+    assert set(body["devices"]) == {d.name for d in st.registry} == {"cam0", "cam1", "wavemaker", "trigger", "probes"}
     assert all(d["state"] == "ok" for d in body["devices"].values())
 
 
@@ -63,9 +59,7 @@ def test_every_other_route_needs_a_session(client: TestClient) -> None:
 
 def test_login_sets_httponly_samesite_cookie_and_me_works(client: TestClient) -> None:
     csrf = client.get("/api/login").json()["csrf"]
-    r = client.post(
-        "/api/login", json={"name": "technician", "password": PASSWORD}, headers={"X-CSRF-Token": csrf}
-    )
+    r = client.post("/api/login", json={"name": "technician", "password": PASSWORD}, headers={"X-CSRF-Token": csrf})
     assert r.status_code == 200
     cookies = [v for k, v in r.headers.multi_items() if k == "set-cookie"]
     session = next(c for c in cookies if c.startswith(SESSION_COOKIE + "="))
@@ -86,9 +80,7 @@ def test_secure_cookie_under_tls(app_factory) -> None:  # type: ignore[no-untype
 
 def test_wrong_password_is_401_and_audited(client: TestClient) -> None:
     csrf = client.get("/api/login").json()["csrf"]
-    r = client.post(
-        "/api/login", json={"name": "technician", "password": "nope" * 3}, headers={"X-CSRF-Token": csrf}
-    )
+    r = client.post("/api/login", json={"name": "technician", "password": "nope" * 3}, headers={"X-CSRF-Token": csrf})
     assert r.status_code == 401
     assert SESSION_COOKIE not in r.cookies
     login(client, "admin")
@@ -100,9 +92,7 @@ def test_csrf_required_on_login_and_on_every_state_change(client: TestClient) ->
     client.get("/api/login")
     r = client.post("/api/login", json={"name": "technician", "password": PASSWORD})
     assert r.status_code == 403 and "CSRF" in r.json()["detail"]
-    r = client.post(
-        "/api/login", json={"name": "technician", "password": PASSWORD}, headers={"X-CSRF-Token": "forged"}
-    )
+    r = client.post("/api/login", json={"name": "technician", "password": PASSWORD}, headers={"X-CSRF-Token": "forged"})
     assert r.status_code == 403
     login(client, "technician")
     good = client.headers.pop("X-CSRF-Token")
@@ -146,9 +136,7 @@ def test_session_expires(app_factory) -> None:  # type: ignore[no-untyped-def]
     c = app_factory(session_hours=1e-9)
     csrf = c.get("/api/login").json()["csrf"]
     assert (
-        c.post(
-            "/api/login", json={"name": "admin", "password": PASSWORD}, headers={"X-CSRF-Token": csrf}
-        ).status_code
+        c.post("/api/login", json={"name": "admin", "password": PASSWORD}, headers={"X-CSRF-Token": csrf}).status_code
         == 200
     )
     assert c.get("/api/me").status_code == 401
@@ -186,8 +174,9 @@ def test_a_chunked_body_over_the_limit_is_refused_as_it_streams(client: TestClie
     from tankside.server.security.auth import MAX_BODY_BYTES
 
     login(client, "technician")
-    r = client.post("/api/control/take", content=_chunks(MAX_BODY_BYTES + 1),
-                    headers={"Content-Type": "application/json"})
+    r = client.post(
+        "/api/control/take", content=_chunks(MAX_BODY_BYTES + 1), headers={"Content-Type": "application/json"}
+    )
     assert "content-length" not in {k.lower() for k in r.request.headers}  # really sent chunked
     assert r.status_code == 413 and f"limit of {MAX_BODY_BYTES} bytes" in r.json()["detail"], r.text
     assert client.app.state.station.lease.holder is None  # type: ignore[attr-defined]
@@ -211,11 +200,17 @@ def test_a_chunked_body_over_the_limit_is_refused_by_the_real_server(tmp_path: P
     try:
         s = requests.Session()
         csrf = s.get(f"{server.base}/api/login").json()["csrf"]
-        me = s.post(f"{server.base}/api/login", json={"name": "technician", "password": PASSWORD},
-                    headers={"X-CSRF-Token": csrf}).json()
+        me = s.post(
+            f"{server.base}/api/login",
+            json={"name": "technician", "password": PASSWORD},
+            headers={"X-CSRF-Token": csrf},
+        ).json()
         s.headers["X-CSRF-Token"] = me["csrf"]
-        r = s.post(f"{server.base}/api/control/take", data=_chunks(MAX_BODY_BYTES + 2**20),
-                   headers={"Content-Type": "application/json"})
+        r = s.post(
+            f"{server.base}/api/control/take",
+            data=_chunks(MAX_BODY_BYTES + 2**20),
+            headers={"Content-Type": "application/json"},
+        )
         assert r.request.headers.get("Transfer-Encoding") == "chunked"
         assert r.status_code == 413 and f"limit of {MAX_BODY_BYTES} bytes" in r.json()["detail"], r.text
         assert app.state.station.lease.holder is None

@@ -32,9 +32,11 @@ def test_deep_nan_and_overflowing_bodies_are_422_and_the_archive_still_answers(t
         d = r.json()["detail"][0]
         assert d["type"] == "json_too_deep" and d["loc"][:3] == ["body", "structure", "a"]
         assert f"at most {MAX_JSON_DEPTH}" in d["msg"]
-        for raw, token in (('{"name": "n1", "structure": {"x": NaN}}', "NaN"),
-                           ('{"name": "n2", "structure": {"x": -Infinity}}', "-Infinity"),
-                           ('{"name": "n3", "water_depth_mm": 1e400}', "±1.8e308")):
+        for raw, token in (
+            ('{"name": "n1", "structure": {"x": NaN}}', "NaN"),
+            ('{"name": "n2", "structure": {"x": -Infinity}}', "-Infinity"),
+            ('{"name": "n3", "water_depth_mm": 1e400}', "±1.8e308"),
+        ):
             r = s.post(url, data=raw, headers={"Content-Type": "application/json"})
             assert r.status_code == 422, (raw, r.text)
             d = r.json()["detail"][0]
@@ -71,12 +73,15 @@ def test_ordinary_bodies_pass(body: bytes) -> None:
     check_json(body)
 
 
-@pytest.mark.parametrize(("body", "loc"), [
-    (b'{"a": [0, {"b": NaN}]}', ["body", "a", 1, "b"]),
-    (b'{"x": ' + b"9" * 400 + b"}", ["body", "x"]),
-    (b"Infinity", ["body"]),
-    (json.dumps({"m": _deep(MAX_JSON_DEPTH)}).encode(), ["body", "m", *["a"] * 8]),
-])
+@pytest.mark.parametrize(
+    ("body", "loc"),
+    [
+        (b'{"a": [0, {"b": NaN}]}', ["body", "a", 1, "b"]),
+        (b'{"x": ' + b"9" * 400 + b"}", ["body", "x"]),
+        (b"Infinity", ["body"]),
+        (json.dumps({"m": _deep(MAX_JSON_DEPTH)}).encode(), ["body", "m", *["a"] * 8]),
+    ],
+)
 def test_refused_bodies_name_the_field(body: bytes, loc: list[object]) -> None:
     from tankside.server.security import input_limits
     from tankside.server.security.input_limits import InputRefused, check_json

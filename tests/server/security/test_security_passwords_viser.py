@@ -15,14 +15,17 @@ from tankside.server.errors import AccountError
 from tankside.server.security.accounts import check_new
 
 
-@pytest.mark.parametrize(("password", "why"), [
-    ("aaaaaaaaaa", "Repeats"),
-    ("password123", "common password"),
-    ("qwertyuiop", "common password"),
-    ("1234567890", "common password"),
-    ("technician2024", "too easy"),  # the account's name and a year
-    ("short", "at least 10"),
-])
+@pytest.mark.parametrize(
+    ("password", "why"),
+    [
+        ("aaaaaaaaaa", "Repeats"),
+        ("password123", "common password"),
+        ("qwertyuiop", "common password"),
+        ("1234567890", "common password"),
+        ("technician2024", "too easy"),  # the account's name and a year
+        ("short", "at least 10"),
+    ],
+)
 def test_weak_passwords_are_refused_with_the_reason(password: str, why: str) -> None:
     with pytest.raises(AccountError) as e:
         check_new("technician", "technician", password)
@@ -47,8 +50,11 @@ def test_viser_port_answers_only_the_proxy(app_factory: Callable[..., TestClient
     direct = httpx.get(f"http://127.0.0.1:{port}/", timeout=10)
     assert direct.status_code == 403 and "/viser/" in direct.text
     with pytest.raises(websockets.exceptions.InvalidStatus) as e:
-        websockets.sync.client.connect(f"ws://127.0.0.1:{port}/", subprotocols=[
-            websockets.Subprotocol(f"viser-v{viser.__version__}")], open_timeout=10)
+        websockets.sync.client.connect(
+            f"ws://127.0.0.1:{port}/",
+            subprotocols=[websockets.Subprotocol(f"viser-v{viser.__version__}")],
+            open_timeout=10,
+        )
     assert e.value.response.status_code == 403
     login(c, "supervisor")
     page = c.get("/viser/")

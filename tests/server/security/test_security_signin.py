@@ -19,13 +19,19 @@ def test_rotating_x_forwarded_for_is_ignored_and_gets_429(tmp_path: Path) -> Non
     with live_station(tmp_path / "d") as live:
         codes = []
         for i in range(12):
-            r = try_login(requests.Session(), live.base, "technician", "wrong password here",
-                          **{"X-Forwarded-For": f"198.51.100.{i + 1}"})
+            r = try_login(
+                requests.Session(),
+                live.base,
+                "technician",
+                "wrong password here",
+                **{"X-Forwarded-For": f"198.51.100.{i + 1}"},
+            )
             codes.append(r.status_code)
         assert 429 in codes, codes
         assert codes[:5] == [401] * 5, codes
-        r = try_login(requests.Session(), live.base, "technician", "wrong password here",
-                      **{"X-Forwarded-For": "198.51.100.99"})
+        r = try_login(
+            requests.Session(), live.base, "technician", "wrong password here", **{"X-Forwarded-For": "198.51.100.99"}
+        )
         assert r.status_code == 429 and int(r.headers["Retry-After"]) >= 1
         clients = set(audit_clients(live.base, "login.failed")) | set(audit_clients(live.base, "login.throttled"))
         assert clients == {"127.0.0.1"}, clients
@@ -77,9 +83,12 @@ def test_station_wide_ceiling_holds_back_many_addresses_but_not_a_known_browser(
     does not bite; the station-wide ceiling does."""
     with live_station(tmp_path / "d", trusted_proxies=["127.0.0.1"], login_ceiling=8) as live:
         operator = session_as(live.base, "technician")
-        codes = [try_login(requests.Session(), live.base, name, "wrong password here",
-                           **{"X-Forwarded-For": f"198.51.100.{i}"}).status_code
-                 for i, name in enumerate(["admin", "supervisor", "technician", "nobody"] * 3)]
+        codes = [
+            try_login(
+                requests.Session(), live.base, name, "wrong password here", **{"X-Forwarded-For": f"198.51.100.{i}"}
+            ).status_code
+            for i, name in enumerate(["admin", "supervisor", "technician", "nobody"] * 3)
+        ]
         assert codes[:8] == [401] * 8 and set(codes[8:]) == {429}, codes
         r = try_login(requests.Session(), live.base, "admin", PASSWORD, **{"X-Forwarded-For": "192.0.2.200"})
         assert r.status_code == 429 and "station" in r.json()["detail"], r.text

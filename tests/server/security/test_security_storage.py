@@ -114,8 +114,9 @@ def test_a_recording_on_a_disk_that_fills_ends_aborted_and_says_so(tmp_path: Pat
             run = s.get(f"{live.base}/api/runs/{run_id}").json()
             assert run["state"] == "aborted" and "disk full" in run["reason"], run
             assert run["frames_recorded"] == Journal.summarize(journal).frames >= 20, run
-            assert [x["state"] for x in s.get(f"{live.base}/api/runs").json()["runs"] if x["id"] == run_id] == \
-                ["aborted"]
+            assert [x["state"] for x in s.get(f"{live.base}/api/runs").json()["runs"] if x["id"] == run_id] == [
+                "aborted"
+            ]
             assert try_login(requests.Session(), live.base, "technician", PASSWORD).status_code == 200
             stop = s.post(f"{live.base}/api/estop")
             assert stop.status_code == 200 and stop.json()["stopped"], stop.text

@@ -121,8 +121,10 @@ def test_campaign_walkthrough_gives_an_rao(clients: Callable[..., dict[str, Test
     camp = tech.post("/api/campaigns", json={"session": "W", "name": "one", "matrix": matrix}).json()
     for _ in range(2):  # the reference first, then the structure run
         nxt = tech.get(f"/api/campaigns/{camp['id']}").json()["next"]
-        r = tech.post("/api/record", json={"session": "ignored", "plan_path": "plans/PLAN.csv", "duration_s": 2.0,
-                                           "run_id": nxt["run_id"]})
+        r = tech.post(
+            "/api/record",
+            json={"session": "ignored", "plan_path": "plans/PLAN.csv", "duration_s": 2.0, "run_id": nxt["run_id"]},
+        )
         assert r.status_code == 202 and r.json()["run_id"] == nxt["run_id"]
         assert _wait_done(tech)["run"]["state"] == "complete"
         again = tech.post("/api/record", json={"session": "W", "duration_s": 1.0, "run_id": nxt["run_id"]})
@@ -137,8 +139,9 @@ def test_campaign_walkthrough_gives_an_rao(clients: Callable[..., dict[str, Test
     assert png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_refuses_a_recording_the_disk_cannot_hold(clients: Callable[..., dict[str, TestClient]],
-                                                  mount_fs: Callable[[int], Path]) -> None:
+def test_refuses_a_recording_the_disk_cannot_hold(
+    clients: Callable[..., dict[str, TestClient]], mount_fs: Callable[[int], Path]
+) -> None:
     cs = clients(mount_fs(16))
     tech = cs["technician"]
     tech.post("/api/control/take", json={})

@@ -12,9 +12,12 @@ from tankside.sessions.errors import ArchiveError
 
 
 def thesis_matrix(repeats: int = 1) -> Matrix:
-    return Matrix(wave={"frequency_hz": [1.0, 1.5, 2.0, 2.5, 3.0, 3.5], "amplitude_mm": [1.0, 2.0]},
-                  structure={"shape": ["cyl", "cube", "cone", "wedge", "sphere"], "orientation_deg": [0, 90]},
-                  setup={"depth_mm": [100, 200, 300]}, repeats=repeats)
+    return Matrix(
+        wave={"frequency_hz": [1.0, 1.5, 2.0, 2.5, 3.0, 3.5], "amplitude_mm": [1.0, 2.0]},
+        structure={"shape": ["cyl", "cube", "cone", "wedge", "sphere"], "orientation_deg": [0, 90]},
+        setup={"depth_mm": [100, 200, 300]},
+        repeats=repeats,
+    )
 
 
 def test_thesis_sized_checklist_order_and_pairs() -> None:
@@ -49,14 +52,17 @@ def test_campaign_runs_link_to_their_reference(tmp_path: Path) -> None:
     a.close()
 
 
-@pytest.mark.parametrize(("bad", "msg"), [
-    ({"wave": {}}, "at least one wave factor"),
-    ({"wave": {"f": []}}, "non-empty list"),
-    ({"wave": {"f": [1]}, "repeats": 0}, "repeats 0 must be within 1-100"),
-    ({"wave": {"f": [1]}, "setup": {"f": [2]}}, "repeat across groups"),
-    ({"wave": {"f": [1]}, "speed": 3}, "unknown keys"),
-    ({"wave": {"f": list(range(300))}, "structure": {"s": list(range(100))}}, "exceeds the limit of 20000"),
-])
+@pytest.mark.parametrize(
+    ("bad", "msg"),
+    [
+        ({"wave": {}}, "at least one wave factor"),
+        ({"wave": {"f": []}}, "non-empty list"),
+        ({"wave": {"f": [1]}, "repeats": 0}, "repeats 0 must be within 1-100"),
+        ({"wave": {"f": [1]}, "setup": {"f": [2]}}, "repeat across groups"),
+        ({"wave": {"f": [1]}, "speed": 3}, "unknown keys"),
+        ({"wave": {"f": list(range(300))}, "structure": {"s": list(range(100))}}, "exceeds the limit of 20000"),
+    ],
+)
 def test_bad_matrix(bad: dict, msg: str) -> None:  # type: ignore[type-arg]
     with pytest.raises(ArchiveError, match=msg):
         Matrix.from_dict(bad)

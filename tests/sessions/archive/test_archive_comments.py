@@ -36,17 +36,32 @@ def test_migration_moves_run_comments_into_the_station_store(tmp_path: Path) -> 
     migrate(eng, "0001_archive")
     at = dt.datetime(2026, 5, 1, 12, 0, 0)
     with eng.begin() as c:
-        c.execute(text("INSERT INTO archive_sessions (id, name, created, rig_config, calibration, structure, "
-                       "probe_calibrations, camera_presets, notes, tags) VALUES "
-                       "(1, 'S', :at, '{}', '{}', '{}', '{}', '{}', '', '[]')"), {"at": at})
+        c.execute(
+            text(
+                "INSERT INTO archive_sessions (id, name, created, rig_config, calibration, structure, "
+                "probe_calibrations, camera_presets, notes, tags) VALUES "
+                "(1, 'S', :at, '{}', '{}', '{}', '{}', '{}', '', '[]')"
+            ),
+            {"at": at},
+        )
         for rid in (1, 2):
-            c.execute(text("INSERT INTO archive_runs (id, session_id, role, factors, plan, waveform, camera_settings,"
-                           " operator, mode, fps, duration_s, state, reason, frames_planned, frames_recorded, "
-                           "frames_dropped, created, products, directory, owner, tags, notes) VALUES (:id, 1, 'run',"
-                           " '{}', '{}', '', '{}', '', 'raw', 100, 1, 'complete', '', 0, 0, 0, :at, '{}', '', '',"
-                           " '[]', '')"), {"id": rid, "at": at})
-        c.execute(text("INSERT INTO archive_run_comments (run_id, at, user, text) VALUES "
-                       "(2, :at, 'sup', 'phase looks off'), (1, :at, 'ann', 'clean')"), {"at": at})
+            c.execute(
+                text(
+                    "INSERT INTO archive_runs (id, session_id, role, factors, plan, waveform, camera_settings,"
+                    " operator, mode, fps, duration_s, state, reason, frames_planned, frames_recorded, "
+                    "frames_dropped, created, products, directory, owner, tags, notes) VALUES (:id, 1, 'run',"
+                    " '{}', '{}', '', '{}', '', 'raw', 100, 1, 'complete', '', 0, 0, 0, :at, '{}', '', '',"
+                    " '[]', '')"
+                ),
+                {"id": rid, "at": at},
+            )
+        c.execute(
+            text(
+                "INSERT INTO archive_run_comments (run_id, at, user, text) VALUES "
+                "(2, :at, 'sup', 'phase looks off'), (1, :at, 'ann', 'clean')"
+            ),
+            {"at": at},
+        )
     _alembic(eng, "upgrade", "head")
     assert "archive_run_comments" not in inspect(eng).get_table_names()
     with eng.connect() as c:
@@ -54,8 +69,9 @@ def test_migration_moves_run_comments_into_the_station_store(tmp_path: Path) -> 
     assert [tuple(r[:3]) for r in rows] == [("run/2", "sup", "phase looks off"), ("run/1", "ann", "clean")]
     assert str(rows[0][3]).startswith("2026-05-01 12:00:00")
     with eng.begin() as c:  # a comment on something that is not a run stays behind on downgrade
-        c.execute(text("INSERT INTO comments (at, user, subject, text) VALUES (:at, 'x', 'session/S', 'n')"),
-                  {"at": at})
+        c.execute(
+            text("INSERT INTO comments (at, user, subject, text) VALUES (:at, 'x', 'session/S', 'n')"), {"at": at}
+        )
     _alembic(eng, "downgrade", "0001_archive")
     with eng.connect() as c:
         back = c.execute(text("SELECT run_id, user, text FROM archive_run_comments ORDER BY id")).all()
@@ -84,7 +100,8 @@ def test_both_routes_share_one_store_and_the_archive_opens_at_start(tmp_path: Pa
         via_station = tech.get("/api/comments", params={"subject": f"run/{run_id}"}).json()["comments"]
         assert [c["text"] for c in via_run] == ["wave looks clean", "and phase"]
         assert [(c["id"], c["text"], c["user"]) for c in via_run] == [
-            (c["id"], c["text"], c["user"]) for c in via_station]
+            (c["id"], c["text"], c["user"]) for c in via_station
+        ]
         assert tech.get(f"/api/runs/{run_id}").json()["state"] == "interrupted"
     from sqlalchemy import select
     from tankside.server.db import AuditEntry

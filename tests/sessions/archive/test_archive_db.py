@@ -83,7 +83,7 @@ def test_recover_marks_dead_recording_interrupted(tmp_path: Path) -> None:
         j.write("frame", id=i, t=i / 100)
     j.close()
     with open(a.run_dir(dead) / "journal.jsonl", "ab") as fh:
-        fh.write(b"deadbeef {\"k\":\"frame\",\"id\":7")  # torn tail of a killed writer
+        fh.write(b'deadbeef {"k":"frame","id":7')  # torn tail of a killed writer
     a.close()
     b = Archive(tmp_path)
     d = b.get_run(dead.id)
@@ -102,4 +102,5 @@ def test_runs_list_json_contract(tmp_path: Path) -> None:
     assert len(out) == 2 and all(CONTRACT <= set(r) for r in out)
     only = json.loads(run_cli("runs", "list", "--session", "Wedge", "--json", "--data-dir", str(tmp_path)).stdout)
     assert [(r["session"], r["state"], r["frames_recorded"], r["products"]) for r in only] == [
-        ("Wedge", "complete", 12, {"surface": "surface.nc"})]
+        ("Wedge", "complete", 12, {"surface": "surface.nc"})
+    ]

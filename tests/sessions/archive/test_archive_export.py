@@ -60,18 +60,34 @@ def test_rrd_has_every_stream_on_one_timeline(recorded: tuple[Path, int], tmp_pa
     ok = subprocess.run([RERUN, "rrd", "verify", str(out)], capture_output=True, text=True, env=env, timeout=60)
     assert ok.returncode == 0, ok.stderr
     shown = subprocess.run([RERUN, "rrd", "print", str(out)], capture_output=True, text=True, env=env, timeout=60)
-    for path in ("/tank/cam0/image", "/tank/cam1/dots", "/world/surface", "/series/probe/probe0",
-                 "/series/elevation/centre"):
+    for path in (
+        "/tank/cam0/image",
+        "/tank/cam1/dots",
+        "/world/surface",
+        "/series/probe/probe0",
+        "/series/elevation/centre",
+    ):
         assert path in shown.stdout, path
 
 
 def test_bad_format_and_unknown_run(recorded: tuple[Path, int], tmp_path: Path) -> None:
     data, rid = recorded
-    p = run_cli("runs", "export", str(rid), "--format", "mat", "--out", str(tmp_path / "x"), "--data-dir", str(data),
-                check=False)
+    p = run_cli(
+        "runs",
+        "export",
+        str(rid),
+        "--format",
+        "mat",
+        "--out",
+        str(tmp_path / "x"),
+        "--data-dir",
+        str(data),
+        check=False,
+    )
     assert p.returncode == 2 and "'mat' is not one of netcdf, csv, png, rrd" in p.stderr
-    p = run_cli("runs", "export", "999", "--format", "csv", "--out", str(tmp_path / "x"), "--data-dir", str(data),
-                check=False)
+    p = run_cli(
+        "runs", "export", "999", "--format", "csv", "--out", str(tmp_path / "x"), "--data-dir", str(data), check=False
+    )
     assert p.returncode == 2 and "no run with id 999" in p.stderr
     assert not (tmp_path / "x").exists()
 

@@ -23,8 +23,9 @@ def _fill(fs: Path) -> Path:
     return filler
 
 
-def test_refused_update_is_held_shown_and_written_later(mount_fs: Callable[[int], Path],
-                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+def test_refused_update_is_held_shown_and_written_later(
+    mount_fs: Callable[[int], Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
     fs = mount_fs(4)
     a = Archive(fs)
     try:

@@ -9,13 +9,34 @@ from typer.testing import CliRunner
 def test_bench_reconstruct_json_keys():
     res = CliRunner().invoke(
         build_app(),
-        ["bench", "reconstruct", "--pairs", "3", "--baseline-pairs", "1", "--live-fps", "20", "--live-s", "0.5",
-         "--json"],
+        [
+            "bench",
+            "reconstruct",
+            "--pairs",
+            "3",
+            "--baseline-pairs",
+            "1",
+            "--live-fps",
+            "20",
+            "--live-s",
+            "0.5",
+            "--json",
+        ],
     )
     assert res.exit_code == 0, res.output
     r = json.loads(res.output)
-    for k in ("pairs_per_s", "baseline_pairs_per_s", "z_rmse_mm", "xy_rmse_mm", "coverage", "peak_rss_mb",
-              "cpu_ms_per_pair", "baseline_cpu_ms_per_pair", "live_cores", "live_cpu_ms_per_pair"):
+    for k in (
+        "pairs_per_s",
+        "baseline_pairs_per_s",
+        "z_rmse_mm",
+        "xy_rmse_mm",
+        "coverage",
+        "peak_rss_mb",
+        "cpu_ms_per_pair",
+        "baseline_cpu_ms_per_pair",
+        "live_cores",
+        "live_cpu_ms_per_pair",
+    ):
         assert isinstance(r[k], float) and r[k] > 0, k
     # process CPU over every thread: less than the Hough baseline's, and no more than every core for the wall time
     assert r["cpu_ms_per_pair"] < r["baseline_cpu_ms_per_pair"]

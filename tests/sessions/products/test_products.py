@@ -73,8 +73,13 @@ def test_rao_product_and_figures(tmp_path: Path) -> None:
     assert ds.attrs["structure_outline_mm"].startswith("650,-50;")
     png = figures.rao_figure(ds, tmp_path / "rao.png", outline=outline)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    svg = figures.phase_contours(ds["x0"].values, ds["y0"].values, np.angle(np.exp(1j * K * ds["x0"].values)),
-                                 tmp_path / "phase.svg", outline=outline)
+    svg = figures.phase_contours(
+        ds["x0"].values,
+        ds["y0"].values,
+        np.angle(np.exp(1j * K * ds["x0"].values)),
+        tmp_path / "phase.svg",
+        outline=outline,
+    )
     assert b"<svg" in svg.read_bytes()[:500]
     t = np.arange(10) / 10
     figures.xtz_figure(np.arange(5.0), t, np.ones((10, 5)), tmp_path / "xtz.png", row=3)
@@ -83,4 +88,9 @@ def test_rao_product_and_figures(tmp_path: Path) -> None:
     with pytest.raises(ProductError, match=r"must end in \.png or \.svg"):
         figures.time_histories(t, {"a": t}, tmp_path / "th.jpg")
     assert sorted(p.name for p in tmp_path.iterdir() if not p.name.endswith(".nc")) == [
-        "phase.svg", "rao.png", "sp.svg", "th.png", "xtz.png"]
+        "phase.svg",
+        "rao.png",
+        "sp.svg",
+        "th.png",
+        "xtz.png",
+    ]

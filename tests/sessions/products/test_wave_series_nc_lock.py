@@ -21,15 +21,18 @@ def test_series_in_metres_is_read_in_mm(tmp_path: Path) -> None:
     assert col == "eta_m" and np.array_equal(tt, t) and np.allclose(v, [0.0, 1.0, 2.0, 3.0, 4.0])
 
 
-@pytest.mark.parametrize(("text", "column", "why"), [
-    ("t_s,a_mm,b_mm\n0,1,2\n1,1,2\n", None, "pick one with --column"),
-    ("t_s,eta\n0,1\n1,1\n", None, "does not end in its unit"),
-    ("time,eta_mm\n0,1\n1,1\n", None, "no 't_s' column"),
-    ("t_s,eta_mm\n0,1\n0,2\n", None, "does not increase"),
-    ("t_s,eta_mm\n0,1\n1,x\n", None, "'x' is not a number"),
-    ("t_s,eta_mm\n0,1\n1,1\n3,1\n", None, "not uniformly sampled"),
-    ("t_s,eta_mm\n0,1\n1,1\n", "z_mm", "no column 'z_mm'"),
-])
+@pytest.mark.parametrize(
+    ("text", "column", "why"),
+    [
+        ("t_s,a_mm,b_mm\n0,1,2\n1,1,2\n", None, "pick one with --column"),
+        ("t_s,eta\n0,1\n1,1\n", None, "does not end in its unit"),
+        ("time,eta_mm\n0,1\n1,1\n", None, "no 't_s' column"),
+        ("t_s,eta_mm\n0,1\n0,2\n", None, "does not increase"),
+        ("t_s,eta_mm\n0,1\n1,x\n", None, "'x' is not a number"),
+        ("t_s,eta_mm\n0,1\n1,1\n3,1\n", None, "not uniformly sampled"),
+        ("t_s,eta_mm\n0,1\n1,1\n", "z_mm", "no column 'z_mm'"),
+    ],
+)
 def test_bad_series_are_refused_naming_the_line(tmp_path: Path, text: str, column: str | None, why: str) -> None:
     p = tmp_path / "s.csv"
     p.write_text(text)

@@ -38,8 +38,9 @@ def test_reprocess_is_idempotent_resumable_and_forceable(session_data: Path) -> 
     (dirs[1] / "products.json").unlink()  # a run a crashed reprocess never finished
     resumed = json.loads(run_cli("reprocess", "--session", "R", "--workers", "1", "--json", "--data-dir", d).stdout)
     assert (resumed["processed"], resumed["skipped"]) == (1, 1)
-    forced = json.loads(run_cli("reprocess", "--session", "R", "--workers", "2", "--force", "--json",
-                                "--data-dir", d).stdout)
+    forced = json.loads(
+        run_cli("reprocess", "--session", "R", "--workers", "2", "--force", "--json", "--data-dir", d).stdout
+    )
     assert forced["processed"] == 2
     status = json.loads((session_data / "reprocess_status.json").read_text())
     assert status["done"] == status["total"] == 2
@@ -51,6 +52,16 @@ def test_reprocess_is_idempotent_resumable_and_forceable(session_data: Path) -> 
 def test_unknown_session_and_scheduler(session_data: Path) -> None:
     p = run_cli("reprocess", "--session", "nope", "--data-dir", str(session_data), check=False)
     assert p.returncode == 2 and "no session named 'nope'" in p.stderr
-    p = run_cli("reprocess", "--session", "R", "--scheduler", "tcp://127.0.0.1:1", "--connect-timeout", "1",
-                "--data-dir", str(session_data), check=False)
+    p = run_cli(
+        "reprocess",
+        "--session",
+        "R",
+        "--scheduler",
+        "tcp://127.0.0.1:1",
+        "--connect-timeout",
+        "1",
+        "--data-dir",
+        str(session_data),
+        check=False,
+    )
     assert p.returncode == 2 and "tcp://127.0.0.1:1" in p.stderr

@@ -16,12 +16,15 @@ def test_frames_and_a_valid_setting() -> None:
     assert s.frames == 100
 
 
-@pytest.mark.parametrize(("kw", "why"), [
-    ({"duration_s": 0.0}, r"duration 0.0 s must be in \(0, 3600\] s"),
-    ({"duration_s": 5.0, "fps": 2000.0}, r"frame rate 2000.0 Hz must be in \(0, 1000\] Hz"),
-    ({"duration_s": 5.0, "mode": "video"}, "mode 'video' must be raw or dots"),
-    ({"duration_s": 1.0, "preroll_s": 1.0}, r"pre-roll 1.0 s must be in \[0, duration 1.0 s\)"),
-])
+@pytest.mark.parametrize(
+    ("kw", "why"),
+    [
+        ({"duration_s": 0.0}, r"duration 0.0 s must be in \(0, 3600\] s"),
+        ({"duration_s": 5.0, "fps": 2000.0}, r"frame rate 2000.0 Hz must be in \(0, 1000\] Hz"),
+        ({"duration_s": 5.0, "mode": "video"}, "mode 'video' must be raw or dots"),
+        ({"duration_s": 1.0, "preroll_s": 1.0}, r"pre-roll 1.0 s must be in \[0, duration 1.0 s\)"),
+    ],
+)
 def test_each_bad_setting_names_value_unit_and_limit(kw: dict, why: str) -> None:
     with pytest.raises(RecordingError, match=why):
         RecordSettings(**kw).check()

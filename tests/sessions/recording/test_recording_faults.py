@@ -61,8 +61,12 @@ def _finish(proc: subprocess.Popen[str]) -> tuple[int, dict]:
 
 
 def _serve(data: Path, cfg: Path, port: int) -> subprocess.Popen[str]:
-    return subprocess.Popen([*TANKSIDE, "serve", "--config", str(cfg), "--data", str(data), "--port", str(port)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [*TANKSIDE, "serve", "--config", str(cfg), "--data", str(data), "--port", str(port)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _wait_health(base: str, proc: subprocess.Popen[str], timeout_s: float = 90.0) -> None:
@@ -96,8 +100,19 @@ def test_kill_9_of_the_station_then_restart_marks_interrupted(tmp_path: Path) ->
     data.mkdir()
     cfg = tmp_path / "rig.toml"
     cfg.write_text("[station]\nviser = false\n")
-    run_cli("user", "add", "tech", "--role", "technician", "--password-stdin", "--data", str(data),
-            "--config", str(cfg), stdin=PASSWORD + "\n")
+    run_cli(
+        "user",
+        "add",
+        "tech",
+        "--role",
+        "technician",
+        "--password-stdin",
+        "--data",
+        str(data),
+        "--config",
+        str(cfg),
+        stdin=PASSWORD + "\n",
+    )
     port = free_port()
     base = f"http://127.0.0.1:{port}"
     station = _serve(data, cfg, port)
@@ -123,8 +138,9 @@ def test_kill_9_of_the_station_then_restart_marks_interrupted(tmp_path: Path) ->
     try:
         _wait_health(base, station)
         with sqlite3.connect(db) as con:  # marked at start, before any archive request
-            state, frames, reason = con.execute("SELECT state, frames_recorded, reason FROM archive_runs "
-                                                "WHERE id = ?", (run_id,)).fetchone()
+            state, frames, reason = con.execute(
+                "SELECT state, frames_recorded, reason FROM archive_runs WHERE id = ?", (run_id,)
+            ).fetchone()
             assert con.execute("PRAGMA integrity_check").fetchone() == ("ok",)
         assert state == "interrupted" and frames >= 60 and "ended without closing" in reason, reason
         c = _signed_in(base)
@@ -132,8 +148,10 @@ def test_kill_9_of_the_station_then_restart_marks_interrupted(tmp_path: Path) ->
         assert rec["state"] == "interrupted" and rec["frames_recorded"] == frames
         end = time.monotonic() + 120  # the restarted station makes the interrupted run's products by itself
         # surface.nc is written before the run's reason is updated: wait for both
-        while not ("surface.nc" in rec["files"] and "products made at restart" in rec["reason"]) \
-                and time.monotonic() < end:
+        while (
+            not ("surface.nc" in rec["files"] and "products made at restart" in rec["reason"])
+            and time.monotonic() < end
+        ):
             time.sleep(0.5)
             rec = c.get(f"/api/runs/{run_id}").json()
         c.close()
@@ -155,8 +173,12 @@ def test_kill_9_of_the_station_then_restart_marks_interrupted(tmp_path: Path) ->
 def test_full_filesystem_stops_cleanly(long_plan: Path, limited_disk: LimitedDisk) -> None:
     limited_disk.prepare(72)
     fs = limited_disk.data
-    proc = subprocess.Popen(record_cmd(fs, long_plan, 4.0, "S", "--database-url", limited_disk.db_url),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        record_cmd(fs, long_plan, 4.0, "S", "--database-url", limited_disk.db_url),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     d = _run_dir(fs)
     wait_frames(d, 40)
     limited_disk.fill(proc)
@@ -170,8 +192,12 @@ def test_full_filesystem_stops_cleanly(long_plan: Path, limited_disk: LimitedDis
 
 
 def test_camera_process_killed(tmp_path: Path, long_plan: Path) -> None:
-    proc = subprocess.Popen(record_cmd(tmp_path, long_plan, 4.0, "S", "--camera-process"), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        record_cmd(tmp_path, long_plan, 4.0, "S", "--camera-process"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     d = _run_dir(tmp_path)
     cam = run_json(d)["rig"]["camera_pid"]
     wait_frames(d, 50)
@@ -186,8 +212,9 @@ def test_camera_process_killed(tmp_path: Path, long_plan: Path) -> None:
 
 
 def test_firmware_pty_closed(tmp_path: Path, long_plan: Path) -> None:
-    proc = subprocess.Popen(record_cmd(tmp_path, long_plan, 4.0), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    proc = subprocess.Popen(
+        record_cmd(tmp_path, long_plan, 4.0), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     d = _run_dir(tmp_path)
     board = run_json(d)["rig"]["board_pid"]
     wait_frames(d, 90)  # the wavemaker starts at 0.5 s
@@ -206,8 +233,9 @@ def test_full_disk_holding_the_index_too(long_plan: Path, limited_disk: LimitedD
     row says the same as the journal (tmpfs: the space reserve let the stop line and the row be written)."""
     limited_disk.prepare(72)
     fs = limited_disk.data
-    proc = subprocess.Popen(record_cmd(fs, long_plan, 4.0, "S"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    proc = subprocess.Popen(
+        record_cmd(fs, long_plan, 4.0, "S"), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     d = _run_dir(fs)
     wait_frames(d, 40)
     limited_disk.fill(proc)

@@ -42,10 +42,13 @@ def test_stop_time_from_the_session_flume() -> None:
     assert irregular.duration_s < st.duration_s
 
 
-@pytest.mark.parametrize(("rig", "depth", "needs"), [
-    ({}, 50.0, "flume length (--flume-length MM), region of interest along the flume (--roi X0:X1 mm)"),
-    ({"flume_length_mm": 300.0}, None, "region of interest along the flume (--roi X0:X1 mm), water depth"),
-])
+@pytest.mark.parametrize(
+    ("rig", "depth", "needs"),
+    [
+        ({}, 50.0, "flume length (--flume-length MM), region of interest along the flume (--roi X0:X1 mm)"),
+        ({"flume_length_mm": 300.0}, None, "region of interest along the flume (--roi X0:X1 mm), water depth"),
+    ],
+)
 def test_missing_session_fields_are_named(rig: dict[str, object], depth: float | None, needs: str) -> None:
     with pytest.raises(RecordingError, match=r"needs the session's " + needs.replace("(", r"\(").replace(")", r"\)")):
         reflection_stop(rig, depth, {"parameters": "{}"}, preroll_s=0.5)
@@ -67,7 +70,7 @@ def test_record_stops_at_the_reflection_free_time(tmp_path: Path) -> None:
     bad_args[bad_args.index("--session") + 1] = "NoFlume"
     for flag in ("--flume-length", "--roi", "--depth"):
         i = bad_args.index(flag)
-        del bad_args[i:i + 2]
+        del bad_args[i : i + 2]
     bad = run_cli(*bad_args[1:], check=False)
     assert bad.returncode == 2 and "needs the session's flume length" in bad.stderr, bad.stderr
     rec = json.loads(run_cli(*args[1:]).stdout)

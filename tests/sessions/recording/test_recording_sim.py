@@ -49,8 +49,12 @@ def test_record_raw_two_seconds(tmp_path: Path, plan: Path) -> None:
 
 
 def test_record_dots_mode(tmp_path: Path, plan: Path) -> None:
-    p = subprocess.run(record_cmd(tmp_path, plan, 1.0, "S", "--mode", "dots", "--decimate", "10"),
-                       capture_output=True, text=True, timeout=120)
+    p = subprocess.run(
+        record_cmd(tmp_path, plan, 1.0, "S", "--mode", "dots", "--decimate", "10"),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stderr
     rec = json.loads(p.stdout)
     d = tmp_path / rec["directory"]
@@ -66,8 +70,9 @@ def test_record_dots_mode(tmp_path: Path, plan: Path) -> None:
 
 def test_refuses_a_run_the_disk_cannot_hold(tmp_path: Path, plan: Path, small_fs: Path) -> None:
     db = f"sqlite:///{tmp_path / 'idx.sqlite'}"
-    p = subprocess.run(record_cmd(small_fs, plan, 30.0, "S", "--database-url", db), capture_output=True,
-                       text=True, timeout=60)
+    p = subprocess.run(
+        record_cmd(small_fs, plan, 30.0, "S", "--database-url", db), capture_output=True, text=True, timeout=60
+    )
     assert p.returncode == 2
     assert "raw recording needs about" in p.stderr and "MB is free" in p.stderr
     a = Archive(small_fs, db)
@@ -81,21 +86,22 @@ def test_enforces_the_measured_rate(tmp_path: Path, plan: Path) -> None:
     p = subprocess.run(record_cmd(tmp_path, plan, 1.0), capture_output=True, text=True, timeout=60)
     assert p.returncode == 2
     assert "100 Hz exceeds the measured sustainable rate 50 Hz" in p.stderr
-    ok = subprocess.run(record_cmd(tmp_path, plan, 0.8, "S", "--fps", "40"), capture_output=True, text=True,
-                        timeout=60)
+    ok = subprocess.run(record_cmd(tmp_path, plan, 0.8, "S", "--fps", "40"), capture_output=True, text=True, timeout=60)
     assert ok.returncode == 0, ok.stderr
 
 
 def test_bad_input_changes_nothing(tmp_path: Path, plan: Path) -> None:
-    p = run_cli("record", "--session", "S", "--plan", str(plan), "--duration", "-1", "--data-dir", str(tmp_path),
-                check=False)
+    p = run_cli(
+        "record", "--session", "S", "--plan", str(plan), "--duration", "-1", "--data-dir", str(tmp_path), check=False
+    )
     assert p.returncode == 2 and "duration -1.0 s must be in (0, 3600] s" in p.stderr
     assert json.loads(run_cli("runs", "list", "--json", "--data-dir", str(tmp_path)).stdout) == []
 
 
 def test_record_through_the_camera_drivers(tmp_path: Path, plan: Path) -> None:
-    p = subprocess.run(record_cmd(tmp_path, plan, 1.0, "S", "--cameras", "drivers"), capture_output=True, text=True,
-                       timeout=120)
+    p = subprocess.run(
+        record_cmd(tmp_path, plan, 1.0, "S", "--cameras", "drivers"), capture_output=True, text=True, timeout=120
+    )
     assert p.returncode == 0, p.stderr
     rec = json.loads(p.stdout)
     assert rec["state"] == "complete" and rec["frames_recorded"] == 100 and rec["frames_dropped"] == 0

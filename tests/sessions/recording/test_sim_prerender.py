@@ -63,9 +63,15 @@ def test_a_source_slower_than_the_trigger_is_reported(tmp_path: Path) -> None:
     a = Archive(tmp_path)
     run = a.add_run(a.get_or_create_session("S").id)
     src = _SlowSource(SPEC, 100.0, cycle=4)
-    rec = Recorder(a, run.id, src, src.rig, ReconstructionConfig(rows=SPEC.rows, cols=SPEC.cols),
-                   RecordSettings(duration_s=1.0, fps=100.0, preroll_s=0.0, buffer_mb=1.0, live=False),
-                   finalize=None)
+    rec = Recorder(
+        a,
+        run.id,
+        src,
+        src.rig,
+        ReconstructionConfig(rows=SPEC.rows, cols=SPEC.cols),
+        RecordSettings(duration_s=1.0, fps=100.0, preroll_s=0.0, buffer_mb=1.0, live=False),
+        finalize=None,
+    )
     row = rec.run()
     assert row.state == "complete" and row.frames_recorded == 100
     assert rec.max_lag_s > 0.5 and "fell" in row.reason and "behind the 100 Hz trigger" in row.reason, row.reason

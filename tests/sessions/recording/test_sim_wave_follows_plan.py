@@ -82,8 +82,9 @@ def test_the_reconstructed_surface_is_still_then_ramps_then_still_again() -> Non
 
 def test_a_run_without_a_plan_records_still_water(tmp_path: Path) -> None:
     a = Archive(tmp_path)
-    row = record_run(a, SimRunRequest("S", None, RecordSettings(duration_s=0.6, fps=20.0, preroll_s=0.2),
-                                      wavemaker=False))
+    row = record_run(
+        a, SimRunRequest("S", None, RecordSettings(duration_s=0.6, fps=20.0, preroll_s=0.2), wavemaker=False)
+    )
     d = a.run_dir(row)
     with xr.open_dataset(d / "surface.nc") as ds:
         z = ds["z"].values
@@ -96,8 +97,12 @@ def test_a_run_without_a_plan_records_still_water(tmp_path: Path) -> None:
 def test_a_planned_run_journals_the_water_it_showed(tmp_path: Path) -> None:
     _plan(tmp_path)
     a = Archive(tmp_path / "data")
-    row = record_run(a, SimRunRequest("S", tmp_path / "PLAN.csv", RecordSettings(duration_s=0.3, fps=20.0,
-                                                                                    preroll_s=0.2), wavemaker=False))
+    row = record_run(
+        a,
+        SimRunRequest(
+            "S", tmp_path / "PLAN.csv", RecordSettings(duration_s=0.3, fps=20.0, preroll_s=0.2), wavemaker=False
+        ),
+    )
     meta = json.loads((a.run_dir(row) / "run.json").read_text())
     a.close()
     sim = meta["rig"].get("sim_water") or {}

@@ -44,11 +44,18 @@ def test_qtm_6d_export(tmp_path: Path) -> None:
 
 def test_qtm_rotation_layout_matches_a_real_export(tmp_path: Path) -> None:
     """A row of a real QTM 6D export (small angles): Rot[] is column by column and R = Rx·Ry·Rz."""
-    row = ("1\t0.00000\t-194.91974\t2.24150\t0.99661\t-0.65630\t0.09391\t0.05772\t4.98536\t1.00000\t0.00099\t"
-           "-0.00165\t-0.00101\t0.99993\t-0.01145\t0.00164\t0.01145\t0.99993\t")
-    text = ("NO_OF_FRAMES\t1\nNO_OF_CAMERAS\t4\nNO_OF_BODIES\t1\nFREQUENCY\t100\nDATA_INCLUDED\t6D\nBODY_NAMES\tPSVH\n"
-            "Frame\tTime\tPSVH X\tY\tZ\tRoll\tPitch\tYaw\tResidual\t" + "\t".join(f"Rot[{k}]" for k in range(9))
-            + "\n" + row + "\n")
+    row = (
+        "1\t0.00000\t-194.91974\t2.24150\t0.99661\t-0.65630\t0.09391\t0.05772\t4.98536\t1.00000\t0.00099\t"
+        "-0.00165\t-0.00101\t0.99993\t-0.01145\t0.00164\t0.01145\t0.99993\t"
+    )
+    text = (
+        "NO_OF_FRAMES\t1\nNO_OF_CAMERAS\t4\nNO_OF_BODIES\t1\nFREQUENCY\t100\nDATA_INCLUDED\t6D\nBODY_NAMES\tPSVH\n"
+        "Frame\tTime\tPSVH X\tY\tZ\tRoll\tPitch\tYaw\tResidual\t"
+        + "\t".join(f"Rot[{k}]" for k in range(9))
+        + "\n"
+        + row
+        + "\n"
+    )
     (tmp_path / "r.tsv").write_text(text)
     d = read_qtm_tsv(tmp_path / "r.tsv")
     assert d.rotation is not None
@@ -80,8 +87,14 @@ def test_trace_csv(tmp_path: Path) -> None:
 def test_tracks_nc_round_trip_and_atomic(tmp_path: Path) -> None:
     T, N = 12, 3
     rng = np.random.default_rng(0)
-    tr = MarkerTracks(t_s=np.arange(T) / 100.0, xyz=rng.normal(size=(T, N, 3)), residual_px=rng.random((T, N)),
-                      uv=rng.random((T, 2, N, 2)) * 600, status=np.zeros((T, N), np.int8), names=["a", "b", "c"])
+    tr = MarkerTracks(
+        t_s=np.arange(T) / 100.0,
+        xyz=rng.normal(size=(T, N, 3)),
+        residual_px=rng.random((T, N)),
+        uv=rng.random((T, 2, N, 2)) * 600,
+        status=np.zeros((T, N), np.int8),
+        names=["a", "b", "c"],
+    )
     tr.xyz[3, 1] = np.nan
     tr.status[3, 1] = 2
     out = write_tracks(tmp_path / "TRACKS.nc", tr, {"calibration_sha256": "abc"})

@@ -21,8 +21,9 @@ T = np.arange(200) / 100.0
 
 
 def _markers() -> np.ndarray:
-    xyz = np.stack([np.stack([100 + 10 * np.sin(T), 2 * T, 30 + np.cos(T)], 1),
-                    np.stack([50 - T, T, 10 + 0 * T], 1)], 1)
+    xyz = np.stack(
+        [np.stack([100 + 10 * np.sin(T), 2 * T, 30 + np.cos(T)], 1), np.stack([50 - T, T, 10 + 0 * T], 1)], 1
+    )
     xyz[7, 1] = np.nan
     xyz[8:12, 0] = np.nan
     return xyz
@@ -56,8 +57,11 @@ def test_3d_current_layout_checks_column_names(tmp_path: Path) -> None:
     assert d.layout["column_names"] and d.trajectory_types == ["Measured", "Measured"]
     assert d.t_s[0] == pytest.approx(3.0)  # a trimmed export: time starts where the trim did
     bad = qtm_3d(tmp_path / "swapped.tsv", T, xyz, ["slide", "shell"], column_labels=["shell", "slide"])
-    with pytest.raises(ProductError, match=r"line 13, column 3: column 'shell X' names 'shell' where MARKER_NAMES "
-                                           r"lists 'slide'"):
+    with pytest.raises(
+        ProductError,
+        match=r"line 13, column 3: column 'shell X' names 'shell' where MARKER_NAMES "
+        r"lists 'slide'",
+    ):
         read_qtm_tsv(bad)
 
 
@@ -76,8 +80,16 @@ def test_6d_older_layout_separators_no_frame_time(tmp_path: Path, column_names: 
     """Three bodies, an empty column between them, no Frame/Time: 3·16 + 2 = 50 columns, the width of one body
     block less than 'with Frame/Time' would be for … exactly 50 too; today's reader took B0's X, Y as frame, time."""
     bodies = [(f"B{k}", *body_motion(T, seed=k)) for k in range(3)]
-    p = qtm_6d(tmp_path / "old_6D.tsv", T, bodies, frame_time=False, separators=True, column_names=column_names,
-               version="2010", freq=100)
+    p = qtm_6d(
+        tmp_path / "old_6D.tsv",
+        T,
+        bodies,
+        frame_time=False,
+        separators=True,
+        column_names=column_names,
+        version="2010",
+        freq=100,
+    )
     d = read_qtm_tsv(p)
     assert d.angles is not None
     assert np.allclose(d.t_s, T)  # frame / FREQUENCY, not body 0's Y

@@ -29,8 +29,14 @@ def test_reference_markers_are_mapped_onto_the_stereo_frame(tmp_path: Path) -> N
     t = np.arange(0, 8, 0.02)
     xyz = _body(t)
     n = len(t)
-    tracks = MarkerTracks(t_s=t, xyz=xyz, residual_px=np.zeros((n, 3)), uv=np.zeros((n, 2, 3, 2)),
-                          status=np.zeros((n, 3), np.int8), names=["a", "b", "c"])
+    tracks = MarkerTracks(
+        t_s=t,
+        xyz=xyz,
+        residual_px=np.zeros((n, 3)),
+        uv=np.zeros((n, 2, 3, 2)),
+        status=np.zeros((n, 3), np.int8),
+        names=["a", "b", "c"],
+    )
     tp = write_tracks(tmp_path / "TRACKS.nc", tracks)
     R = rotation_from_angles(0.0, 0.0, np.deg2rad(30.0))  # QTM's frame: turned 30° about z, shifted, 0.4 s later
     tq = np.arange(0, 8, 0.01) + 0.4

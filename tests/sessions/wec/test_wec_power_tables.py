@@ -15,8 +15,10 @@ def test_sea_states_at_model_scale_follow_froude() -> None:
     assert rows[1]["hs_full_m"] == 0.5 and rows[1]["tp_full_s"] == 6.0
 
 
-@pytest.mark.parametrize(("text", "why"), [("1.5", "must read HS,TP"), ("0,8", "must be finite and > 0"),
-                                           ("nan,8", "must be finite and > 0")])
+@pytest.mark.parametrize(
+    ("text", "why"),
+    [("1.5", "must read HS,TP"), ("0,8", "must be finite and > 0"), ("nan,8", "must be finite and > 0")],
+)
 def test_bad_sea_states_are_named(text: str, why: str) -> None:
     with pytest.raises(ProductError, match=why):
         parse_sea_state(text)
@@ -28,8 +30,11 @@ def test_bad_scale_is_refused() -> None:
 
 
 def test_power_grid_places_each_state_once() -> None:
-    rows = [{"hs_full_m": 1.0, "tp_full_s": 6.0, "p": 10.0}, {"hs_full_m": 2.0, "tp_full_s": 6.0, "p": 40.0},
-            {"hs_full_m": 1.0, "tp_full_s": 8.0, "p": 12.0}]
+    rows = [
+        {"hs_full_m": 1.0, "tp_full_s": 6.0, "p": 10.0},
+        {"hs_full_m": 2.0, "tp_full_s": 6.0, "p": 40.0},
+        {"hs_full_m": 1.0, "tp_full_s": 8.0, "p": 12.0},
+    ]
     g = power_grid(rows, "p")
     assert g["hs_full_m"] == [1.0, 2.0] and g["tp_full_s"] == [6.0, 8.0]
     assert g["p"] == [[10.0, 12.0], [40.0, None]]
