@@ -23,9 +23,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 from tankside.pipeline.errors import DetectionError
-from tankside.pipeline.types import Image
-
-Array = NDArray[np.float64]
+from tankside.pipeline.types import Array, Image
 
 #: Reason codes in ``DotMeasurements.reason`` (0 = accepted).
 OK, BORDER, SATURATED, FAINT, SIZE, FLUX, SHAPE, DUPLICATE, MOVED, MISFIT = range(10)

@@ -23,9 +23,8 @@ from tankside.pipeline.stereo.camera import StereoRig
 from tankside.pipeline.stereo.detection import DetectorConfig, DotMeasurements, detect_dots, refine_dots
 from tankside.pipeline.stereo.grid import GridModel, assign_nodes, fit_grid
 from tankside.pipeline.stereo.triangulation import triangulate
-from tankside.pipeline.types import Image
+from tankside.pipeline.types import Array, Image
 
-Array = NDArray[np.float64]
 T = TypeVar("T")
 QUALITY_REJECT = (2, 4, 5, 6, 7, 8)  # saturated, size, flux, shape, duplicate, moved
 _REJECT = np.zeros(256, dtype=bool)
