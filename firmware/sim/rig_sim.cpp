@@ -16,8 +16,6 @@
 #include <termios.h>
 #include <unistd.h>
 
-#include <atomic>
-#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -125,34 +123,22 @@ int main(int argc, char** argv) {
   int wake[2];
   if (pipe(wake) != 0) return usage("pipe failed");
   fcntl(wake[0], F_SETFL, fcntl(wake[0], F_GETFL) | O_NONBLOCK);
-  // `taken_until`: board time up to which every byte that has arrived is in the inbox.  The main loop plays
-  // actions only up to it, so a UART thread that waits for a CPU (a loaded PC: the host's link and this
-  // simulator both at real-time priority on two cores) delays the simulation instead of making a heartbeat
-  // sitting unread in the pty look late (a false WATCHDOG).
-  std::atomic<uint64_t> taken_until{0};
   std::thread uart([&] {
     uint8_t rx[4096];
-    const uint8_t one = 1;
     while (!g_quit) {
-      const uint64_t t = sim_at_wall();  // anything that arrived before t is readable now
+      pollfd q{master, POLLIN, 0};
+      if (poll(&q, 1, 100) <= 0) continue;
       const ssize_t n = read(master, rx, sizeof(rx));
-      if (n > 0) {
-        {
-          std::lock_guard<std::mutex> g(inbox_lock);
-          inbox.push_back({sim_at_wall(), std::vector<uint8_t>(rx, rx + n)});
-        }
-        (void)!write(wake[1], &one, 1);
-        continue;  // more may be waiting: read again before declaring the input taken
-      }
-      const bool closed = n == 0 || (errno != EAGAIN && errno != EWOULDBLOCK);  // host end closed (a reconnect)
-      taken_until.store(t);
-      (void)!write(wake[1], &one, 1);
-      if (closed) {
+      if (n <= 0) {  // the host closed its end (a reconnect): wait for it to open again
         usleep(2000);
         continue;
       }
-      pollfd q{master, POLLIN, 0};
-      (void)poll(&q, 1, 2);  // wait for input, at most 2 ms (so taken_until follows the clock)
+      {
+        std::lock_guard<std::mutex> g(inbox_lock);
+        inbox.push_back({sim_at_wall(), std::vector<uint8_t>(rx, rx + n)});
+      }
+      const uint8_t one = 1;
+      (void)!write(wake[1], &one, 1);
     }
   });
   uart.detach();
@@ -191,8 +177,7 @@ int main(int argc, char** argv) {
   std::fflush(stdout);
   uint8_t drain[256];
   while (!g_quit) {
-    const uint64_t now = sim_at_wall(), taken = taken_until.load();
-    advance_to(taken < now ? taken : now);
+    advance_to(sim_at_wall());
     if (g_estop >= 0) {
       hal.estop = g_estop == 1;
       g_estop = -1;
@@ -201,8 +186,6 @@ int main(int argc, char** argv) {
     const uint64_t d = ctl.next_due();
     double wait_us = d == rig::Controller::kNever ? 50000.0 : double(d - sim_now) / speed;
     if (wait_us > 50000.0) wait_us = 50000.0;
-    if (wait_us < 5000.0 && d > taken_until.load()) wait_us = 5000.0;  // due, but input not yet taken: the UART
-                                                                     // thread's wake comes first (no spinning)
     if (wait_us > 2000.0 && hal.step_log) std::fflush(hal.step_log);
     timespec ts{time_t(wait_us / 1e6), long(std::fmod(wait_us, 1e6) * 1e3)};
     pollfd p{wake[0], POLLIN, 0};
