@@ -44,7 +44,7 @@ def fake_camera(loss_per_thousand: int = 0) -> Iterator[subprocess.Popen[bytes]]
 @pytest.fixture()
 def clean_camera() -> Iterator[AravisCamera]:
     for _ in fake_camera(0):
-        cam = AravisCamera("gv0")
+        cam = AravisCamera("gv0", "GV01")  # by serial: other GigE cameras (the virtual-flume ones) may be on lo
         yield cam
         cam.close()
 
@@ -52,7 +52,7 @@ def clean_camera() -> Iterator[AravisCamera]:
 @pytest.fixture()
 def lossy_camera() -> Iterator[AravisCamera]:
     for _ in fake_camera(5):
-        cam = AravisCamera("gv0")
+        cam = AravisCamera("gv0", "GV01")  # by serial: other GigE cameras (the virtual-flume ones) may be on lo
         yield cam
         cam.close()
 
