@@ -11,6 +11,7 @@ import pytest
 from fastapi.testclient import TestClient
 from rec_helpers import write_plan
 from station_helpers import PASSWORD, ROLES, login, make_config
+from tankside.pipeline.wavemaker.plunger_transfer import TransferTable
 from tankside.server.app import create_app
 from tankside.server.security.accounts import add_user
 
@@ -51,10 +52,14 @@ def _wait_done(c: TestClient, timeout_s: float = 60.0) -> dict:  # type: ignore[
     raise AssertionError("recording did not finish")
 
 
-def test_record_review_flow(clients: Callable[..., dict[str, TestClient]]) -> None:
+def test_record_review_flow(clients: Callable[..., dict[str, TestClient]], tmp_path: Path) -> None:
     cs = clients()
     tech, sup = cs["technician"], cs["supervisor"]
-    body = {"session": "A", "plan_path": "plans/PLAN.csv", "duration_s": 2.0}
+    # 12 cycles (6 s) of a 1 mm plunger motion at 2 Hz, 5 s recorded: the simulated water follows the plan, so
+    # the wave arrives from the wavemaker after the pre-roll and is then steady at 1 mm × H/S
+    write_plan(tmp_path / "data" / "plans" / "LONG.csv", cycles=12)
+    steady_mm = 1.0 * TransferTable().ratio(2.0, 50.0)
+    body = {"session": "A", "plan_path": "plans/LONG.csv", "duration_s": 5.0}
     assert sup.post("/api/record", json=body).status_code == 403
     r = tech.post("/api/record", json=body)
     assert r.status_code == 409 and "take control first" in r.json()["detail"]
@@ -64,18 +69,19 @@ def test_record_review_flow(clients: Callable[..., dict[str, TestClient]]) -> No
     assert r.status_code == 202
     rid = r.json()["run_id"]
     st = _wait_done(tech)
-    assert st["run"]["state"] == "complete" and st["run"]["frames_recorded"] == 200
+    assert st["run"]["state"] == "complete" and st["run"]["frames_recorded"] == 500
     assert [x["id"] for x in sup.get("/api/runs", params={"session": "A", "state": "complete"}).json()["runs"]] == [rid]
     assert sup.get("/api/runs", params={"state": "aborted"}).json()["runs"] == []
     assert sup.get("/api/runs", params={"waveform": "regular"}).json()["runs"][0]["id"] == rid
     run = sup.get(f"/api/runs/{rid}").json()
     assert "surface.nc" in run["files"] and run["camera_settings"]["cam0"]["trigger"] == "hardware"
     series = sup.get(f"/api/runs/{rid}/series").json()
-    assert len(series["t"]) == 200 and set(series["probes"]) == {"probe0", "probe1", "probe2"}
+    assert len(series["t"]) == 500 and set(series["probes"]) == {"probe0", "probe1", "probe2"}
     maps = sup.get(f"/api/runs/{rid}/maps").json()
     assert maps["freq_hz"] == 2.0 and len(maps["amplitude_mm"]) == 9 and len(maps["amplitude_mm"][0]) == 14
     amps = [v for row in maps["amplitude_mm"] for v in row if v is not None]
-    assert len(amps) > 100 and 0.4 < sorted(amps)[len(amps) // 2] < 1.3  # the plan's 1 mm wave
+    median = sorted(amps)[len(amps) // 2]
+    assert len(amps) > 100 and 0.6 * steady_mm < median < 1.2 * steady_mm  # the steady wave fills most of it
     assert maps["rao"] is None  # not a campaign run: no reference
     for kind in ("amplitude", "phase", "xtz"):  # matplotlib figures of the same products
         png = sup.get(f"/api/runs/{rid}/maps/{kind}.png")
@@ -88,7 +94,7 @@ def test_record_review_flow(clients: Callable[..., dict[str, TestClient]]) -> No
     assert sup.get("/api/runs/..%2F1/maps/amplitude.png").status_code in (404, 422)
     assert TestClient(sup.app).get(f"/api/runs/{rid}/maps/amplitude.png").status_code == 401
     assert sup.post(f"/api/runs/{rid}/view", params={"frame": 150}).json()["frame"] == 150
-    assert sup.post(f"/api/runs/{rid}/view", params={"frame": 200}).status_code == 422
+    assert sup.post(f"/api/runs/{rid}/view", params={"frame": 500}).status_code == 422
     assert sup.post(f"/api/runs/{rid}/comments", json={"text": "clean run"}).status_code == 201
     assert [c["text"] for c in tech.get(f"/api/runs/{rid}/comments").json()["comments"]] == ["clean run"]
     csv = sup.get(f"/api/runs/{rid}/export/csv")
