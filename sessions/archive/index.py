@@ -331,6 +331,7 @@ class Archive:
     def recover(self) -> list[int]:
         """Set runs left ``recording`` by a dead process from their journal (its stop line, else
         ``interrupted``), frames counted from it; their space reserve is deleted."""
+        from tankside.sessions.recording import reserve
         from tankside.sessions.recording.journal import Journal
 
         fixed = []
@@ -351,7 +352,7 @@ class Archive:
                         f"recording process {run.owner} ended without closing the run; "
                         f"{summary.frames} frames flushed before it are kept"
                     )
-                (self.data_dir / run.directory / rf.RESERVE).unlink(missing_ok=True)
+                reserve.release(self.data_dir / run.directory / rf.RESERVE)
                 fixed.append(run.id)
         return fixed
 
