@@ -23,6 +23,7 @@ from . import protocol as p
 from .errors import BoardNotFound, BoardTimeout, CommandRefused, ProtocolError
 from .probe_stream import ProbeSamples, probe_stream
 from .sim_board import SimOptions, SimulatedBoard
+from .socket_port import UnixSocketPort, open_port
 from .streaming import StreamReport, stream_segments
 
 HELLO_TIMEOUT_S = 5.0  # a board (or simulator) just started may answer its first HELLO late
@@ -80,7 +81,7 @@ class SerialLink:
         self.info: BoardInfo | None = None
         self.events: queue.Queue[p.Frame] = queue.Queue()
         self.bad_frames_received = 0
-        self._ser: serial.Serial | None = None
+        self._ser: serial.Serial | UnixSocketPort | None = None
         self._seq = 0
         self._pending: dict[int, tuple[threading.Event, list[p.Frame]]] = {}
         self._lock = threading.Lock()
@@ -106,7 +107,7 @@ class SerialLink:
             assert self.usb is not None
             path = find_port_by_usb(self.usb)
         try:
-            self._ser = serial.Serial(path, self.baudrate, timeout=0.02, write_timeout=2.0)
+            self._ser = open_port(path, self.baudrate, 0.02, 2.0)
         except (serial.SerialException, OSError) as exc:
             raise BoardNotFound(f"no board at {path}: {exc}") from None
         self._lost = None

@@ -1,7 +1,10 @@
-"""Launches the firmware simulator (``firmware/build/rig_sim``) on a pseudo-terminal.
+"""Launches the firmware simulator (``firmware/build/rig_sim``) on a Unix socket or a pseudo-terminal.
 
-The simulator is the real controller code compiled for the PC; it prints ``PTY /dev/pts/N`` and then
-behaves like a board on that port.  ``speed`` is simulated seconds per wall second (fast-forward).
+The simulator is the real controller code compiled for the PC; it prints ``SOCKET PATH`` (``PTY /dev/pts/N``
+with ``cable="pty"``) and then behaves like a board on that port.  The socket is the default cable: a pty hands
+bytes over through a kernel worker at normal priority, which a loaded PC delays by hundreds of milliseconds
+(false WATCHDOG faults; see ``firmware/sim/rig_sim.cpp``); ``TANKSIDE_SIM_CABLE=pty`` chooses the pty.
+``speed`` is simulated seconds per wall second (fast-forward).
 The probe on its rail reads ``offset + gain * level_mm + noise`` ADC counts (level = -rail position).
 ``trigger_out`` wires the simulator's camera trigger line to simulated GigE Vision cameras (``tankside sim gige``
 prints its ``trigger_in`` address): every rising edge is one UDP datagram to each ``HOST:PORT``; the default
@@ -15,11 +18,13 @@ import os
 import shutil
 import signal
 import subprocess
+import tempfile
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import BoardNotFound
+from .socket_port import UNIX_PREFIX
 
 FIRMWARE_DIR = Path(__file__).resolve().parents[1] / "firmware"
 SIM_EXE = FIRMWARE_DIR / "build" / "rig_sim"
@@ -45,6 +50,8 @@ def ensure_simulator_built() -> Path:
 
 
 TRIGGER_OUT_ENV = "TANKSIDE_SIM_TRIGGER_OUT"
+CABLE_ENV = "TANKSIDE_SIM_CABLE"
+CABLES = ("socket", "pty")
 
 
 def _env_trigger_out() -> tuple[str, ...]:
@@ -66,6 +73,7 @@ class SimOptions:
     board_max_step_rate_hz: int = 0  # a board that cannot step faster (0: no ceiling), as the AVR port's 15 kHz
     trigger_out: tuple[str, ...] = field(default_factory=_env_trigger_out)  # "HOST:PORT" of camera trigger inputs
     probe_wave: tuple[float, float] | None = None  # (mm, Hz): a regular wave at the probe (rig_sim --probe-wave)
+    cable: str = field(default_factory=lambda: os.environ.get(CABLE_ENV, "socket"))  # "socket" | "pty"
 
     def argv(self) -> list[str]:
         args = [
@@ -107,16 +115,24 @@ def die_with_parent() -> None:
 
 
 class SimulatedBoard:
-    """A running simulator process; ``port`` is its pty path.  Use as a context manager."""
+    """A running simulator process; ``port`` is what :class:`~.serial_link.SerialLink` opens (``unix:PATH`` or
+    the pty's path).  Use as a context manager."""
 
     def __init__(self, options: SimOptions | None = None) -> None:
         self.options = options or SimOptions()
+        if self.options.cable not in CABLES:
+            raise BoardNotFound(f"simulator cable {self.options.cable!r}: use one of {', '.join(CABLES)} ({CABLE_ENV})")
         exe = ensure_simulator_built()
+        argv = [str(exe), *self.options.argv()]
+        self._dir: tempfile.TemporaryDirectory[str] | None = None
+        if self.options.cable == "socket":
+            self._dir = tempfile.TemporaryDirectory(prefix="tankside-rig-")
+            argv += ["--socket", os.path.join(self._dir.name, "uart")]
         # The parent-death signal follows the thread that started the child, so it is set only from a main
         # thread (the board-link process opens its simulator there): the simulator never outlives its process.
         on_main = threading.current_thread() is threading.main_thread()
         self._proc = subprocess.Popen(
-            [str(exe), *self.options.argv()],
+            argv,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
@@ -124,11 +140,12 @@ class SimulatedBoard:
         )
         assert self._proc.stdout is not None
         line = self._proc.stdout.readline().strip()
-        if not line.startswith("PTY "):
+        kind, _, where = line.partition(" ")
+        if kind not in ("PTY", "SOCKET") or not where:
             err = self._proc.stderr.read() if self._proc.stderr else ""
             self._proc.kill()
             raise BoardNotFound(f"firmware simulator did not start: {line!r} {err.strip()}")
-        self.port = line[4:]
+        self.port = where if kind == "PTY" else UNIX_PREFIX + where  # what SerialLink opens
 
     @property
     def pid(self) -> int:
@@ -149,6 +166,9 @@ class SimulatedBoard:
         for stream in (self._proc.stdout, self._proc.stderr):
             if stream:
                 stream.close()
+        if self._dir is not None:
+            self._dir.cleanup()
+            self._dir = None
 
     def __enter__(self) -> SimulatedBoard:
         return self

@@ -6,12 +6,22 @@
 //           [--board-max-step-rate HZ]   (a board that cannot step faster: BOARD_MAX_STEP_RATE_HZ)
 //           [--probe-wave MM:HZ]         (a regular wave at the probe: level + MM * sin(2 pi HZ t), board time)
 //           [--trigger-out HOST:PORT]... (the trigger line's rising edges as UDP datagrams: see sim_hal.h)
-// Prints "PTY <path>" on stdout once the port is ready.  SIGUSR1 asserts the e-stop input,
+//           [--socket PATH]              (the serial cable as a Unix stream socket at PATH instead of a pty)
+// Prints "PTY <path>" (or "SOCKET <path>") on stdout once the port is ready.  SIGUSR1 asserts the e-stop input,
 // SIGUSR2 releases it, SIGTERM/SIGINT end the simulator.
+//
+// Why a socket: bytes written to a pty reach its other end through a kernel worker thread (the tty flip
+// buffer is flushed by a workqueue item that runs at normal priority), so on a loaded PC a heartbeat the host
+// wrote on time can sit in the kernel for 200+ ms and the watchdog fires although host and simulator both ran
+// on time (measured: host writes at most 78 ms apart, simulator reads up to 269 ms apart, both at SCHED_RR).
+// A real board's USB serial port has no such stage between host and board; a Unix socket hands the bytes to
+// the reader directly, so it is the cable the station's simulated rig uses.  The pty stays for other tools.
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/socket.h>
+#include <sys/un.h>
 #include <stdlib.h>
 #include <termios.h>
 #include <unistd.h>
@@ -45,6 +55,7 @@ int main(int argc, char** argv) {
   SimHal hal;
   double speed = 1.0, switch_mm = -5.0;
   const char* log_path = nullptr;
+  const char* socket_path = nullptr;
   long board_max_step_rate = 0;
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
@@ -58,6 +69,7 @@ int main(int argc, char** argv) {
     else if (a == "--steps-per-mm") hal.steps_per_mm = std::atof(v);
     else if (a == "--switch-mm") switch_mm = std::atof(v);
     else if (a == "--step-log") log_path = v;
+    else if (a == "--socket") socket_path = v;
     else if (a == "--board-max-step-rate") board_max_step_rate = std::atol(v);
     else if (a == "--probe-wave") {
       if (std::sscanf(v, "%lf:%lf", &hal.wave_mm, &hal.wave_hz) != 2 || !(hal.wave_hz >= 0))
@@ -83,17 +95,34 @@ int main(int argc, char** argv) {
   if (hal.n_trigger_to > 0 && (hal.trigger_fd = socket(AF_INET, SOCK_DGRAM, 0)) < 0)
     return usage("cannot open the --trigger-out socket");
 
-  int master = posix_openpt(O_RDWR | O_NOCTTY);
-  if (master < 0 || grantpt(master) != 0 || unlockpt(master) != 0) return usage("posix_openpt failed");
-  const char* name = ptsname(master);
-  int slave = open(name, O_RDWR | O_NOCTTY);  // held open: the port survives host reconnects
-  if (slave < 0) return usage("cannot open pty slave");
-  termios tio{};
-  tcgetattr(slave, &tio);
-  cfmakeraw(&tio);
-  tcsetattr(slave, TCSANOW, &tio);
-  fcntl(master, F_SETFL, fcntl(master, F_GETFL) | O_NONBLOCK);
-  hal.fd = master;
+  int master = -1, slave = -1, listener = -1;
+  std::string port_line;
+  if (socket_path != nullptr) {  // the cable as a Unix stream socket: one host at a time, reconnects accepted
+    sockaddr_un addr{};
+    addr.sun_family = AF_UNIX;
+    if (std::strlen(socket_path) >= sizeof(addr.sun_path))
+      return usage("--socket PATH must be shorter than 108 bytes");
+    std::strcpy(addr.sun_path, socket_path);
+    listener = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    unlink(socket_path);
+    if (listener < 0 || bind(listener, reinterpret_cast<const sockaddr*>(&addr), sizeof(addr)) != 0 ||
+        listen(listener, 1) != 0)
+      return usage("cannot listen on --socket PATH");
+    port_line = std::string("SOCKET ") + socket_path;
+  } else {
+    master = posix_openpt(O_RDWR | O_NOCTTY);
+    if (master < 0 || grantpt(master) != 0 || unlockpt(master) != 0) return usage("posix_openpt failed");
+    const char* name = ptsname(master);
+    slave = open(name, O_RDWR | O_NOCTTY);  // held open: the port survives host reconnects
+    if (slave < 0) return usage("cannot open pty slave");
+    termios tio{};
+    tcgetattr(slave, &tio);
+    cfmakeraw(&tio);
+    tcsetattr(slave, TCSANOW, &tio);
+    fcntl(master, F_SETFL, fcntl(master, F_GETFL) | O_NONBLOCK);
+    hal.fd = master;
+    port_line = std::string("PTY ") + name;
+  }
 
   struct sigaction sa{};
   sa.sa_handler = on_signal;
@@ -125,12 +154,26 @@ int main(int argc, char** argv) {
   fcntl(wake[0], F_SETFL, fcntl(wake[0], F_GETFL) | O_NONBLOCK);
   std::thread uart([&] {
     uint8_t rx[4096];
+    int conn = master;  // -1 with --socket until a host connects
     while (!g_quit) {
-      pollfd q{master, POLLIN, 0};
+      if (conn < 0) {
+        pollfd q{listener, POLLIN, 0};
+        if (poll(&q, 1, 100) <= 0) continue;
+        conn = accept4(listener, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
+        hal.fd = conn;
+        continue;
+      }
+      pollfd q{conn, POLLIN, 0};
       if (poll(&q, 1, 100) <= 0) continue;
-      const ssize_t n = read(master, rx, sizeof(rx));
-      if (n <= 0) {  // the host closed its end (a reconnect): wait for it to open again
-        usleep(2000);
+      const ssize_t n = read(conn, rx, sizeof(rx));
+      if (n <= 0) {
+        if (listener >= 0 && (n == 0 || (errno != EAGAIN && errno != EINTR))) {  // the host hung up
+          hal.fd = -1;
+          close(conn);
+          conn = -1;
+          continue;
+        }
+        usleep(2000);  // the host closed its end of the pty (a reconnect): wait for it to open again
         continue;
       }
       {
@@ -173,7 +216,7 @@ int main(int argc, char** argv) {
     if (target > sim_now) sim_now = target;
   };
 
-  std::printf("PTY %s\n", name);
+  std::printf("%s\n", port_line.c_str());
   std::fflush(stdout);
   uint8_t drain[256];
   while (!g_quit) {
@@ -195,7 +238,12 @@ int main(int argc, char** argv) {
     }
   }
   if (hal.step_log) std::fclose(hal.step_log);
-  close(slave);
-  close(master);
+  if (listener >= 0) {
+    close(listener);
+    unlink(socket_path);
+  } else {
+    close(slave);
+    close(master);
+  }
   return 0;
 }

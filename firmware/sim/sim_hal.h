@@ -1,7 +1,8 @@
 // Simulated board: a stepper axis with a limit switch, an e-stop input, a wave probe on the rail
 // (reading = offset + gain * water level relative to the probe + Gaussian noise, ADC counts, with
 // water level = -rail position + an optional regular wave at the probe, wave_mm * sin(2 pi wave_hz t) with t
-// the board time: rig_sim --probe-wave MM:HZ; default none, a still tank), LEDs, the trigger line and the serial port (a pty master).
+// the board time: rig_sim --probe-wave MM:HZ; default none, a still tank), LEDs, the trigger line and the serial port
+// (a pty master, or the connected end of rig_sim --socket).
 // The trigger line can be wired to simulated cameras (rig_sim --trigger-out HOST:PORT, the "trigger cable"):
 // each rising edge is one UDP datagram "TRG1" + u32 edge count + u64 board time in µs (little-endian).
 #pragma once
@@ -10,6 +11,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cerrno>
 #include <cmath>
 #include <cstdint>
@@ -19,7 +21,7 @@
 #include "../src/protocol.h"
 
 struct SimHal : rig::Hal {
-  int fd = -1;
+  std::atomic<int> fd{-1};  // the serial port; -1 while no host is connected (--socket): bytes are dropped
   FILE* step_log = nullptr;
   bool dir = true, estop = false;
   int64_t physical = 0;         // micro-steps from the power-on position
@@ -91,11 +93,13 @@ struct SimHal : rig::Hal {
     size_t off = 0;
     int waited_ms = 0;
     while (off < n) {
-      ssize_t w = ::write(fd, d + off, n - off);
+      const int f = fd.load();
+      if (f < 0) break;
+      ssize_t w = ::write(f, d + off, n - off);
       if (w > 0) { off += size_t(w); continue; }
       if (w < 0 && errno != EAGAIN && errno != EINTR) break;
       if (waited_ms >= 200) break;  // nobody reading: drop, as a UART would
-      pollfd p{fd, POLLOUT, 0};
+      pollfd p{f, POLLOUT, 0};
       poll(&p, 1, 10);
       waited_ms += 10;
     }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import pytest
 from tankside.drivers import protocol as p
@@ -49,17 +50,23 @@ def test_bad_frames_never_move_anything() -> None:
         assert p.FrameErrorCode.CRC in reports  # the corrupted CRC byte of START
 
 
-def test_reconnect_keeps_the_board() -> None:
-    with SerialLink("sim") as link:
+@pytest.mark.parametrize("cable", ["socket", "pty"])
+def test_reconnect_keeps_the_board(cable: str) -> None:
+    with SerialLink("sim", sim=SimOptions(cable=cable)) as link:
+        assert link.info is not None and link.info.port.startswith("unix:") == (cable == "socket")
         link.request(p.Cmd.ARM)
         info = link.reconnect()
         assert info.protocol == p.PROTOCOL_VERSION
         assert link.status().armed  # same board, same state
 
 
-def test_absent_board_is_a_clear_error() -> None:
+def test_absent_board_is_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(BoardNotFound, match="no board at /dev/ttyDOESNOTEXIST"):
         SerialLink("/dev/ttyDOESNOTEXIST").open()
+    with pytest.raises(BoardNotFound, match=f"no board at unix:{tmp_path}/none: cannot connect"):
+        SerialLink(f"unix:{tmp_path}/none").open()
+    with pytest.raises(BoardNotFound, match="simulator cable 'usb': use one of socket, pty"):
+        SerialLink("sim", sim=SimOptions(cable="usb")).open()
     with pytest.raises(BoardNotFound, match="no serial port for USB device 2341:805a"):
         find_port_by_usb("2341:805a")
     with pytest.raises(BoardNotFound, match="VID:PID"):
