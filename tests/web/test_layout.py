@@ -1,5 +1,5 @@
 """Layout of every page at a laptop's 1366×900 and a small 1024×700 screen (issue 15 item 7): no sideways scroll,
-a one-row header at 1366 px with the E-STOP on screen at both sizes (also scrolled down), the Wavemaker's
+a one-row header (<= 56 px) at both sizes with the E-STOP in it and on screen (also scrolled down), the Wavemaker's
 Arm/Start/Stop and the Probes' calibration buttons above the fold, pages opening at their top, a favicon, and the
 E-STOP's keyboard shortcut (Esc twice; one Esc stops nothing).
 
@@ -72,16 +72,60 @@ def test_no_page_scrolls_sideways_and_the_estop_is_always_on_screen(signed_in: t
     assert not wide, f"pages wider than the window (scrollWidth, clientWidth): {wide}"
 
 
-def test_one_header_row_at_1366_and_the_run_buttons_above_the_fold(signed_in: tuple[Any, str, Page]) -> None:
-    _, _, page = signed_in
-    size(page, 1366, 900)
-    show(page, "setup")
-    tops = page.eval(
-        "[...document.querySelector('header').children].filter(e => e.offsetParent !== null)"
-        ".map(e => Math.round(e.getBoundingClientRect().top + e.getBoundingClientRect().height / 2))"
+def header_rows(page: Page) -> dict[str, Any]:
+    """The header's height, its visible items' vertical centres, the E-STOP's box, and the task links that do not
+    fit their bar (nav scrolled)."""
+    return dict(
+        page.eval(
+            """(() => {
+      const h = document.querySelector('header');
+      const sel = '.brand, nav, #alarm-count, #control-state, #control-button, #who-name, #estop';
+      const items = [...h.querySelectorAll(sel)].filter(e => e.offsetParent !== null && !e.hidden);
+      const c = e => { const b = e.getBoundingClientRect(); return Math.round(b.top + b.height / 2); };
+      const nav = document.getElementById('nav');
+      const s = document.getElementById('estop').getBoundingClientRect();
+      return {height: h.getBoundingClientRect().height, centres: items.map(c), ids: items.map(e => e.id || e.className),
+              estop: {top: s.top, bottom: s.bottom, left: s.left, right: s.right},
+              navClipped: nav.scrollWidth > nav.clientWidth + 1,
+              overflow: h.scrollWidth > h.clientWidth + 1};
+    })()"""
+        )
     )
-    assert len(tops) >= 4 and max(tops) - min(tops) <= 4, f"header items' centres (px): {tops}"
-    assert page.eval("document.querySelector('header').getBoundingClientRect().height") < 60
+
+
+def test_one_header_row_at_both_sizes_with_the_estop_in_it(signed_in: tuple[Any, str, Page]) -> None:
+    """One row of at most 56 px at 1366×900 and 1024×700 (it was 83 px, two rows, at 1024), with an alarm to
+    acknowledge shown too (that wrapped even 1366 px); the E-STOP on that row and on screen, every task link shown."""
+    app, _, page = signed_in
+    for alarm in (False, True):
+        if alarm:
+            app.state.station.hub.alarm("warning", "layout test: an alarm to acknowledge")
+            page.wait_for("!document.getElementById('alarm-count').hidden", what="alarm count in the header")
+        for w, h in SIZES:
+            size(page, w, h)
+            show(page, "setup")
+            r = header_rows(page)
+            where = (w, "with an alarm" if alarm else "no alarm", r)
+            assert len(r["centres"]) >= 5 and max(r["centres"]) - min(r["centres"]) <= 4, where
+            assert r["height"] <= 56, where
+            stop = r["estop"]
+            assert stop["bottom"] <= r["height"] and stop["right"] <= w and stop["left"] > w / 2, where
+            assert not r["navClipped"] and not r["overflow"], where
+            page.screenshot(LAYOUT_SHOTS / f"header-{w}x{h}{'-alarm' if alarm else ''}.png")
+    # the user menu holds the role and Sign out
+    page.click("#who-name")
+    page.wait_for("document.getElementById('user-menu').open", what="user menu open")
+    out = box(page, "logout-button")
+    assert out["top"] > 0 and out["right"] <= 1024 and out["bottom"] <= 700, out
+    assert page.eval("document.getElementById('who').textContent") == "technician (technician)"
+    page.click("#page-setup h2")  # a click elsewhere closes it
+    page.wait_for("!document.getElementById('user-menu').open", what="user menu closed")
+    for a in app.state.station.hub.alarms:  # the later tests start with none to acknowledge
+        app.state.station.hub.ack(a["id"], "layout-test")
+
+
+def test_the_run_buttons_are_above_the_fold(signed_in: tuple[Any, str, Page]) -> None:
+    _, _, page = signed_in
     size(page, 1024, 700)
     for name, ids in (
         ("wavemaker", ("wm-arm", "wm-start", "wm-stop", "wm-state")),

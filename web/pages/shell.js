@@ -76,7 +76,10 @@ function renderLease() {
   $("control-state").textContent = h ? `Control: ${h}` : "Control: free";
   const b = $("control-button");
   b.hidden = !isTech();
-  b.textContent = hasControl() ? "Release control" : (h ? `Take over from ${h}` : "Take control");
+  // short labels keep the header one row; the title says it in full
+  b.textContent = hasControl() ? "Release" : (h ? "Take over" : "Take control");
+  b.title = hasControl() ? "Release control" : (h ? `Take over control from ${h}` : "Take control of the rig");
+  $("control-state").title = h ? `Control held by ${h}` : "Nobody holds control";
   renderDevices();
 }
 
@@ -117,7 +120,9 @@ function renderAlarmCount() {
   const n = [...station.alarms.values()].filter((a) => !a.acked_by && a.level !== "info").length;
   const b = $("alarm-count");
   b.hidden = n === 0;
-  b.textContent = `${n} alarm${n === 1 ? "" : "s"} to acknowledge`;
+  // "⚠ N" below 1200 px (the rest is .wide, hidden by the stylesheet), in full on wider screens
+  b.replaceChildren(`⚠ ${n}`, el("span", { className: "wide" }, ` alarm${n === 1 ? "" : "s"} to acknowledge`));
+  b.title = `${n} alarm${n === 1 ? "" : "s"} to acknowledge: show the alarms`;
 }
 
 on("hello", [], () => { renderAlarms(); });
@@ -144,6 +149,12 @@ export async function start() {
   if (r.status === 401) { location.assign("/login"); return; }
   station.me = r.data;
   $("who").textContent = `${station.me.name} (${station.me.role})`;
+  $("who-name").textContent = station.me.name;
+  $("who-name").title = `signed in as ${station.me.name} (${station.me.role})`;
+  document.addEventListener("click", (e) => {  // the user menu closes on a click elsewhere
+    const menu = $("user-menu");
+    if (menu.open && !menu.contains(e.target)) menu.open = false;
+  });
   const stop = $("estop");
   stop.hidden = !isTech();
   stop.title = "Emergency stop of the wavemaker, the trigger and every device (keyboard: Esc twice)";
