@@ -82,8 +82,8 @@ def frame_png(
 ) -> Response:
     """One raw frame of camera 0 (left) or 1 (right) as an 8-bit PNG (16-bit frames scaled by their maximum)."""
     import cv2
-    from tankside.sessions.reconstruct.reprocess import complete_frames
-    from tankside.sessions.recording.rawstore import RawReader
+    from tankside.sessions.archive.journal import complete_frames
+    from tankside.sessions.archive.rawstore import RawReader
 
     r, d = _run_dir(a, run_id)
     if not (d / rf.RAW).exists():

@@ -23,11 +23,10 @@ import numpy as np
 from numpy.typing import NDArray
 from tankside.sessions.archive import run_files as rf
 from tankside.sessions.archive.index import Archive, run_record
+from tankside.sessions.archive.journal import probe_table, unique_tmp
+from tankside.sessions.archive.rawstore import RawReader
 from tankside.sessions.errors import ArchiveError, OutputError
 from tankside.sessions.products.nc_lock import NC_LOCK
-from tankside.sessions.reconstruct.reprocess import probe_table
-from tankside.sessions.recording.journal import unique_tmp
-from tankside.sessions.recording.rawstore import RawReader
 
 FORMATS = ("netcdf", "csv", "png", "rrd")
 

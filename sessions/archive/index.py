@@ -331,8 +331,8 @@ class Archive:
     def recover(self) -> list[int]:
         """Set runs left ``recording`` by a dead process from their journal (its stop line, else
         ``interrupted``), frames counted from it; their space reserve is deleted."""
-        from tankside.sessions.recording import reserve
-        from tankside.sessions.recording.journal import Journal
+        from tankside.sessions.archive import reserve
+        from tankside.sessions.archive.journal import Journal
 
         fixed = []
         with self.session() as s:

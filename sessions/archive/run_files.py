@@ -13,7 +13,7 @@
         PRODUCTS.nc        wave analysis of a regular-wave run (η, amplitude and phase maps)
         tracks.nc          marker tracks and rigid-body motion of a floating body
         live_last_xyz.npy  the last live reconstruction (the 3D view's surface after the run)
-        .space_reserve     1 MiB kept back while recording, deleted first at the end (recording/reserve.py)
+        .space_reserve     1 MiB kept back while recording, deleted first at the end (archive/reserve.py)
 """
 
 from __future__ import annotations

@@ -24,8 +24,8 @@ from typing import Any
 
 from tankside.pipeline.stereo.reconstruction import ReconstructionConfig
 from tankside.sessions.archive.index import Archive
-from tankside.sessions.recording.journal import atomic_write_json
-from tankside.sessions.recording.rawstore import DEFAULT_CODEC, RawLayout, RawWriter, measure_codecs, stored_bytes
+from tankside.sessions.archive.journal import atomic_write_json
+from tankside.sessions.archive.rawstore import DEFAULT_CODEC, RawLayout, RawWriter, measure_codecs, stored_bytes
 from tankside.sessions.recording.sequence import Recorder
 from tankside.sessions.recording.settings import LIMITS_FILE, RecordSettings, limit_key
 from tankside.sessions.recording.sim_rig import FlumeFrameSource, SimRigSpec
@@ -40,7 +40,7 @@ def _dots_burst(
 ) -> float:
     """Unpaced pairs/s of the dots-mode live path: tracking reconstruction + dots chunk + journal line."""
     from tankside.pipeline.stereo.reconstruction import Reconstructor
-    from tankside.sessions.recording.journal import Journal
+    from tankside.sessions.archive.journal import Journal
 
     n = int(burst_s * 400)
     store = RawWriter(

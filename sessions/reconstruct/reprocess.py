@@ -25,28 +25,17 @@ from tankside.pipeline.errors import PipelineError
 from tankside.pipeline.stereo.reconstruction import ReconstructionConfig, Reconstructor
 from tankside.pipeline.stereo.triangulation import triangulate
 from tankside.sessions.archive import run_files as rf
+from tankside.sessions.archive.journal import (
+    atomic_write_bytes,
+    atomic_write_json,
+    complete_frames,
+    probe_table,
+)
+from tankside.sessions.archive.rawstore import RawReader
 from tankside.sessions.errors import RecordingError
 from tankside.sessions.products.surface_nc import SurfaceWriter
-from tankside.sessions.recording.journal import Journal, atomic_write_bytes, atomic_write_json
-from tankside.sessions.recording.rawstore import RawReader
 
 METHOD_VERSION = "reconstruct-1"
-
-
-def complete_frames(run_dir: Path) -> list[int]:
-    """Frame ids the journal says were stored completely, in order."""
-    return sorted({int(r["id"]) for r in Journal.read(run_dir / rf.JOURNAL) if r.get("k") == "frame"})
-
-
-def probe_table(run_dir: Path) -> tuple[list[str], np.ndarray]:
-    """Probe names and samples (N, 1 + n_probes): t s, η mm per probe, from the journal."""
-    names: list[str] = []
-    rows: list[list[float]] = []
-    for r in Journal.read(run_dir / rf.JOURNAL):
-        if r.get("k") == "probe":
-            names = r.get("names", names)
-            rows.extend([t, *v] for t, v in zip(r["t"], r["mm"], strict=True))
-    return names, np.asarray(rows, dtype=np.float64).reshape(-1, 1 + len(names))
 
 
 def _key(frames: list[int], recon: ReconstructionConfig) -> dict[str, Any]:

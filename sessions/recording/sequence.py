@@ -40,12 +40,12 @@ from tankside.pipeline.calibration.formats import write_json
 from tankside.pipeline.errors import PipelineError
 from tankside.pipeline.stereo.camera import StereoRig
 from tankside.pipeline.stereo.reconstruction import ReconstructionConfig, Reconstructor
+from tankside.sessions.archive import reserve
 from tankside.sessions.archive import run_files as rf
 from tankside.sessions.archive.index import Archive, RunRow, owner_tag, utcnow
+from tankside.sessions.archive.journal import Journal, atomic_write_json
+from tankside.sessions.archive.rawstore import RawLayout, RawWriter, measure_codecs
 from tankside.sessions.errors import RecordingError
-from tankside.sessions.recording import reserve
-from tankside.sessions.recording.journal import Journal, atomic_write_json
-from tankside.sessions.recording.rawstore import RawLayout, RawWriter, measure_codecs
 from tankside.sessions.recording.settings import LIMITS_FILE, RecordSettings, measured_limit
 
 

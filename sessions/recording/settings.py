@@ -6,8 +6,8 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from tankside.sessions.archive.rawstore import DEFAULT_CODEC
 from tankside.sessions.errors import RecordingError
-from tankside.sessions.recording.rawstore import DEFAULT_CODEC
 
 LIMITS_FILE = "recording_limits.json"  # measured sustainable rates, written by `tankside bench record`
 

@@ -109,7 +109,7 @@ def run_test(
     zero: str = "first",
 ) -> RaoTest:
     """The test a recorded run holds (see the module notes); ``probe`` names the front probe (default: first)."""
-    from tankside.sessions.reconstruct.reprocess import probe_table
+    from tankside.sessions.archive.journal import probe_table
     from tankside.sessions.wec.tracks_nc import read_tracks
 
     d = Path(run_dir)

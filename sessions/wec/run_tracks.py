@@ -1,8 +1,8 @@
 """Marker tracking of an archived run: what ``tankside wec track RUN_ID`` and the Review page use.
 
 A run directory (``Archive.run_dir``) holds ``run.json`` (``settings.fps``, ``settings.mode``),
-``calibration.json`` (the stereo rig), ``raw.zarr`` (:class:`~tankside.sessions.recording.rawstore.RawReader`)
-and ``journal.jsonl`` (which frames are complete, :func:`~tankside.sessions.reconstruct.reprocess.complete_frames`).
+``calibration.json`` (the stereo rig), ``raw.zarr`` (:class:`~tankside.sessions.archive.rawstore.RawReader`)
+and ``journal.jsonl`` (which frames are complete, :func:`~tankside.sessions.archive.journal.complete_frames`).
 Markers need the raw frames: a dots-mode run keeps only every ``decimate``-th frame and cannot be tracked.
 
 * :func:`first_pair_candidates` — the marker centroids detected in the first complete frame pair of each
@@ -29,9 +29,9 @@ from tankside.pipeline.stereo.camera import StereoRig
 from tankside.pipeline.stereo.detection import detect_dots
 from tankside.pipeline.wec.markers import MarkerConfig, MarkerTracks, match_first_pair, track_markers
 from tankside.sessions.archive import run_files as rf
+from tankside.sessions.archive.journal import complete_frames
+from tankside.sessions.archive.rawstore import RawReader
 from tankside.sessions.errors import ProductError
-from tankside.sessions.reconstruct.reprocess import complete_frames
-from tankside.sessions.recording.rawstore import RawReader
 
 TRACKS_FILE = rf.TRACKS  # the run directory's tracks file (sessions/archive/run_files.py)
 

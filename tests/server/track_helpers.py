@@ -18,8 +18,8 @@ from tankside.pipeline.flume.render import FlumeRenderer, Optics
 from tankside.pipeline.flume.scene import CameraSpec, FlumeScene
 from tankside.pipeline.wec.rigid_body import rotation_from_angles
 from tankside.sessions.archive.index import Archive, utcnow
-from tankside.sessions.recording.journal import Journal, atomic_write_json
-from tankside.sessions.recording.rawstore import RawLayout, RawWriter
+from tankside.sessions.archive.journal import Journal, atomic_write_json
+from tankside.sessions.archive.rawstore import RawLayout, RawWriter
 from tankside.sessions.recording.sequence import RecordSettings
 
 DECK = np.array([[-45.0, -30.0, 18.0], [50.0, -25.0, 22.0], [40.0, 35.0, 15.0], [-35.0, 30.0, 25.0]])

@@ -15,7 +15,7 @@ from typing import Any
 from tankside.pipeline.wavemaker import step_schedule as ss
 from tankside.pipeline.wavemaker import waveforms as wf
 from tankside.pipeline.wavemaker.rig import WavemakerRig
-from tankside.sessions.recording.journal import Journal
+from tankside.sessions.archive.journal import Journal
 from tankside.sessions.recording.runner import RunDevices
 
 TANKSIDE = [str(Path(sys.executable).parent / "tankside")]

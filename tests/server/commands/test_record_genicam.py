@@ -18,7 +18,7 @@ import pytest
 import xarray as xr
 from gige_helpers import serials, sim_gige
 from rec_helpers import TANKSIDE, record_cmd, wait_frames, write_plan
-from tankside.sessions.recording.journal import Journal
+from tankside.sessions.archive.journal import Journal
 
 
 @pytest.fixture(scope="module")

@@ -19,7 +19,7 @@ from tankside.pipeline.wavemaker import waveforms as wf
 from tankside.pipeline.wavemaker.rig import WavemakerRig
 from tankside.server.app import create_app
 from tankside.server.security.accounts import add_user
-from tankside.sessions.recording.journal import Journal
+from tankside.sessions.archive.journal import Journal
 
 pytestmark = pytest.mark.usefixtures("simulator")
 

@@ -80,7 +80,7 @@ def test_a_recording_on_a_disk_that_fills_ends_aborted_and_says_so(tmp_path: Pat
     import time
 
     from disk_limits import try_mount, unavailable
-    from tankside.sessions.recording.journal import Journal
+    from tankside.sessions.archive.journal import Journal
 
     fs = tmp_path / "fs"
     why = try_mount(fs, 256)

@@ -10,8 +10,8 @@ import pytest
 from rec_helpers import run_cli
 from sqlalchemy import create_engine, inspect, text
 from tankside.sessions.archive.index import VERSION_TABLE, Archive, migrate
+from tankside.sessions.archive.journal import Journal
 from tankside.sessions.errors import ArchiveError
-from tankside.sessions.recording.journal import Journal
 
 CONTRACT = {"id", "session", "state", "frames_recorded", "frames_dropped", "started", "ended", "products"}
 

@@ -17,9 +17,9 @@ import pytest
 from disk_limits import LimitedDisk
 from live_server import free_port
 from rec_helpers import TANKSIDE, record_cmd, run_cli, run_json, wait_frames, write_plan
-from tankside.sessions.reconstruct.reprocess import complete_frames, process_run_dir
-from tankside.sessions.recording.journal import Journal
-from tankside.sessions.recording.rawstore import RawReader
+from tankside.sessions.archive.journal import Journal, complete_frames
+from tankside.sessions.archive.rawstore import RawReader
+from tankside.sessions.reconstruct.reprocess import process_run_dir
 
 PASSWORD = "correct horse battery"
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 from rec_helpers import record_cmd, run_cli, write_plan
 from tankside.sessions.archive.index import Archive
+from tankside.sessions.archive.journal import Journal
 from tankside.sessions.errors import RecordingError
-from tankside.sessions.recording.journal import Journal
 from tankside.sessions.recording.reflection_stop import reflection_stop
 
 G_MM_S2 = 9806.65

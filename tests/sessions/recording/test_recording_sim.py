@@ -11,8 +11,8 @@ import pytest
 import xarray as xr
 from rec_helpers import record_cmd, run_cli, write_plan
 from tankside.sessions.archive.index import Archive
-from tankside.sessions.recording.journal import Journal
-from tankside.sessions.recording.rawstore import RawReader
+from tankside.sessions.archive.journal import Journal
+from tankside.sessions.archive.rawstore import RawReader
 
 
 @pytest.fixture(scope="module")
