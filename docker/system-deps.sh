@@ -31,6 +31,13 @@ have avr-size || need+=(binutils-avr)
 have simavr || need+=(simavr)
 [ -e /usr/include/simavr/sim_avr.h ] || need+=(libsimavr-dev)
 [ -e /usr/include/libelf.h ] || [ -e /usr/include/gelf.h ] || need+=(libelf-dev)
+# Cortex-M4 firmware image (firmware/hal_m4: make -C firmware cortex-m4) and its QEMU run (mps2-an386;
+# tests/firmware/test_m4_build.py, tankside firmware bench --board cortex-m4).  newlib and libstdc++ are only
+# recommended by gcc-arm-none-eabi, so named here (installs run with --no-install-recommends).
+have arm-none-eabi-g++ || need+=(gcc-arm-none-eabi)
+[ -e /usr/lib/arm-none-eabi/newlib/libc.a ] || need+=(libnewlib-arm-none-eabi)
+[ -d /usr/include/newlib/c++ ] || need+=(libstdc++-arm-none-eabi-newlib)  # the C++ headers (<cstdint>, ...)
+have qemu-system-arm || need+=(qemu-system-arm)
 if [ ${#need[@]} -eq 0 ]; then exit 0; fi
 if [ "$(id -u)" != 0 ] || ! have apt-get; then
   echo "system-deps: missing ${need[*]} and cannot apt-get them here (need root on Debian)" >&2

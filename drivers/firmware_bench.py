@@ -14,6 +14,14 @@ none was more than :data:`LATE_LIMIT_US` late.
 The bench image is built with the board ceiling lifted (``BOARD_MAX_STEP_RATE_HZ=200000``, in
 ``firmware/build/avr-bench``); flash and RAM are those of the shipped image (``firmware/build/avr``).
 The PC build steps in simulated time, exactly when due (lateness 0 by construction): it has no ceiling.
+
+The Cortex-M4 image runs under QEMU (``mps2-an386``, :mod:`~tankside.drivers.firmware_qemu`), driven through
+the real :class:`~tankside.drivers.serial_link.SerialLink` on its UART: the same back-and-forth runs, each with
+HEARTBEATs every 20 ms of wall time and an 18-segment APPEND checked while the steps play; every step's time is
+the board clock read in the step interrupt right after the STEP pin write (the pin log).  Its lateness is
+absolute: step time − (START's time base + planned offset), constant interrupt latency included.  QEMU is not
+cycle-accurate: its clock counts instructions (``-icount shift=5``, 32 ns each), so the figures measure the
+code's instruction cost at that assumed rate, not a real nRF52840's timing.
 """
 
 from __future__ import annotations
@@ -23,9 +31,14 @@ import re
 import subprocess
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+from . import firmware_qemu as qemu
 from .errors import DriverError
 from .protocol import Cmd, ConfigKey, Evt, Frame, FrameReader, Result, encode_frame, pack_config, pack_segments
+
+if TYPE_CHECKING:
+    from .serial_link import SerialLink
 
 FIRMWARE = Path(__file__).resolve().parents[1] / "firmware"
 LATE_LIMIT_US = 10.0
@@ -33,6 +46,8 @@ F_CPU = 16_000_000
 CYCLES_PER_US = F_CPU // 1_000_000
 # Whole-µs step intervals: 10 kHz .. 71 kHz, finer around the Mega's ceiling.
 DEFAULT_RATES_HZ = tuple(1e6 / i for i in (100, 50, 33, 25, 22, 20, 19, 18, 17, 16, 14))
+# The Cortex-M4 goes on past the rig's 50 kHz, to its own limit: 10 .. 167 kHz.
+M4_RATES_HZ = tuple(1e6 / i for i in (100, 50, 25, 20, 16, 12, 10, 8, 7, 6))
 BOARDS = ("mega2560", "pc", "cortex-m4")
 
 
@@ -243,6 +258,132 @@ def mega_plan_run(
     return out
 
 
+def _m4_link(board: qemu.QemuBoard) -> SerialLink:
+    from .serial_link import SerialLink
+
+    # Generous timeouts: QEMU's clock counts instructions, and on a loaded PC the board runs slower than real time.
+    link = SerialLink(board.port, heartbeat_s=0.02, timeout_s=30)
+    link.open()
+    return link
+
+
+def m4_rate_run(elf: Path, interval_us: int, duration_us: int = 150_000) -> RateResult:
+    """Constant-rate run on the Cortex-M4 image under QEMU: steps ``interval_us`` apart, back and forth (54
+    segments: 36 queued before START, 18 appended while they play), with HEARTBEATs every 20 ms of wall time."""
+    from .errors import BoardFault, CommandRefused
+
+    n = max(duration_us // interval_us // 54, 1)
+    segs = [(n, i % 2, interval_us) for i in range(54)]
+    problems: list[str] = []
+    start_us = 0
+    with qemu.QemuBoard(elf) as board:
+        link = _m4_link(board)
+        try:
+            link.set_config(ConfigKey.WATCHDOG_MS, 0)  # traffic without the watchdog: the host may be starved
+            link.set_config(ConfigKey.MAX_STEP_RATE_HZ, 200_000)
+            link.request(Cmd.ARM)
+            link.request(Cmd.APPEND, pack_segments(segs[:18]))
+            link.request(Cmd.APPEND, pack_segments(segs[18:36]))
+            link.start_heartbeat()
+            start_us = int.from_bytes(link.request(Cmd.START)[:8], "little")
+            link.request(Cmd.APPEND, pack_segments(segs[36:]))
+            link.request(Cmd.END)
+            ev = link.wait_event({Evt.RUN_DONE, Evt.FAULT}, timeout_s=120)
+            if ev.type == Evt.FAULT:
+                problems.append(f"FAULT {ev.payload[0]}")
+        except (CommandRefused, BoardFault) as exc:
+            problems.append(str(exc))
+        finally:
+            link.close()
+        steps = [e for e in board.close() if e.kind == "S"]
+    planned = [start_us + interval_us * (k + 1) for k in range(54 * n)]
+    late = [e.us - t for e, t in zip(steps, planned, strict=False)] or [float("inf")]
+    if len(steps) != len(planned) or [e.level for e in steps] != [i % 2 for i in range(54) for _ in range(n)]:
+        late.append(float("inf"))  # a step missing (or the wrong way) counts as infinitely late
+    played = [x for x in late if x != float("inf")]
+    return RateResult(
+        1e6 / interval_us,
+        interval_us,
+        len(planned),
+        len(steps),
+        max(late),
+        sum(played) / max(len(played), 1),
+        "; ".join(problems),
+    )
+
+
+def m4_plan_run(elf: Path, segments: list, timeout_s: float = 300) -> dict:
+    """Plays ``segments`` (protocol v2, from ``StepPlan.segments()``) on the Cortex-M4 image as the station
+    does (:meth:`SerialLink.play`: preload, START, APPENDs as the queue frees, END; heartbeats on); returns
+    steps planned/played, directions right, RUN_DONE's count and the lateness against the board's own
+    expansion (:func:`~tankside.pipeline.wavemaker.step_segments.expand`) from START's time base."""
+    from tankside.pipeline.wavemaker.step_segments import expand
+
+    starts: list[int] = []
+    with qemu.QemuBoard(elf) as board:
+        link = _m4_link(board)
+        try:
+            link.request(Cmd.ARM)
+            link.start_heartbeat()
+            assert link.info is not None
+            link.play(segments, link.info.queue_capacity, on_start=lambda us, _wall: starts.append(us))
+            ev = link.wait_event({Evt.RUN_DONE, Evt.FAULT}, timeout_s=timeout_s)
+        finally:
+            link.close()
+        steps = [e for e in board.close() if e.kind == "S"]
+    want, dirs = expand(segments, start_us=starts[0])
+    out: dict = {
+        "event": Evt(ev.type).name,
+        "run_done_executed": int.from_bytes(ev.payload[:4], "little") if ev.type == Evt.RUN_DONE else None,
+        "steps_planned": int(want.size),
+        "steps_played": len(steps),
+    }
+    if len(steps) == want.size:
+        late = [e.us - float(t) for e, t in zip(steps, want, strict=True)]
+        out.update(
+            directions_right=[1 if e.level else -1 for e in steps] == dirs.tolist(),
+            worst_late_us=max(late),
+            mean_late_us=sum(late) / len(late),
+        )
+    return out
+
+
+def _m4_bench(rates_hz: tuple[float, ...]) -> BenchReport:
+    from tankside.pipeline.wavemaker.step_segments import queue_seconds
+
+    try:
+        shipped, _ = qemu.build_m4_image()
+        bench_elf, _ = qemu.build_m4_image(board_max_step_rate_hz=200_000)
+    except qemu.QemuError as exc:
+        raise BenchError(str(exc)) from exc
+    flash, ram = qemu.m4_size(shipped)
+    m = re.search(r"^QUEUE_CAPACITY\s*\?=\s*(\d+)", (FIRMWARE / "hal_m4" / "Makefile").read_text(), re.M)
+    if m is None:
+        raise RuntimeError("firmware/hal_m4/Makefile sets no QUEUE_CAPACITY (the Cortex-M4's segment queue)")
+    cap = int(m.group(1))
+    runs = [m4_rate_run(bench_elf, round(1e6 / r)) for r in sorted(rates_hz)]
+    good = [
+        r for r in runs if r.steps_played == r.steps_planned and r.worst_late_us <= LATE_LIMIT_US and not r.problems
+    ]
+    best = max(good, key=lambda r: r.rate_hz) if good else None
+    return BenchReport(
+        "cortex-m4",
+        best.rate_hz if best else 0.0,
+        best.worst_late_us if best else float("inf"),
+        best.mean_late_us if best else float("inf"),
+        cap,
+        queue_seconds(fastest_rig_plan_segments(), cap),
+        flash,
+        ram,
+        runs,
+        f"QEMU {qemu.MACHINE} (Cortex-M4), -icount shift={qemu.ICOUNT_SHIFT}: the clock counts instructions, "
+        f"{2**qemu.ICOUNT_SHIFT} ns each; NOT cycle-accurate (no pipeline, wait states, bus or interrupt-entry "
+        "timing): the figures are the code's instruction cost at that rate, not a measured nRF52840. Lateness is "
+        "absolute (START's time base + plan), interrupt latency included; steps timed in the step interrupt "
+        "right after the STEP pin write. Flash/RAM: the shipped image, against the nRF52840's 1 MB / 256 KB",
+    )
+
+
 def fastest_rig_plan_segments() -> list:
     """Segments of the rig's fastest plan (6 Hz at 100 mm/s, 2.65 mm, 4 s), for the queue-seconds figure."""
     from tankside.pipeline.wavemaker import step_schedule as ss
@@ -259,7 +400,7 @@ def bench(board: str, rates_hz: tuple[float, ...] = DEFAULT_RATES_HZ) -> BenchRe
     if board not in BOARDS:
         raise BenchError(f"board {board!r}: one of {', '.join(BOARDS)}")
     if board == "cortex-m4":
-        raise BenchError("cortex-m4: the Nano 33 BLE class port is not built yet (firmware/README.md)")
+        return _m4_bench(rates_hz if rates_hz != DEFAULT_RATES_HZ else M4_RATES_HZ)
     if board == "pc":
         text = (FIRMWARE / "src" / "executor.h").read_text()
         cap = int(re.search(r"#define RIG_QUEUE_CAPACITY (\d+)", text).group(1))  # type: ignore[union-attr]

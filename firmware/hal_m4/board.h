@@ -1,0 +1,57 @@
+// Cortex-M4 port of the rig controller (the Arduino Nano 33 BLE class: nRF52840, Cortex-M4F at 64 MHz), built
+// for and tested on QEMU's `mps2-an386` machine (ARM MPS2 board, AN386 FPGA image: a Cortex-M4 with CMSDK
+// peripherals).  This file is the board's memory map and parameters; firmware/README.md ("Cortex-M4 port") has
+// the long form.  The nRF52840's own peripherals (UARTE, USBD for native USB CDC, TIMER, GPIOTE) are not
+// written: their vendor headers (nrfx, CMSIS) are in no registry this project can install from.
+#pragma once
+#include <stdint.h>
+
+namespace board {
+
+// Memory-mapped register at an address.
+inline volatile uint32_t& reg(uint32_t addr) { return *reinterpret_cast<volatile uint32_t*>(addr); }
+
+constexpr uint32_t kSysClkHz = 25000000;  // MPS2 SYSCLK: the CMSDK timers' and UARTs' clock
+
+// CMSDK APB UART (QEMU hw/char/cmsdk-apb-uart.c): UART0 = the protocol link (the host's serial port),
+// UART1 and UART2 = the pin logs (uart.h), what a logic analyser on the STEP/DIR/trigger/LED pins would record.
+constexpr uint32_t kUart0 = 0x40004000, kUart1 = 0x40005000, kUart2 = 0x40006000;
+constexpr uint32_t kUartData = 0x00, kUartState = 0x04, kUartCtrl = 0x08, kUartIntStatus = 0x0C, kUartBaudDiv = 0x10;
+constexpr uint32_t kUartTxFull = 1u << 0, kUartRxFull = 1u << 1;                       // STATE
+constexpr uint32_t kUartTxEn = 1u << 0, kUartRxEn = 1u << 1, kUartRxIntEn = 1u << 3;  // CTRL
+constexpr uint32_t kUartRxInt = 1u << 1;                                              // INTSTATUS / INTCLEAR
+constexpr uint32_t kBaud = 115200;                                                    // drivers/serial_link.py
+constexpr int kUart0RxIrq = 0;
+
+// CMSDK APB timers (down-counters at SYSCLK, interrupt when they reach 0 and reload).  Timer0 = the board clock
+// (clock.h); Timer1 = the step/wake-up timer (stepper.h).
+constexpr uint32_t kTimer0 = 0x40000000, kTimer1 = 0x40001000;
+constexpr uint32_t kTimerCtrl = 0x00, kTimerValue = 0x04, kTimerReload = 0x08, kTimerIntStatus = 0x0C;
+constexpr uint32_t kTimerEnable = 1u << 0, kTimerIrqEnable = 1u << 3;
+constexpr int kTimer0Irq = 8, kTimer1Irq = 9;
+
+// CMSDK AHB GPIO0 (not modelled by QEMU 7.2: writes are accepted and, with `-d unimp`, logged): the motor
+// driver's STEP/DIR/ENABLE, the camera trigger and the inputs.  Bit numbers as on the Nano 33 BLE's header
+// would be a board file of the nRF52840 port.
+constexpr uint32_t kGpio0 = 0x40010000, kGpioData = 0x000, kGpioDataOut = 0x004;
+constexpr uint32_t kStepBit = 1u << 0, kDirBit = 1u << 1, kEnableBit = 1u << 2, kTriggerBit = 1u << 3;
+constexpr uint32_t kEstopBit = 1u << 4, kLimitBit = 1u << 5;  // inputs (read 0 under QEMU: released, off)
+// MPS2 FPGA I/O block: LED register (the first LEDs of the binary clock are also logged in full, pinlog.h).
+constexpr uint32_t kFpgaIoLed = 0x40028000;
+
+constexpr uint32_t kNvicIser = 0xE000E100, kNvicIpr = 0xE000E400, kScbCpacr = 0xE000ED88;
+
+constexpr uint32_t kStepHighUs = 3;  // step pulse width (DM542 needs 2.5 µs, DRV8825 1.9 µs)
+
+// The fastest schedule this port plays with every step within 10 µs of its plan, measured under QEMU
+// (drivers/firmware_bench.py, `tankside firmware bench --board cortex-m4`; QEMU is not cycle-accurate, see
+// firmware/README.md).  BOARD_MAX_STEP_RATE_HZ.
+#ifdef RIG_BOARD_MAX_STEP_RATE_HZ
+constexpr uint32_t kMaxStepRateHz = RIG_BOARD_MAX_STEP_RATE_HZ;  // the bench image (hal_m4/Makefile)
+#else
+constexpr uint32_t kMaxStepRateHz = 50000;
+#endif
+
+constexpr uint8_t kLedCount = 16;
+
+}  // namespace board
