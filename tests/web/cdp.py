@@ -100,10 +100,14 @@ class Page:
         self.eval(f"document.querySelector({json.dumps(selector)}).value = ''")
         self.s.call("Input.insertText", text=text)
 
+    def screenshot_png(self, timeout: float = 120.0) -> bytes:
+        """The page as PNG bytes (software WebGL on a loaded machine can take tens of seconds to hand a frame)."""
+        return base64.b64decode(self.s.call("Page.captureScreenshot", timeout=timeout, format="png")["data"])
+
     def screenshot(self, path: Path) -> Path:
-        data = self.s.call("Page.captureScreenshot", format="png")["data"]
+        data = self.screenshot_png()
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(base64.b64decode(data))
+        path.write_bytes(data)
         return path
 
 

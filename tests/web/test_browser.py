@@ -162,7 +162,8 @@ def test_viser_view_loads_through_proxy(browser: Browser, station: tuple[Any, st
     while len(view.server.get_clients()) <= before:
         assert time.monotonic() < end, "the viser client never connected through /viser/"
         time.sleep(0.2)
-    x, y = np.meshgrid(np.linspace(1800, 2300, 50), np.linspace(-135, 135, 27))
+    (x0, y0), (x1, y1) = view.region  # where the cameras look (the view is framed on it)
+    x, y = np.meshgrid(np.linspace(x0, x1, 50), np.linspace(y0, y1, 27))
     view.update_surface(x, y, 8 * np.sin(x / 40.0))
     page.wait_for(
         "(() => { const d = document.getElementById('viser-frame').contentDocument;"

@@ -25,6 +25,7 @@ from tankside.drivers.sim_board import SimOptions
 from tankside.server.archive_access import open_archive
 from test_browser import SHOTS, running_station, sign_in, take_control
 from test_record_plan import set_value, text
+from view3d_labels import wait_for_labels
 
 CHIPS = "[...document.querySelectorAll('#devices .chip')]"
 FPS = "25"  # 100 frames for 4 s of 320×240 pairs: a run ends in minutes even at load average 26 on 2 cores
@@ -320,7 +321,8 @@ def test_view3d_shows_the_surface_in_the_frame(page: Page, station: tuple[Any, s
     (x0, y0), (x1, y1) = st["region_mm"]
     box = st["surface_box_mm"]
     assert box is not None and x0 <= box[0][0] and box[1][0] <= x1 and y0 <= box[0][1] and box[1][1] <= y1, (st, box)
-    time.sleep(3)  # the meshes reach the browser and are drawn
+    # the labels too: viser draws them glyph by glyph, tens of seconds after the canvas in software WebGL
+    wait_for_labels(view, next(iter(view.server.get_clients().values())))
     shot(page, "view3d")
     png = (SHOTS / "workflow-view3d.png").read_bytes()
     assert _surface_pixels(png) > 2000, "no coloured surface in the 3D view's frame"
