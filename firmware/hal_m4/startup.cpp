@@ -28,6 +28,7 @@ void Reset_Handler() {
 }
 
 using Vector = void (*)();
+extern const Vector g_vectors[16 + 32];  // external linkage: the table is found by name (tests, debuggers)
 __attribute__((section(".isr_vector"), used)) const Vector g_vectors[16 + 32] = {
     reinterpret_cast<Vector>(&_estack),
     Reset_Handler,

@@ -20,7 +20,8 @@ def bench_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print the whole report as JSON."),
 ) -> None:
     """Play a ramp of step rates on the board image and report the highest rate with every step within
-    10 µs of its plan, the lateness there, queue capacity and seconds, flash and RAM."""
+    10 µs of its plan, the lateness there, queue capacity and seconds, flash and RAM.  cortex-m4 runs under
+    QEMU, whose clock counts instructions (not cycle-accurate: the note says so)."""
     from ...drivers.firmware_bench import BenchError, bench
 
     try:
@@ -36,3 +37,4 @@ def bench_cmd(
         f"{report.queue_seconds_at_max_rate:.2f} s of the fastest plan; flash {report.flash_bytes} B, "
         f"RAM {report.ram_bytes} B"
     )
+    typer.echo(report.note)

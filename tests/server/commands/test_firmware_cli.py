@@ -1,5 +1,6 @@
 """``tankside firmware bench``: the thin command over drivers/firmware_bench.py (the Mega bench itself runs in
-tests/firmware/test_fast_step_path.py under simavr)."""
+tests/firmware/test_fast_step_path.py under simavr, the Cortex-M4 bench in tests/firmware/test_m4_build.py under
+QEMU)."""
 
 from __future__ import annotations
 
@@ -18,7 +19,12 @@ def test_bench_pc_prints_the_report_as_json() -> None:
     assert {"max_step_rate_hz", "mean_late_us", "flash_bytes", "ram_bytes"} <= set(report)
 
 
-def test_an_unported_or_unknown_board_is_refused_by_name() -> None:
-    for board, words in (("cortex-m4", "not built"), ("uno", "one of mega2560, pc, cortex-m4")):
-        res = CliRunner().invoke(build_app(), ["firmware", "bench", "--board", board])
-        assert res.exit_code == 2 and words in res.output, res.output
+def test_an_unknown_board_is_refused_by_name() -> None:
+    res = CliRunner().invoke(build_app(), ["firmware", "bench", "--board", "uno"])
+    assert res.exit_code == 2 and "one of mega2560, pc, cortex-m4" in res.output, res.output
+
+
+def test_the_text_report_carries_the_note() -> None:
+    """What the figures are (simulated time, QEMU's instruction clock) is printed with them, not only in JSON."""
+    res = CliRunner().invoke(build_app(), ["firmware", "bench", "--board", "pc"])
+    assert res.exit_code == 0 and "pc: max" in res.output and "every step at its exact simulated time" in res.output
