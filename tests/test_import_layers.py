@@ -144,3 +144,15 @@ def test_the_moved_journal_is_imported_from_its_new_place() -> None:
         }
     )
     assert not users, "import Journal from tankside.sessions.archive.journal:\n" + "\n".join(users)
+
+
+def test_every_sessions_module_is_imported_by_a_test() -> None:
+    """Issue 18: each ``sessions`` module is tested directly, not only through the CLI or the API."""
+    imported = {m for p in _sources("tests") for m, _ in _imports(p)}
+    modules = {
+        "tankside." + ".".join(p.relative_to(ROOT).with_suffix("").parts)
+        for p in _sources("sessions")
+        if p.name != "__init__.py"
+    }
+    modules.discard("tankside.sessions.recording.journal")  # the re-export above, not a module of its own
+    assert not sorted(modules - imported), f"sessions modules no test imports: {sorted(modules - imported)}"
