@@ -340,10 +340,14 @@ def m4_plan_run(elf: Path, segments: list, timeout_s: float = 300) -> dict:
     }
     if len(steps) == want.size:
         late = [e.us - float(t) for e, t in zip(steps, want, strict=True)]
+        worst = max(range(len(late)), key=late.__getitem__)
         out.update(
             directions_right=[1 if e.level else -1 for e in steps] == dirs.tolist(),
-            worst_late_us=max(late),
+            worst_late_us=late[worst],
             mean_late_us=sum(late) / len(late),
+            worst_step=worst,  # which step, and when it was due from START (µs): where to look when it is late
+            worst_due_from_start_us=int(want[worst]) - starts[0],
+            steps_late_over_limit=sum(1 for x in late if x > LATE_LIMIT_US),
         )
     return out
 
