@@ -25,6 +25,10 @@ import math
 
 import numba as nb
 import numpy as np
+from llvmlite import binding as llvm
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 # The detector's reason codes (kept equal to .detection's; imported there from here would create a cycle).
@@ -32,55 +36,56 @@ _OK, _BORDER, _SATURATED, _FAINT, _SIZE, _FLUX, _SHAPE, _MISFIT = 0, 1, 2, 3, 4,
 
 # nogil: the two cameras run on two threads; cache: compiled once per machine (next to this file);
 # reassoc/contract let LLVM reorder the window sums (no NaN/inf assumptions, so isfinite tests stay valid).
-_jit = nb.njit(nogil=True, cache=True, fastmath={"reassoc", "contract", "nsz"}, error_model="numpy")
+_FAST = {"reassoc", "contract", "nsz"}
+_jit = nb.njit(nogil=True, cache=True, fastmath=_FAST, error_model="numpy")
+# small helpers of the window loop, inlined in numba's IR (no call, no reference counting of their array arguments)
+_jit_inline = nb.njit(nogil=True, cache=True, fastmath=_FAST, error_model="numpy", inline="always")
 
 
-@_jit
-def _moments(f, wx, wy, g, wg, wgg, out):
-    """Weighted moments of one window f (W, W) with separable weights wy ⊗ wx on offsets g (W,)
-    (wg, wgg: scratch (W,)).
-
-    out ← (mean x, mean y, var x, var y, cov xy), the same formulas as the numpy reference."""
-    win = f.shape[0]
-    for x in range(win):
-        wg[x] = wx[x] * g[x]
-        wgg[x] = wg[x] * g[x]
-    m00 = 0.0
-    m01 = 0.0
-    m02 = 0.0
-    m10 = 0.0
-    m11 = 0.0
-    m20 = 0.0
-    for y in range(win):
-        r0 = 0.0
-        r1 = 0.0
-        r2 = 0.0
-        for x in range(win):
-            p = f[y, x]
-            r0 += p * wx[x]
-            r1 += p * wg[x]
-            r2 += p * wgg[x]
-        wyy = wy[y]
-        gy = g[y]
-        m00 += wyy * r0
-        m01 += wyy * r1
-        m02 += wyy * r2
-        m10 += wyy * gy * r0
-        m11 += wyy * gy * r1
-        m20 += wyy * gy * gy * r0
-    m0s = m00 if abs(m00) > 1e-9 else 1e-9
-    mx = m01 / m0s
-    my = m10 / m0s
-    out[0] = mx
-    out[1] = my
-    out[2] = m02 / m0s - mx * mx
-    out[3] = m20 / m0s - my * my
-    out[4] = m11 / m0s - mx * my
+# LLVM ≥ 15 has opaque pointers (the intrinsic is mangled on `ptr`); LLVM 14 (numba 0.60) on i8*.
+_PREFETCH = "llvm.prefetch.p0" if llvm.llvm_version_info >= (15,) else "llvm.prefetch.p0i8"
 
 
-@_jit
-def _gauss(g, c, k, out):
-    """out[j] = exp(−(g[j] − c)² k) on unit-spaced offsets g, by a two-term recurrence (3 exp calls, not W)."""
+@intrinsic
+def _prefetch(typingctx, arr, i, j):
+    """Hint the CPU to fetch the cache line holding arr[i, j] (a 2-D array; no bounds or wraparound: the caller
+    passes a valid index); no effect on any result."""
+    sig = types.void(arr, i, j)
+
+    def codegen(context, builder, signature, args):
+        aryty = signature.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [args[1], args[2]], wraparound=False)
+        i8p = ir.IntType(8).as_pointer()
+        i32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, _PREFETCH)
+        builder.call(fn, [builder.bitcast(ptr, i8p), i32(0), i32(3), i32(1)])  # read, keep in all caches, data
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@_jit_inline
+def _prefetch_window(image, c, jj, half):
+    """Prefetch the rows of the window centred on c[jj] (if finite), clamped as :func:`_measure_into` does."""
+    u0 = c[jj, 0]
+    v0 = c[jj, 1]
+    if not (math.isfinite(u0) and math.isfinite(v0)):
+        return
+    h = image.shape[0]
+    w = image.shape[1]
+    xi = min(max(int(np.rint(u0)), half), w - 1 - half)
+    yi = min(max(int(np.rint(v0)), half), h - 1 - half)
+    for y in range(yi - half, yi + half + 1):
+        _prefetch(image, y, xi - half)
+        _prefetch(image, y, xi + half)
+
+
+@_jit_inline
+def _gauss(g, c, k, e2k, out):
+    """out[j] = exp(−(g[j] − c)² k) on unit-spaced offsets g, by a two-term recurrence (2 exp calls with the
+    shared e2k = exp(−2k), not W)."""
     win = g.shape[0]
     if k > 2.0:  # narrow weights: the recurrence's first terms would underflow
         for j in range(win):
@@ -89,34 +94,64 @@ def _gauss(g, c, k, out):
     d = g[0] - c
     wv = math.exp(-d * d * k)
     r = math.exp(-(2 * d + 1) * k)
-    e2k = math.exp(-2 * k)
     for j in range(win):
         out[j] = wv
         wv *= r
         r *= e2k
 
 
+@_jit_inline
+def _outer(wy, wx, out):
+    """out (W·W,) ← wy ⊗ wx, row-major (the separable weights of a flattened window)."""
+    win = wx.shape[0]
+    for y in range(win):
+        a = wy[y]
+        for x in range(win):
+            out[y * win + x] = a * wx[x]
+
+
 @_jit
 def _measure_into(image, c, slots, win, iterations, prm, uv, sig, flux, snr, elong, reason, noise, resid, grad):
     """Measure the windows centred on c (M, 2) px into row slots[j] of the output arrays (see refine_windows).
 
-    prm = (weight_sigma (≤ 0: the spot's own width), min_snr, saturation, max_sigma, max_elongation)."""
+    prm = (weight_sigma (≤ 0: the spot's own width), min_snr, saturation, max_sigma, max_elongation).
+    Each window is held flattened (W·W,), row-major, so the per-pixel passes are single loops LLVM vectorises;
+    the moment sums use per-pixel offset tables (x, y, x², xy, y²).  The rows of the window 4 places ahead are
+    prefetched: the loads of the image's bytes were a third of this loop's time (perf, 2048×1536 frames)."""
     weight_sigma, min_snr, saturation, max_sigma, max_elongation = prm[0], prm[1], prm[2], prm[3], prm[4]
     h = image.shape[0]
     w = image.shape[1]
     half = win // 2
+    npx = win * win
     g = np.empty(win)
     for j in range(win):
         g[j] = j - half
-    f = np.empty((win, win))
+    tx = np.empty(npx)
+    ty = np.empty(npx)
+    txx = np.empty(npx)
+    txy = np.empty(npx)
+    tyy = np.empty(npx)
+    for y in range(win):
+        for x in range(win):
+            p = y * win + x
+            tx[p] = g[x]
+            ty[p] = g[y]
+            txx[p] = g[x] * g[x]
+            txy[p] = g[x] * g[y]
+            tyy[p] = g[y] * g[y]
+    f = np.empty(npx)
+    wt = np.empty(npx)
     wx = np.empty(win)
     wy = np.empty(win)
-    mom = np.empty(5)
-    wg = np.empty(win)
-    wgg = np.empty(win)
     s2_max = max_sigma * max_sigma
     n_ring = 4 * win - 4
-    for jj in range(c.shape[0]):
+    last = (win - 1) * win
+    n_c = c.shape[0]
+    for jj in range(min(4, n_c)):
+        _prefetch_window(image, c, jj, half)
+    for jj in range(n_c):
+        if jj + 4 < n_c:
+            _prefetch_window(image, c, jj + 4, half)
         i = slots[jj]
         reason[i] = _OK
         u0 = c[jj, 0]
@@ -129,13 +164,13 @@ def _measure_into(image, c, slots, win, iterations, prm, uv, sig, flux, snr, elo
         xi = min(max(xr, half), w - 1 - half)
         yi = min(max(yr, half), h - 1 - half)
         # Window, its maximum (saturation) and the four sides' means (background: median of the four).
-        vmax = -1.0
+        sub = image[yi - half : yi + half + 1, xi - half : xi + half + 1]
         for y in range(win):
             for x in range(win):
-                p = float(image[yi - half + y, xi - half + x])
-                f[y, x] = p
-                if p > vmax:
-                    vmax = p
+                f[y * win + x] = float(sub[y, x])
+        vmax = -1.0
+        for p in range(npx):
+            vmax = max(vmax, f[p])
         if reason[i] == _OK and vmax >= saturation:
             reason[i] = _SATURATED
         top = 0.0
@@ -143,10 +178,10 @@ def _measure_into(image, c, slots, win, iterations, prm, uv, sig, flux, snr, elo
         lef = 0.0
         rig = 0.0
         for j in range(win):
-            top += f[0, j]
-            bot += f[win - 1, j]
-            lef += f[j, 0]
-            rig += f[j, win - 1]
+            top += f[j]
+            bot += f[last + j]
+            lef += f[j * win]
+            rig += f[j * win + win - 1]
         top /= win
         bot /= win
         lef /= win
@@ -156,9 +191,9 @@ def _measure_into(image, c, slots, win, iterations, prm, uv, sig, flux, snr, elo
         bg = 0.5 * (top + bot + lef + rig - smax - smin)
         dev = 0.0
         for j in range(win):
-            dev += abs(f[0, j] - bg) + abs(f[win - 1, j] - bg)
+            dev += abs(f[j] - bg) + abs(f[last + j] - bg)
         for j in range(1, win - 1):
-            dev += abs(f[j, 0] - bg) + abs(f[j, win - 1] - bg)
+            dev += abs(f[j * win] - bg) + abs(f[j * win + win - 1] - bg)
         nz = max(1.2533 * dev / n_ring, 0.5)
         noise[i] = nz
         # Background-subtracted window, its sum and energy, and the moments of the part above 3 σ (the initial
@@ -172,31 +207,22 @@ def _measure_into(image, c, slots, win, iterations, prm, uv, sig, flux, snr, elo
         p10 = 0.0
         p11 = 0.0
         p20 = 0.0
-        for y in range(win):
-            r0 = 0.0
-            r1 = 0.0
-            r2 = 0.0
-            for x in range(win):
-                q = f[y, x] - bg
-                f[y, x] = q
-                total += q
-                energy += q * q
-                if q > thr:
-                    r0 += q
-                    r1 += q * g[x]
-                    r2 += q * g[x] * g[x]
-            gy = g[y]
-            p00 += r0
-            p01 += r1
-            p02 += r2
-            p10 += gy * r0
-            p11 += gy * r1
-            p20 += gy * gy * r0
+        for p in range(npx):
+            q = f[p] - bg
+            f[p] = q
+            total += q
+            energy += q * q
+            qq = q if q > thr else 0.0
+            p00 += qq
+            p01 += qq * tx[p]
+            p02 += qq * txx[p]
+            p10 += qq * ty[p]
+            p11 += qq * txy[p]
+            p20 += qq * tyy[p]
         peak = -1e300
         for y in range(half - 1, half + 2):
             for x in range(half - 1, half + 2):
-                if f[y, x] > peak:
-                    peak = f[y, x]
+                peak = max(peak, f[y * win + x])
         snr[i] = peak / nz
         if reason[i] == _OK and snr[i] < min_snr:
             reason[i] = _FAINT
@@ -211,55 +237,71 @@ def _measure_into(image, c, slots, win, iterations, prm, uv, sig, flux, snr, elo
         sw = weight_sigma if weight_sigma > 0 else s
         for it in range(iterations):
             k = 1.0 / (2 * sw * sw)
-            _gauss(g, cx, k, wx)
-            _gauss(g, cy, k, wy)
-            _moments(f, wx, wy, g, wg, wgg, mom)
-            vxx = mom[2]
-            vyy = mom[3]
-            vxy = mom[4]
+            e2k = math.exp(-2 * k)
+            _gauss(g, cx, k, e2k, wx)
+            _gauss(g, cy, k, e2k, wy)
+            _outer(wy, wx, wt)
+            m00 = 0.0
+            m01 = 0.0
+            m02 = 0.0
+            m10 = 0.0
+            m11 = 0.0
+            m20 = 0.0
+            for p in range(npx):
+                fw = f[p] * wt[p]
+                m00 += fw
+                m01 += fw * tx[p]
+                m02 += fw * txx[p]
+                m10 += fw * ty[p]
+                m11 += fw * txy[p]
+                m20 += fw * tyy[p]
+            m0s = m00 if abs(m00) > 1e-9 else 1e-9
+            mx = m01 / m0s
+            my = m10 / m0s
+            vxx = m02 / m0s - mx * mx
+            vyy = m20 / m0s - my * my
+            vxy = m11 / m0s - mx * my
             v = max((vxx + vyy) / 2, 0.05)
             sw2 = sw * sw
             s2 = v * sw2 / max(sw2 - v, 1e-3) if sw2 - v > 1e-3 else s2_max
             gain = (s2 + sw2) / sw2
-            cx = min(max(cx + (mom[0] - cx) * gain, -half + 1.0), half - 1.0)
-            cy = min(max(cy + (mom[1] - cy) * gain, -half + 1.0), half - 1.0)
+            cx = min(max(cx + (mx - cx) * gain, -half + 1.0), half - 1.0)
+            cy = min(max(cy + (my - cy) * gain, -half + 1.0), half - 1.0)
             s = math.sqrt(min(max(s2, 0.05), s2_max))
             if weight_sigma <= 0 and it == 0:
                 sw = s
         # Misfit: residual energy after the best Gaussian of width s at the final centre.
         ws = max(s, 0.3)
         k = 1.0 / (2 * ws * ws)
+        e2k = math.exp(-2 * k)
+        _gauss(g, cx, k, e2k, wx)
+        _gauss(g, cy, k, e2k, wy)
         gxx = 0.0
         gyy = 0.0
-        _gauss(g, cx, k, wx)
-        _gauss(g, cy, k, wy)
+        sx = 0.0
+        sy = 0.0
         for j in range(win):
             gxx += wx[j] * wx[j]
             gyy += wy[j] * wy[j]
+            sx += wx[j]
+            sy += wy[j]
+        _outer(wy, wx, wt)
         fg = 0.0
-        for y in range(win):
-            r = 0.0
-            for x in range(win):
-                r += f[y, x] * wx[x]
-            fg += wy[y] * r
+        for p in range(npx):
+            fg += f[p] * wt[p]
         resid[i] = max(energy - fg * fg / (gxx * gyy), 0.0)
         # Background gradient left after the fitted spot: the difference of opposite sides' mean residuals (a
         # dot on the slope of a dust shadow, glare or a bubble's halo, whose centroid the slope pulls).
         amp = fg / (gxx * gyy)
-        sx = 0.0
-        sy = 0.0
-        for j in range(win):
-            sx += wx[j]
-            sy += wy[j]
         top = 0.0
         bot = 0.0
         lef = 0.0
         rig = 0.0
         for j in range(win):
-            top += f[0, j]
-            bot += f[win - 1, j]
-            lef += f[j, 0]
-            rig += f[j, win - 1]
+            top += f[j]
+            bot += f[last + j]
+            lef += f[j * win]
+            rig += f[j * win + win - 1]
         dx = (rig - lef - amp * (wx[win - 1] - wx[0]) * sy) / win
         dy = (bot - top - amp * (wy[win - 1] - wy[0]) * sx) / win
         grad[i] = max(abs(dx), abs(dy))

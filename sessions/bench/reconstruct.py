@@ -8,6 +8,7 @@ indexing and triangulation, and (optionally) the PNG path: decode-only against `
 
 CPU figures are process CPU time (every thread, ``time.process_time``) over the steady-state pairs, so they
 count what the two cameras' worker threads spend too; on a shared machine they are steadier than wall time.
+The compiled kernels are loaded before the clock starts (``kernel_load_cpu_s``, once per process).
 The live budget (``live_fps``) hands the in-memory pairs to the reconstruction at a camera's pace, as a dots-mode
 recording does, and reports the cores the reconstruction keeps busy at that rate and the frames it dropped.
 """
@@ -30,6 +31,7 @@ from tankside.pipeline.flume.evaluate import score
 from tankside.pipeline.flume.render import FlumeRenderer, Frame
 from tankside.pipeline.stereo.grid import assign_nodes
 from tankside.pipeline.stereo.hough import hough_dots
+from tankside.pipeline.stereo.kernels import warm_up
 from tankside.pipeline.stereo.reconstruction import ReconstructionConfig, Reconstructor
 from tankside.pipeline.stereo.triangulation import triangulate
 from tankside.sessions.reconstruct.frames import PairReader
@@ -131,6 +133,12 @@ def run_benchmark(
     cfg = ReconstructionConfig()
     stage = {"detect": 0.0, "index": 0.0, "triangulate": 0.0}
     results = []
+    # Load the compiled kernels of this image type first (numba's start and its on-disk cache, ≈ 1 s of CPU once per
+    # process, as `reconstruct` does on a thread while its first frames decode): without it the first tracked pair
+    # pays ≈ 28 ms loading the tracking kernels inside the steady-state figures (+0.7 ms a pair over 40 pairs).
+    ck = time.process_time()
+    warm_up((frames[0].images[0].dtype.type,), step_path=False)
+    kernel_load_cpu_s = time.process_time() - ck
     with Reconstructor(renderer.rig, cfg) as rec:
         t0 = time.perf_counter()
         first = rec.process(frames[0].images)
@@ -167,6 +175,7 @@ def run_benchmark(
         "cpu_ms_per_pair": 1000 * cpu_s / steady,
         "threads": cfg.threads,
         "first_pair_s": t1 - t0,
+        "kernel_load_cpu_s": kernel_load_cpu_s,
         "stage_ms": {k: 1000 * v / steady for k, v in stage.items()},
         "z_rmse_mm": acc.z_rmse_mm,
         "xy_rmse_mm": acc.xy_rmse_mm,
