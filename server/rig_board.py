@@ -144,6 +144,7 @@ class Board:
         self.wavemaker: StationWavemaker | None = None
         self.rail: ProbeRail | None = None
         self._job: threading.Thread | None = None
+        self._released: threading.Thread | None = None  # a job that freed the board before its thread ended
         self.job_kind = ""
         self.jobs: dict[str, dict[str, Any]] = {}  # page state per job kind ("wavemaker", "probes")
 
@@ -223,13 +224,21 @@ class Board:
         wm = self.open()[0] if wavemaker else None
         link = self.link
         pid = link.sim.pid if wm is not None and link is not None and link.sim is not None else None
-        return RunDevices(wavemaker=wm, cameras=cameras, interlock=interlock or self.stopped, board_pid=pid)
+        return RunDevices(
+            wavemaker=wm, cameras=cameras, interlock=interlock or self.stopped, board_pid=pid, release=self.release_job
+        )
 
-    def home(self, done: Callable[[str, str], None], timeout_s: float = 120.0) -> None:
+    def home(
+        self,
+        done: Callable[[str, str], None],
+        timeout_s: float = 120.0,
+        before_start: Callable[[], None] | None = None,
+    ) -> None:
         """Home the axis against its limit switch as the board's job (409 while another job runs): a fault
         (UNDERRUN, WATCHDOG, TRAVEL…) is cleared on the board, the drivers leave STOPPED, and the position is 0
         again, so a new routine starts without restarting the station.  ``done(state, message)`` reports the
-        end: ``homed`` or ``failed``.  The caller refuses it while the emergency stop is latched."""
+        end: ``homed`` or ``failed``; ``before_start()`` runs once the job is accepted, before it can end.  The
+        caller refuses it while the emergency stop is latched."""
         wm, rail = self.open()
 
         def job() -> None:
@@ -246,7 +255,7 @@ class Board:
                 wm.settle()
             done("homed", f"homed: position {pos} steps")
 
-        self.start_job("homing", job)
+        self.start_job("homing", job, before_start)
 
     def stopped(self) -> str:
         """What is e-stopped on this board (``""`` when nothing is): motion must not start."""
@@ -270,13 +279,24 @@ class Board:
 
     @property
     def busy(self) -> bool:
-        return self._job is not None and self._job.is_alive()
+        job = self._job
+        return job is not None and job.is_alive() and job is not self._released
 
-    def start_job(self, kind: str, target: Callable[[], None]) -> None:
-        """Run ``target`` in a thread; 409 if the board is already doing something."""
+    def release_job(self) -> None:
+        """Called from the running job's own thread: the board is free although the thread goes on (a recording
+        making its products after the motion and the trigger ended)."""
+        with self._lock:
+            if self._job is threading.current_thread():
+                self._released = self._job
+
+    def start_job(self, kind: str, target: Callable[[], None], before_start: Callable[[], None] | None = None) -> None:
+        """Run ``target`` in a thread; 409 if the board is already doing something.  ``before_start()`` runs once
+        the job is accepted and before its thread starts (a page's "started" state can never follow its end)."""
         with self._lock:
             if self.busy:
                 raise HTTPException(409, f"the rig controller is busy with a {self.job_kind}; wait or stop it")
+            if before_start is not None:
+                before_start()
             self.job_kind = kind
             self._job = threading.Thread(target=self._guard, args=(target,), name=f"board-{kind}", daemon=True)
             self._job.start()
@@ -359,9 +379,10 @@ def publish_job(st: Station, s: dict[str, Any], event_type: str, **changes: Any)
     return s
 
 
-def start_homing(st: Station, board: Board, publish: Callable[..., Any]) -> None:
-    """The Home button of a page: 409 while e-stopped (or the board busy), else the board's homing job; its end
-    is published through the page's ``publish(**changes)`` (``idle`` when homed, ``failed`` otherwise)."""
+def start_homing(st: Station, board: Board, publish: Callable[..., Any], **starting: Any) -> None:
+    """The Home button of a page: 409 while e-stopped (or the board busy), else the board's homing job.  Its start
+    (``state="homing"`` and ``starting``) and its end (``idle`` when homed, ``failed`` otherwise) are published
+    through the page's ``publish(**changes)``, in that order: the start before the job can end."""
     if st.estop_reason:
         raise HTTPException(409, f"{st.estop_reason}: re-arm the devices on the Setup page first")
     board.connect()
@@ -371,4 +392,4 @@ def start_homing(st: Station, board: Board, publish: Callable[..., Any]) -> None
         if st.hub is not None:
             st.hub.check_health()
 
-    board.home(done)
+    board.home(done, before_start=lambda: publish(state="homing", started_at=time.time(), **starting))

@@ -161,11 +161,10 @@ def home(
     board: Board = Depends(get_board),
 ) -> dict[str, Any]:
     """Home the probe rail (after a fault, say); 409 while e-stopped or while the board is busy."""
-    start_homing(st, board, lambda **changes: _publish(st, board, **changes))
+    publish = lambda **changes: _publish(st, board, **changes)  # noqa: E731
+    start_homing(st, board, publish, message="homing the rail against the limit switch", fit=None, points=[])
     st.db.audit(who.name, "probe.home", client=client_of(request))
-    s = _state(board)
-    s["points"] = []
-    return _public(_publish(st, board, state="homing", message="homing the rail against the limit switch", fit=None))
+    return _public(_state(board))
 
 
 @router.get("/calibration")

@@ -99,6 +99,9 @@ def start_record(
 
     rs = st.recording
     if rs["thread"] is not None and rs["thread"].is_alive():
+        row = find_run(a, rs["run_id"])[0] if rs["run_id"] else None
+        if row is not None and row.state not in ("planned", "recording"):  # acquisition over, products being made
+            raise HTTPException(409, f"run {rs['run_id']} is {row.state} and making its products; wait for them")
         raise HTTPException(409, f"run {rs['run_id']} is recording; stop it first")
     why = st.stopped()
     if why:

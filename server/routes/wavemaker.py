@@ -260,11 +260,10 @@ def home(
     board: Board = Depends(get_board),
 ) -> dict[str, Any]:
     """Home the plunger (after a fault, say); 409 while e-stopped or while the board is busy."""
-    start_homing(st, board, lambda **changes: _publish(st, board, **changes))
+    publish = lambda **changes: _publish(st, board, **changes)  # noqa: E731
+    start_homing(st, board, publish, message="homing against the limit switch")
     st.db.audit(who.name, "wavemaker.home", client=client_of(request))
-    return _public(
-        _publish(st, board, state="homing", message="homing against the limit switch", started_at=time.time())
-    )
+    return _public(_state(board))
 
 
 @router.post("/stop")

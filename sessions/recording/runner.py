@@ -41,12 +41,15 @@ class RunDevices:
     ``wavemaker``: ``check(plan)``, ``run(plan)``, ``stop()`` (:class:`tankside.drivers.wavemaker.Wavemaker`);
     ``cameras``: ``spec -> frame source`` (``arm``/``frame``/``settings``/``apply_preset``/``close``/``rig``),
     ``None`` for the virtual flume's cameras; ``interlock``: why nothing may move now (``""``: armed);
-    ``board_pid``: the firmware simulator's pid (fault tests), when there is one."""
+    ``board_pid``: the firmware simulator's pid (fault tests), when there is one; ``release``: called once the
+    recording no longer needs the devices (acquisition and motion over, cameras closed), before its products are
+    made, so the board can take another job (Home after a fault) meanwhile."""
 
     wavemaker: Any = None
     cameras: Callable[[SimRigSpec], Any] | None = None
     interlock: Callable[[], str] = field(default=lambda: "")
     board_pid: int | None = None
+    release: Callable[[], None] = field(default=lambda: None)
 
 
 @dataclass
@@ -199,6 +202,17 @@ def _record(
     else:
         source_cls = ProcessFrameSource if req.camera_process else FlumeFrameSource
         source = source_cls(spec, req.settings.fps, req.cycle_frames, req.prerender)
+    closed: list[bool] = []
+
+    def close_source() -> None:
+        if not closed:
+            closed.append(True)
+            source.close()
+
+    def acquired() -> None:  # the cameras (and a board's trigger) are done with: the board is free
+        close_source()
+        dev.release()
+
     try:
         recon = ReconstructionConfig(rows=spec.rows, cols=spec.cols)
         source.apply_preset(sess.camera_presets or {})
@@ -217,6 +231,7 @@ def _record(
             finalize=_products_after if body is None else None,
             live=body is None,
             interlock=dev.interlock,
+            on_acquired=acquired,
         )
         if on_recorder is not None:
             on_recorder(rec)
@@ -234,4 +249,4 @@ def _record(
             rec.journal_extra["camera_pid"] = source.pid
         return rec.run()
     finally:
-        source.close()
+        close_source()

@@ -26,6 +26,7 @@ dropped, pairs lost) go into the journal's ``stop`` entry and run.json (``camera
 from __future__ import annotations
 
 import json
+import logging
 import queue
 import shutil
 import threading
@@ -48,6 +49,8 @@ from tankside.sessions.archive.rawstore import RawLayout, RawWriter, measure_cod
 from tankside.sessions.errors import RecordingError
 from tankside.sessions.recording.settings import LIMITS_FILE, RecordSettings, measured_limit
 
+log = logging.getLogger(__name__)
+
 
 class Recorder:
     """Record one planned run of ``archive`` (see module docstring)."""
@@ -68,6 +71,7 @@ class Recorder:
         finalize: Callable[[Path, ReconstructionConfig], dict[str, str]] | None = None,
         live: bool = True,
         interlock: Callable[[], str] | None = None,
+        on_acquired: Callable[[], None] | None = None,
     ) -> None:
         settings.check()
         self.archive, self.run_id, self.source, self.rig, self.recon = archive, run_id, source, rig, recon
@@ -75,6 +79,10 @@ class Recorder:
         self.on_progress, self.on_surface, self.finalize = on_progress, on_surface, finalize
         self.live = live  # False: no live surface reconstruction (frames without a dot grid, e.g. markers)
         self.interlock = interlock or (lambda: "")  # the rig's e-stop: a non-empty reason ends the run
+        # called once acquisition and the motion are over, before the run's end is written and its products made
+        # (the station frees its board then: Home after a fault need not wait for the reconstruction)
+        self.on_acquired = on_acquired
+        self._motion: threading.Thread | None = None
         self.run_row = archive.get_run(run_id)
         self.dir = archive.run_dir(self.run_row)
         self.recorded = self.dropped = self.reconstructed = 0
@@ -175,7 +183,8 @@ class Recorder:
         self._jw("start", t0_monotonic=self._t0, fps=s.fps, frames=s.frames, preroll_s=s.preroll_s)
         aux = [threading.Thread(target=self._probes, daemon=True)]
         if self.wavemaker is not None and self.plan is not None:
-            aux.append(threading.Thread(target=self._wavemaker, daemon=True))
+            self._motion = threading.Thread(target=self._wavemaker, daemon=True)
+            aux.append(self._motion)
         for t in threads + aux:
             t.start()
         last = 0.0
@@ -427,6 +436,11 @@ class Recorder:
             )
 
     def _finish(self) -> RunRow:
+        if self.on_acquired is not None and not (self._motion is not None and self._motion.is_alive()):
+            try:
+                self.on_acquired()
+            except Exception as exc:  # the devices' end must never cost the run
+                log.warning("run %s: releasing the devices failed: %s", self.run_id, exc)
         state = "complete" if self.fault is None else "aborted"
         reason = self.fault or ""
         stats = getattr(self.source, "stats", None)
