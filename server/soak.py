@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import httpx
-from tankside.drivers.sim_board import die_with_parent
+from tankside.drivers.sim_board import CABLE_ENV, die_with_parent
 from tankside.sessions.archive import run_files as rf
 
 PASSWORD = "soak test password 4d9e"
@@ -319,7 +319,7 @@ def _wait_run(c: httpx.Client, timeout_s: float) -> dict[str, Any]:
 
 
 def _motor(data: Path, run: dict[str, Any]) -> dict[str, Any]:
-    from tankside.sessions.recording.journal import Journal
+    from tankside.sessions.archive.journal import Journal
 
     for r in Journal.read(data / run["directory"] / rf.JOURNAL) if run.get("directory") else []:
         if r.get("k") == "event" and r.get("name") in ("motor_done", "motor_failed"):
@@ -404,7 +404,7 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
                     t.start()
                     threads.append(t)
             if run["state"] != "complete":  # a fault leaves the wavemaker stopped, off home: as a technician would
-                _recover(c)
+                outcomes[-1]["recovery"] = _recover(c)
         for _ in range(s.probe_routines):
             probes.append(_probe_routine(c, faults, pages))
         if s.estop:
@@ -424,6 +424,7 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
     queues = [o["min_queue_s"] for o in outcomes if isinstance(o.get("min_queue_s"), (int, float))]
     report = {
         "settings": {k: (str(v) if isinstance(v, Path) else v) for k, v in s.__dict__.items()},
+        "sim_cable": os.environ.get(CABLE_ENV, "socket"),  # the firmware simulator's serial cable
         "plan_s": round(plan_s, 3),
         "runs": len(outcomes),
         "complete": sum(o["state"] == "complete" for o in outcomes),
@@ -453,13 +454,26 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
     return report
 
 
-def _recover(c: httpx.Client) -> None:
-    """Re-arm and press Home (the Wavemaker page), then wait for the homing to end."""
-    c.post("/api/devices/rearm")
-    if c.post("/api/wavemaker/home").status_code == 200:
+def _recover(c: httpx.Client) -> dict[str, Any]:
+    """Re-arm and press Home (the Wavemaker page), then wait for the homing to end; returns what each answered
+    and the page's state at the end (``idle`` with "homed", or why not)."""
+    rearm = c.post("/api/devices/rearm").status_code
+    home = c.post("/api/wavemaker/home")
+    state: dict[str, Any] = {}
+    if home.status_code == 200:
         end = time.monotonic() + 120
-        while time.monotonic() < end and c.get("/api/wavemaker/state").json().get("state") == "homing":
+        while time.monotonic() < end:
+            state = c.get("/api/wavemaker/state").json()
+            if state.get("state") != "homing":
+                break
             time.sleep(0.2)
+    return {
+        "rearm": rearm,
+        "home": home.status_code,
+        "home_detail": "" if home.status_code == 200 else home.text[:300],
+        "state": state.get("state"),
+        "message": state.get("message"),
+    }
 
 
 def _post(c: httpx.Client, path: str, body: dict[str, Any]) -> tuple[int, dict[str, Any]]:
@@ -489,7 +503,7 @@ def _probe_routine(c: httpx.Client, faults: Counter[str], pages: _Pages | None) 
         out["r2"] = (st.get("fit") or {}).get("r2")
         out["accepted"] = pages.accept_probe() if pages else c.post("/api/probes/calibration/accept").status_code
     else:
-        _recover(c)
+        out["recovery"] = _recover(c)
     return out
 
 

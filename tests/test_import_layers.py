@@ -133,17 +133,18 @@ def test_folders_import_only_the_layers_below(folder: str) -> None:
 
 
 def test_the_moved_journal_is_imported_from_its_new_place() -> None:
-    """sessions/recording/journal.py only re-exports archive.journal for server/soak.py (the lead's file)."""
+    """sessions/recording/journal.py moved to sessions/archive/journal.py; nothing imports the old place."""
     users = sorted(
         {
             f"{p.relative_to(ROOT)}:{line}"
             for folder in (*FOLDERS, "tests")
             for p in _sources(folder)
             for module, line in _imports(p)
-            if module.startswith("tankside.sessions.recording.journal") and p.parts[-2:] != ("server", "soak.py")
+            if module.startswith("tankside.sessions.recording.journal")
         }
     )
     assert not users, "import Journal from tankside.sessions.archive.journal:\n" + "\n".join(users)
+    assert not (ROOT / "sessions" / "recording" / "journal.py").exists()
 
 
 def test_every_sessions_module_is_imported_by_a_test() -> None:
@@ -154,5 +155,4 @@ def test_every_sessions_module_is_imported_by_a_test() -> None:
         for p in _sources("sessions")
         if p.name != "__init__.py"
     }
-    modules.discard("tankside.sessions.recording.journal")  # the re-export above, not a module of its own
     assert not sorted(modules - imported), f"sessions modules no test imports: {sorted(modules - imported)}"
