@@ -3,7 +3,9 @@
 Each event type is a :class:`~typing.TypedDict` below; :data:`EVENTS` maps the ``type`` field to it. The station
 checks what it sends against them (:func:`check_event`, called by the hub for every event and by the WebSocket for
 ``hello``), and the pages are checked against them by ``tests/web/test_event_schema.py``: every
-``on("type", ["field", …], handler)`` in ``web/`` must name a type listed here and fields that type has.
+``on("type", ["field", …], handler)`` in ``web/`` must name a type listed here and fields that type has, and a
+page's ``….field.key`` read of a typed nested object a key that object has; every event type, nested objects and
+arrays included, is validated there as the station's real producers send it.
 ``web/lib/events.schema.json`` is the JSON Schema export the page authors read (and the test compares with
 :func:`json_schema`); after changing a type here, write it again with::
 
@@ -32,6 +34,19 @@ AlarmLevel = Literal["info", "warning", "error"]
 
 
 # --- parts --------------------------------------------------------------------------------------------------
+# Nested objects are typed too (closed like the events), so a field added or renamed inside one is caught on send.
+# Some repeat a shape defined in another layer; tests/web/test_event_schema.py fails when the two part ways:
+# CameraStatistics ~ drivers.cameras.base.CameraStats, WaveRequestFields ~ server.routes.wave_request.WaveRequest,
+# ProbeCalRequest ~ server.routes.probes.CalibrateRequest, ProbeFit ~ pipeline.probes.calibration.ProbeCalibration.
+@with_config(_CLOSED)
+class CameraStatistics(TypedDict):
+    """A camera's frame counters since its start (:class:`drivers.cameras.base.CameraStats`)."""
+
+    delivered: int
+    incomplete: int
+    dropped: int
+
+
 @with_config(_CLOSED)
 class DeviceHealth(TypedDict):
     """One device as :meth:`drivers.base.Device.health` reports it (cameras add statistics and backend)."""
@@ -41,7 +56,7 @@ class DeviceHealth(TypedDict):
     detail: str
     since: float
     simulated: bool
-    statistics: NotRequired[dict[str, Any]]
+    statistics: NotRequired[CameraStatistics]
     backend: NotRequired[str]
 
 
@@ -87,6 +102,87 @@ class LiveSurface(TypedDict):
     points: int
     surfaces: int
     eta_grid_mm: list[list[float | None]]  # η (rows, cols) mm, every k-th node (≤ 30 × 60): the Record page's map
+
+
+@with_config(_CLOSED)
+class WaveRequestFields(TypedDict):
+    """The waveform the Wavemaker page asked for, every field as sent (``WaveRequest.model_dump()``)."""
+
+    type: Literal["regular", "stokes", "solitary", "jonswap", "csv"]
+    freq_hz: float | None
+    amp_mm: float | None
+    wave_height_mm: float | None
+    cycles: int
+    ramp_cycles: int
+    hs_mm: float | None
+    tp_s: float | None
+    gamma: float
+    duration_s: float | None
+    seed: int
+    csv_id: str | None
+    method: Literal["step-time", "pulse-rate"]
+    transfer: Literal["table", "theory"]
+
+
+@with_config(_CLOSED)
+class PlannedAmplitude(TypedDict):
+    """A regular wave's plunger amplitude asked for and as the whole micro-steps give it (mm)."""
+
+    requested: float
+    planned: float
+
+
+@with_config(_CLOSED)
+class WaveSummary(TypedDict):
+    """What the page shows beside the plot (``server.routes.wave_request.summary``): plan size, peaks (mm, mm/s,
+    mm/s², Hz)."""
+
+    waveform: str
+    method: str
+    segments: int
+    total_steps: int
+    duration_s: float
+    step_mm: float
+    step_rate_max_hz: float
+    position_max_mm: float
+    position_min_mm: float
+    speed_max_mm_s: float
+    accel_max_mm_s2: float
+    period_error_max: NotRequired[str]  # a percentage in words ("0.012 %", or why there is none)
+    amplitude_mm: NotRequired[PlannedAmplitude]
+
+
+@with_config(_CLOSED)
+class ProbeCalRequest(TypedDict):
+    """The calibration routine's settings as asked for (``CalibrateRequest.model_dump()``)."""
+
+    probe: str
+    step_mm: float
+    n_up: int
+    n_down: int
+    n_up2: int
+    move_s: float
+    dwell_s: float
+    sample_hz: int
+    settle: float
+
+
+@with_config(_CLOSED)
+class ProbeFit(TypedDict):
+    """The fitted line of a calibration (:class:`pipeline.probes.calibration.ProbeCalibration` less ``meta``)."""
+
+    probe: str
+    gain: float  # reading per mm
+    offset: float
+    r2: float
+    points: int
+    level_mm: list[float]
+    reading: list[float]
+    residual_mm: list[float]
+    passes: list[str]
+    hysteresis_mm: float
+    residual_rms_mm: float
+    created_unix: float
 
 
 # one point of the probe calibration ("pass" is a Python keyword: the functional form)
@@ -173,12 +269,12 @@ class Wavemaker(TypedDict):
     with every change, so a page keeps the newest."""
 
     type: Literal["wavemaker"]
-    state: str  # idle | armed | running | done | stopped | failed | homing
+    state: Literal["idle", "armed", "running", "done", "stopped", "failed", "homing"]
     rev: int
     plan_path: NotRequired[str]
     plan_file: NotRequired[str]
-    request: NotRequired[dict[str, Any]]
-    summary: NotRequired[dict[str, Any]]
+    request: NotRequired[WaveRequestFields]
+    summary: NotRequired[WaveSummary]
     executed_steps: NotRequired[int]
     position_steps: NotRequired[int]
     message: NotRequired[str]
@@ -193,13 +289,13 @@ class ProbeCal(TypedDict):
     """The probe auto-calibration (``GET /api/probes/calibration`` has the same fields, less ``type``)."""
 
     type: Literal["probe_cal"]
-    state: str  # idle | running | fitted | accepted | stopped | failed | homing
+    state: Literal["idle", "running", "fitted", "accepted", "stopped", "failed", "homing"]
     rev: int
     points: NotRequired[list[CalPoint]]
     probe: NotRequired[str]
-    request: NotRequired[dict[str, Any]]
+    request: NotRequired[ProbeCalRequest]
     expected: NotRequired[int]
-    fit: NotRequired[dict[str, Any] | None]
+    fit: NotRequired[ProbeFit | None]
     started_at: NotRequired[float | None]
     finished_at: NotRequired[float | None]
     duration_s: NotRequired[float]
