@@ -44,12 +44,14 @@ constexpr uint32_t kNvicIser = 0xE000E100, kNvicIpr = 0xE000E400, kScbCpacr = 0x
 constexpr uint32_t kStepHighUs = 3;  // step pulse width (DM542 needs 2.5 µs, DRV8825 1.9 µs)
 
 // The fastest schedule this port plays with every step within 10 µs of its plan, measured under QEMU
-// (drivers/firmware_bench.py, `tankside firmware bench --board cortex-m4`; QEMU is not cycle-accurate, see
-// firmware/README.md).  BOARD_MAX_STEP_RATE_HZ.
+// (drivers/firmware_bench.py, `tankside firmware bench --board cortex-m4`: 10-100 kHz back and forth with
+// heartbeats and an APPEND checked mid-run, worst 0.68 µs; 125 kHz falls behind).  QEMU counts instructions
+// (32 ns each) and is not cycle-accurate (firmware/README.md): a real nRF52840 needs its own figure.
+// BOARD_MAX_STEP_RATE_HZ.
 #ifdef RIG_BOARD_MAX_STEP_RATE_HZ
 constexpr uint32_t kMaxStepRateHz = RIG_BOARD_MAX_STEP_RATE_HZ;  // the bench image (hal_m4/Makefile)
 #else
-constexpr uint32_t kMaxStepRateHz = 50000;
+constexpr uint32_t kMaxStepRateHz = 100000;
 #endif
 
 constexpr uint8_t kLedCount = 16;

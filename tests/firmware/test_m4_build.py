@@ -24,6 +24,7 @@ import pytest
 from system_tools import require_tools
 from tankside.drivers import firmware_bench as fb
 from tankside.drivers import firmware_qemu as q
+from tankside.drivers.errors import CommandRefused
 from tankside.drivers.protocol import (
     PROTOCOL_VERSION,
     BadFrame,
@@ -153,7 +154,16 @@ def test_the_link_opens_it_on_a_pty_too(size_report: str) -> None:
         try:
             info = link.open()
             assert info.protocol == PROTOCOL_VERSION and info.queue_capacity == _make_var("QUEUE_CAPACITY")
-            assert link.get_config(ConfigKey.BOARD_MAX_STEP_RATE_HZ) == _board_ceiling()
+            # The port's measured ceiling (board.h, 100 kHz) caps MAX_STEP_RATE_HZ: a faster segment is refused.
+            assert link.get_config(ConfigKey.BOARD_MAX_STEP_RATE_HZ) == _board_ceiling() == 100_000
+            link.set_config(ConfigKey.MAX_STEP_RATE_HZ, 100_000)
+            link.request(Cmd.ARM)
+            with pytest.raises(CommandRefused) as refused:
+                link.request(Cmd.APPEND, pack_segments([(10, 1, 9)]))  # 111 kHz
+            assert refused.value.result == Result.RATE_LIMIT and link.status().queued == 0
+            with pytest.raises(CommandRefused) as over:
+                link.set_config(ConfigKey.MAX_STEP_RATE_HZ, 110_000)
+            assert over.value.result == Result.RATE_LIMIT
         finally:
             link.close()
 
@@ -243,6 +253,7 @@ def test_bench_reports_the_m4_figures(size_report: str) -> None:
     assert all(r.worst_late_us <= fb.LATE_LIMIT_US and not r.problems for r in report.rates)
     assert 0 < report.mean_late_us <= report.worst_late_us <= fb.LATE_LIMIT_US
     assert (report.flash_bytes, report.ram_bytes) == q.m4_size(q.ELF)
-    assert report.queue_capacity_segments == _make_var("QUEUE_CAPACITY") and report.queue_seconds_at_max_rate > 10
-    assert "not cycle-accurate" in report.note and "32 ns" in report.note
+    assert report.queue_capacity_segments == _make_var("QUEUE_CAPACITY") == 4096
+    assert report.queue_seconds_at_max_rate == pytest.approx(4.0, abs=0.05)  # the whole 4 s fastest plan fits
+    assert "NOT cycle-accurate" in report.note and "32 ns" in report.note
     assert json.loads(report.to_json())["board"] == "cortex-m4"
