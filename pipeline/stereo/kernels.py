@@ -636,6 +636,33 @@ def finish_pair(uv0, uv1, last0, last1, miss0, miss1, lost_after, P0, P1, max_re
 
 
 @_jit
+def finish_pair_checked(
+    uv0, uv1, last0, last1, miss0, miss1, lost_after, P0, P1, max_res, xyz, resid, rows, cols, R, k_sigma, k_grow,
+    floor, filters, variances,
+):  # fmt: skip
+    """:func:`finish_pair`, then (k_sigma > 0) the neighbour-consistency check of :func:`neighbour_outliers` on the
+    (rows, cols) grid of Z, its outliers set to NaN in xyz and resid (in place) — the reconstruction's whole end of a
+    tracked pair in one call.  Returns (nodes kept by the residual gate, nodes it rejected, outliers set to NaN)."""
+    kept, bad = finish_pair(uv0, uv1, last0, last1, miss0, miss1, lost_after, P0, P1, max_res, xyz, resid)
+    if k_sigma <= 0:
+        return kept, bad, 0
+    z = np.empty((rows, cols))
+    for r in range(rows):
+        for c in range(cols):
+            z[r, c] = xyz[r * cols + c, 2]
+    mask, _ = neighbour_outliers(z, R, k_sigma, k_grow, floor, filters, variances)
+    inconsistent = 0
+    for r in range(rows):
+        for c in range(cols):
+            if mask[r, c]:
+                i = r * cols + c
+                xyz[i, 0] = xyz[i, 1] = xyz[i, 2] = np.nan
+                resid[i] = np.nan
+                inconsistent += 1
+    return kept, bad, inconsistent
+
+
+@_jit
 def _edge_class(r, n, R):
     """Where node r of n sits against the grid's edges: 0…R−1 (that far from the first edge), R (±R nodes on both
     sides), R+1…2R (2R − q from the last edge); −1 when the grid is too small for the classes to be distinct."""
@@ -927,26 +954,20 @@ def warm_up(dtypes: tuple[type, ...] = (np.uint8, np.uint16), step_path: bool = 
     if step_path:
         plane_lattice(U, np.eye(3), np.eye(3))
     h, v = full_neighbourhood_filter(2)
-    neighbour_outliers(np.zeros((5, 5)), 2, 3.5, 2.5, 0.05, h, v)
-    finish_pair(
-        U,
-        U,
-        U.copy(),
-        U.copy(),
-        np.zeros(1, dtype=np.int64),
-        np.zeros(1, dtype=np.int64),
-        3,
-        P,
-        P,
-        1.0,
-        np.empty((1, 3)),
-        np.empty(1),
-    )
+    if step_path:
+        neighbour_outliers(np.zeros((5, 5)), 2, 3.5, 2.5, 0.05, h, v)
+        finish_pair(U, U, U.copy(), U.copy(), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), 3, P, P, 1.0,
+                    np.empty((1, 3)), np.empty(1))  # fmt: skip
+    finish_pair_checked(
+        U, U, U.copy(), U.copy(), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), 3, P, P, 1.0,
+        np.empty((1, 3)), np.empty(1), 1, 1, 2, 3.5, 2.5, 0.05, h, v,
+    )  # fmt: skip
 
 
 FloatArray = NDArray[np.float64]
 __all__ = [
     "finish_pair",
+    "finish_pair_checked",
     "full_neighbourhood_filter",
     "later_of_close_pairs",
     "neighbour_outliers",

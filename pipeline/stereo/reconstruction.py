@@ -115,6 +115,8 @@ class Reconstructor:
         self._lattice_inv = np.eye(3)
         self._P = [np.ascontiguousarray(rig[k].P, dtype=np.float64) for k in range(2)]
         self._loo_filter: tuple[Array, Array] | None = None
+        # the detector's kernel arguments per (camera, image dtype, reference): made once, not per frame
+        self._detector_cache: dict[tuple[int, str, tuple[float, float] | None], tuple[Array, Array, Array]] = {}
         #: track with the fused kernels where a camera has no distortion (False: the step-by-step reference path)
         self.compiled_tracking = True
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="camera1") if config.threads > 1 else None
@@ -238,19 +240,25 @@ class Reconstructor:
         )  # fmt: skip
         return out, out, int(n_ok), int(rejected), time.perf_counter() - t_index
 
+    def _neighbour_filters(self) -> tuple[Array, Array]:
+        """The leave-one-out filters of the neighbour-consistency check (±2 nodes), made once."""
+        if self._loo_filter is None:
+            from tankside.pipeline.stereo.kernels import full_neighbourhood_filter
+
+            h, v = full_neighbourhood_filter(2)
+            self._loo_filter = (np.asarray(h), np.asarray(v))
+        return self._loo_filter
+
     def _drop_inconsistent(self, xyz: Array, resid: Array) -> int:
         """NaN the points (n, 3) that depart from their neighbours' surface (in place); returns how many."""
         if self.cfg.max_neighbour_sigma <= 0:
             return 0
-        from tankside.pipeline.stereo.kernels import full_neighbourhood_filter, neighbour_outliers
+        from tankside.pipeline.stereo.kernels import neighbour_outliers
 
-        if self._loo_filter is None:
-            h, v = full_neighbourhood_filter(2)
-            self._loo_filter = (np.asarray(h), np.asarray(v))
         z = xyz[:, 2].reshape(self.cfg.rows, self.cfg.cols)
         bad, _ = neighbour_outliers(
             np.ascontiguousarray(z), 2, float(self.cfg.max_neighbour_sigma), 2.5, float(self.cfg.neighbour_floor_mm),
-            *self._loo_filter,
+            *self._neighbour_filters(),
         )  # fmt: skip
         flat = np.asarray(bad).reshape(-1)
         xyz[flat] = np.nan
@@ -270,36 +278,45 @@ class Reconstructor:
 
     def _process_fused(self, images: Sequence[Image]) -> FrameResult:
         """A tracked pair in three compiled calls: :func:`.kernels.track_camera` per camera (windows, consistency,
-        index check; camera 1 on the worker thread) and :func:`.kernels.finish_pair` (last positions, missing
-        counts, triangulation, residual gate) — the same arithmetic as the step-by-step path of :meth:`process`.
+        index check; camera 1 on the worker thread) and :func:`.kernels.finish_pair_checked` (last positions, missing
+        counts, triangulation, residual gate, neighbour check) — the same arithmetic as the step-by-step path of
+        :meth:`process`.
         The index check is inside the tracking call, so its time is counted in ``detect`` (``index`` = 0)."""
         from tankside.pipeline.stereo.detection import _check_image, _detector_arrays
-        from tankside.pipeline.stereo.kernels import finish_pair, track_camera
+        from tankside.pipeline.stereo.kernels import finish_pair_checked, track_camera
 
         cfg = self.cfg
         det = cfg.detector
         n = cfg.rows * cfg.cols
         uv = np.full((2, n, 2), np.nan)
-
-        def camera(k: int) -> tuple[int, int, int, int]:
+        # Every argument is prepared here, so camera 1's worker thread runs only the compiled call (no Python work
+        # on it competing with this thread for the GIL).
+        calls = []
+        for k in range(2):
             image = images[k]
             _check_image(image)
             cam = self.rig[k]
             w, h = cam.image_size if cam.image_size is not None else (image.shape[1], image.shape[0])
-            prm, ref, cons = _detector_arrays(image, det, self.reference[k])
-            r = track_camera(
+            key = (k, image.dtype.str, self.reference[k])
+            arrays = self._detector_cache.get(key)
+            if arrays is None:
+                arrays = self._detector_cache[key] = _detector_arrays(image, det, self.reference[k])
+            prm, ref, cons = arrays
+            calls.append((
                 np.ascontiguousarray(image), self.last_uv[k], self.model_uv[k], int(w), int(h), int(det.window),
                 int(det.iterations), prm, ref, cons, self._plane_inv[k], self._lattice_inv, int(cfg.cols),
                 float(cfg.index_tolerance), _REJECT, uv[k],
-            )  # fmt: skip
-            return int(r[0]), int(r[1]), int(r[2]), int(r[3])
+            ))  # fmt: skip
+
+        def camera(k: int) -> tuple[int, int, int, int]:
+            return track_camera(*calls[k])  # type: ignore[no-any-return]
 
         timings = {"detect": 0.0, "index": 0.0, "triangulate": 0.0, "acquire": 0.0}
         t1 = time.perf_counter()
         counts = self._map(camera)
         timings["detect"] = time.perf_counter() - t1
         detected = np.array([c[0] for c in counts], dtype=np.int64)
-        rejected = counts[0][1] + counts[1][1]
+        rejected = int(counts[0][1]) + int(counts[1][1])
         for k, (_, _, found, prev) in enumerate(counts):
             if prev >= 12 and found < 0.5 * prev:
                 t3 = time.perf_counter()  # lost most dots: re-detect this camera in the whole frame
@@ -310,11 +327,12 @@ class Reconstructor:
         t4 = time.perf_counter()
         xyz = np.empty((n, 3))
         resid = np.empty(n)
-        kept, bad = finish_pair(
+        kept, bad, inconsistent = finish_pair_checked(
             uv[0], uv[1], self.last_uv[0], self.last_uv[1], self.missing[0], self.missing[1],
             int(cfg.lost_after_frames), self._P[0], self._P[1], float(cfg.max_reprojection_px), xyz, resid,
+            int(cfg.rows), int(cfg.cols), 2, float(cfg.max_neighbour_sigma), 2.5, float(cfg.neighbour_floor_mm),
+            *self._neighbour_filters(),
         )  # fmt: skip
-        inconsistent = self._drop_inconsistent(xyz, resid)
         timings["triangulate"] = time.perf_counter() - t4
         shape = (cfg.rows, cfg.cols)
         return FrameResult(
