@@ -1,4 +1,4 @@
-"""Serial link to the rig-controller firmware (a board on a serial port, or the simulator on a pty).
+"""Serial link to the rig-controller firmware (a board on a serial port, or the simulator on a Unix socket or a pty).
 
 One reader thread splits the byte stream into frames: responses wake the waiting request (matched by
 sequence number), board events (run done, faults, calibration samples, bad-frame reports) go to an

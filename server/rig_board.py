@@ -1,7 +1,7 @@
 """The rig's controller board: one serial link, the wavemaker and the probe rail on it — for the station and the CLI.
 
 The link opens on first use (``[serial] port``: a device path, or ``"sim"``, which starts the firmware
-simulator on a pseudo-terminal) in its own process (:class:`~tankside.drivers.link_process.ProcessLink`), so
+simulator on a Unix-socket cable) in its own process (:class:`~tankside.drivers.link_process.ProcessLink`), so
 heartbeats and segment streaming never wait for the HTTP server, previews or the live reconstruction.
 Opening puts the real drivers into the rig's device registry in place of their simulated placeholders, so
 the emergency stop (``registry.stop_all``) reaches them: both send ESTOP to the board, which halts the
