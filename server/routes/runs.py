@@ -18,7 +18,7 @@ from sqlalchemy import select
 from tankside.pipeline.errors import PipelineError
 from tankside.server.archive_access import archive_lifespan, find_run, get_archive
 from tankside.server.db import Comment
-from tankside.server.routes import record, tracks
+from tankside.server.routes import record, review_surface, tracks
 from tankside.server.security.auth import Principal, client_of, current_user, require_role
 from tankside.server.station import Station, get_station
 from tankside.sessions.archive import run_files as rf
@@ -406,3 +406,4 @@ def export_run(run_id: int, fmt: str, _: Principal = Depends(current_user), a: A
 
 router.include_router(record.router)
 router.include_router(tracks.router)  # the motion-capture panel
+router.include_router(review_surface.router)  # the Review page's surface playback

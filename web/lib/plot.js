@@ -3,7 +3,8 @@
 // plots are unavailable).  A thin adapter that keeps the pages' one call:
 //   drawPlot(el, { series: [{ x, y, color, label, mode: "line" | "points" | "bars" | "steps", hollow, dash, width }],
 //                  xlabel, ylabel, ymin, legend, vlines: [{ x, color, label }], hlines: [{ y, color, label }] })
-//   → { x0, x1, y0, y1 } or null;  plotChart(el) → the uPlot instance living in el (or undefined).
+//   → { x0, x1, y0, y1 } or null;  plotChart(el) → the uPlot instance living in el (or undefined);
+//   setVlines(el, vlines) moves the marker lines alone (a redraw, no new data).
 // "bars" fills one bar per x (histograms), "steps" a stepped line; ymin pins the bottom of the y axis (0 for
 // counts); legend: false hides the legend row (small live plots); sync: "key" moves the cursors of every chart
 // drawn with the same key together (uPlot's cursor sync: the Review page's series and comparison plots).
@@ -138,6 +139,15 @@ export function drawPlot(el, spec) {
 }
 
 export function plotChart(el) { const c = plotCharts.get(el); return c && c.u; }
+
+// Move the chart's vertical marker lines without touching its data (the Review page's playback time line):
+// redraws the canvas only. No chart in el yet: nothing to do.
+export function setVlines(el, vlines) {
+  const c = plotCharts.get(el);
+  if (!c) return;
+  c.spec = { ...c.spec, vlines };
+  c.u.redraw(false, false);
+}
 
 // Say so at once, on every page, when the library did not load (not only when a plot is first drawn).
 function sayMissing() {

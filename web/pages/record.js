@@ -3,6 +3,7 @@ import { api } from "../lib/api.js";
 import { $, fillSummary } from "../lib/dom.js";
 import { fixed as fmt } from "../lib/format.js";
 import { drawPlot } from "../lib/plot.js";
+import { drawSurfaceMap } from "../lib/surfacemap.js";
 import { hasControl, on, onLease, onLink, station } from "../lib/station.js";
 
 const msg = (t) => { $("rec-message").textContent = t; };
@@ -11,34 +12,22 @@ const COLOURS = ["#c62828", "#2e7d32", "#6a1b9a", "#ef6c00"];
 // starting: the station accepted a run that has not reported yet (its pre-roll): Stop is offered meanwhile
 const live = { run: null, t: [], mm: [], names: [], starting: false, limit: 0 };
 
-// The newest surface as a colour map (blue trough … red crest on ±the largest |η| seen in this run, grey where
-// a node was not measured), x along the flume to the right; drawn from the event's decimated grid.
-function drawSurfaceMap(grid) {
-  const cv = $("rec-surface-map"), g = cv.getContext("2d");
-  g.clearRect(0, 0, cv.width, cv.height);
-  if (!grid || !grid.length || !grid[0].length) return;
-  const rows = grid.length, cols = grid[0].length;
+// The newest surface as a colour map (lib/surfacemap.js: blue trough … red crest on ±the largest |η| seen in this
+// run, grey where a node was not measured, x down the flume to the right), drawn from the event's decimated grid.
+function drawLiveMap(grid) {
+  const cv = $("rec-surface-map");
+  if (!grid || !grid.length || !grid[0].length) { drawSurfaceMap(cv, null, 1); return; }
   for (const row of grid) for (const v of row) if (typeof v === "number") live.limit = Math.max(live.limit, Math.abs(v));
-  const lim = Math.max(live.limit, 0.1), w = cv.width / cols, h = cv.height / rows;
-  for (let r = 0; r < rows; r++) {
-    for (let c = 0; c < cols; c++) {
-      const v = grid[r][c];
-      if (typeof v !== "number") { g.fillStyle = "#9aa3ad"; } else {
-        const t = Math.max(-1, Math.min(1, v / lim));  // −1 … 1: blue … white … red
-        const k = Math.round(255 * (1 - Math.abs(t)));
-        g.fillStyle = t >= 0 ? `rgb(255,${k},${k})` : `rgb(${k},${k},255)`;
-      }
-      g.fillRect(c * w, r * h, Math.ceil(w), Math.ceil(h));
-    }
-  }
-  $("rec-surface-map-cap").textContent = `live surface ${rows}×${cols} nodes: blue −${lim.toFixed(2)} mm … red +${lim.toFixed(2)} mm, x → down the flume`;
-  cv.dataset.cells = String(rows * cols);
+  const lim = Math.max(live.limit, 0.1);
+  const cells = drawSurfaceMap(cv, grid, lim);
+  $("rec-surface-map-cap").textContent = `live surface ${grid.length}×${grid[0].length} nodes: blue −${lim.toFixed(2)} mm … red +${lim.toFixed(2)} mm, x → down the flume, y ↑`;
+  cv.dataset.cells = String(cells);
 }
 
 function resetLive(run) {
   live.run = run; live.t = []; live.mm = []; live.names = []; live.limit = 0;
   $("rec-time-left").textContent = ""; $("rec-bar").value = 0;
-  $("rec-surface").replaceChildren(); drawSurfaceMap(null); delete $("rec-surface-map").dataset.cells;
+  $("rec-surface").replaceChildren(); drawLiveMap(null); delete $("rec-surface-map").dataset.cells;
   $("rec-surface-map-cap").textContent = "live surface: waiting for the first reconstructed frame";
   drawPlot($("rec-probe-plot"), { series: [], xlabel: "time in the run (s)", ylabel: "η at the probes (mm)" });
 }
@@ -63,7 +52,7 @@ function onProgress(ev) {
       ["η RMS", `${fmt(sf.eta_rms_mm)} mm`], ["Measured nodes", `${sf.measured_points} of ${sf.points}`],
       ["Surfaces reconstructed", String(sf.surfaces)]];
     fillSummary($("rec-surface"), rows);
-    if (sf.eta_grid_mm) drawSurfaceMap(sf.eta_grid_mm);
+    if (sf.eta_grid_mm) drawLiveMap(sf.eta_grid_mm);
   }
 }
 

@@ -1,11 +1,13 @@
 // Review page: run metadata (a table), elevation and probe time series (uPlot), maps (server-drawn matplotlib
 // PNGs), comments, downloads, a comparison overlaid on the same time axis (cursors synced with the series plot),
 // campaign pairs (a run and its reference: RAO in two clicks), the motion-capture panel only for runs of a
-// floating body, the run's surface animated in the 3D view.
+// floating body, the run's surface played back here (a colour map with Play and a time slider, the time as a line on
+// the series plots) and animated in the 3D view.
 import { api } from "../lib/api.js";
 import { $, cell } from "../lib/dom.js";
 import { sig } from "../lib/format.js";
-import { drawPlot } from "../lib/plot.js";
+import { drawPlot, setVlines } from "../lib/plot.js";
+import { drawSurfaceMap } from "../lib/surfacemap.js";
 import { openMotion } from "./motion.js";
 
 const SYNC = "review-time";  // the series and comparison plots share one cursor (same time axis)
@@ -83,6 +85,86 @@ function maps(id) {
     })();
   }
 }
+// Surface playback: the run's reconstructed surface (GET /api/runs/{id}/surface, decimated by the station to at
+// most PLAY_FRAMES frames) as a colour map seen from above, one frame at a time: Play runs it at the run's own pace
+// (times the speed) and stops on the last frame; the slider picks a frame (and keeps playing from there when
+// playing). The frame's time is a line on the series and comparison plots, and the frame number goes into "Frame"
+// so "Show in the 3D view" opens the same moment.
+const PLAY_FRAMES = 300;
+const TIME_LINE = "#111";
+const play = { run: null, s: null, i: 0, playing: false, raf: 0, wallStart: 0, runStart: 0 };
+function timeLine(t) {
+  const v = t === null ? [] : [{ x: t, color: TIME_LINE, label: `t = ${t.toFixed(2)} s` }];
+  setVlines($("rv-plot"), v); setVlines($("rv-compare-plot"), v);
+}
+function showFrame(i) {
+  const s = play.s;
+  if (!s) return;
+  play.i = Math.max(0, Math.min(s.times_s.length - 1, i));
+  const t = s.times_s[play.i], cv = $("rv-surface-map");
+  drawSurfaceMap(cv, s.eta_mm[play.i], s.limit_mm);
+  cv.dataset.frame = String(play.i); cv.dataset.t = String(t);
+  $("rv-time").value = String(play.i);
+  $("rv-time-label").textContent = `t = ${t.toFixed(2)} s of ${s.times_s[s.times_s.length - 1].toFixed(2)} s`;
+  $("rv-frame").value = String(play.i * s.frame_step);  // the 3D view opens at the same frame
+  timeLine(t);
+}
+function setPlaying(on) {
+  play.playing = on;
+  cancelAnimationFrame(play.raf);
+  $("rv-play-button").textContent = on ? "Pause" : "Play";
+  if (!on) return;
+  play.wallStart = performance.now(); play.runStart = play.s.times_s[play.i];
+  play.raf = requestAnimationFrame(tick);
+}
+function tick(now) {
+  if (!play.playing || !play.s) return;
+  const ts = play.s.times_s, t = play.runStart + (now - play.wallStart) / 1000 * Number($("rv-speed").value);
+  let i = play.i;
+  while (i + 1 < ts.length && ts[i + 1] <= t) i++;
+  if (i !== play.i) showFrame(i);
+  if (i >= ts.length - 1) { setPlaying(false); return; }  // the end: stays on the last frame
+  play.raf = requestAnimationFrame(tick);
+}
+function clearPlayback() {
+  setPlaying(false);
+  play.run = null; play.s = null; play.i = 0;
+  $("rv-play").hidden = true; $("rv-play-body").hidden = true; $("rv-play-status").textContent = "";
+  const cv = $("rv-surface-map");
+  drawSurfaceMap(cv, null, 1); delete cv.dataset.frame; delete cv.dataset.t;
+  $("rv-surface-cap").textContent = "";
+}
+async function loadPlayback(id) {
+  $("rv-play").hidden = false;
+  $("rv-play-status").textContent = "loading the surface…";
+  const r = await api("GET", `/api/runs/${id}/surface?max_frames=${PLAY_FRAMES}`);
+  if (current !== id) return;  // another run was opened meanwhile
+  if (!r.ok) { $("rv-play-status").textContent = r.data && r.data.detail ? r.data.detail : `no surface (${r.status})`; return; }
+  const s = r.data, n = s.times_s.length;
+  play.run = id; play.s = s;
+  const xs = s.x_mm.filter((v) => v !== null), ys = s.y_mm.filter((v) => v !== null);
+  const span = (v) => (v.length > 1 ? Math.max(...v) - Math.min(...v) : 0);
+  const cv = $("rv-surface-map");
+  cv.height = span(xs) > 0 && span(ys) > 0 ? Math.round(Math.max(120, Math.min(400, cv.width * span(ys) / span(xs)))) : 300;
+  $("rv-time").max = String(n - 1);
+  const ext = (v) => (v.length ? `${sig(Math.min(...v))} … ${sig(Math.max(...v))} mm` : "?");
+  $("rv-surface-cap").textContent = `η from above: x → down the flume ${ext(xs)}, y ↑ ${ext(ys)}; blue −${s.limit_mm} mm … ` +
+    `red +${s.limit_mm} mm, grey not measured; ${n} of ${s.frames_total} frames` +
+    (s.node_step > 1 ? `, every ${s.node_step}th node` : "");
+  $("rv-play-status").textContent = "";
+  $("rv-play-body").hidden = false;
+  showFrame(0);
+}
+$("rv-play-button").addEventListener("click", () => {
+  if (!play.s) return;
+  if (!play.playing && play.i >= play.s.times_s.length - 1) showFrame(0);  // Play at the end starts again
+  setPlaying(!play.playing);
+});
+$("rv-time").addEventListener("input", () => {
+  showFrame(Number($("rv-time").value));
+  if (play.playing) setPlaying(true);  // keep playing from the frame picked
+});
+$("rv-speed").addEventListener("change", () => { if (play.playing) setPlaying(true); });
 async function comments(id) {
   const r = await api("GET", `/api/runs/${id}/comments`);
   const ul = $("rv-comments");
@@ -98,6 +180,7 @@ async function comments(id) {
 // downloads, comments and the motion panel are cleared first (and stay cleared when it does not exist).
 function clear() {
   current = null;
+  clearPlayback();
   $("rv-meta").textContent = "";
   $("rv-meta-table").tBodies[0].replaceChildren(); $("rv-meta-table").hidden = true;
   drawPlot($("rv-compare-plot"), { series: [], xlabel: "time (s)", ylabel: "η centre (mm)", sync: SYNC });
@@ -137,7 +220,8 @@ async function open(id) {
   if (current !== id) return;  // another run was asked for meanwhile
   if (s.ok) { plot(s.data); $("rv-plot").dataset.run = String(id); }
   maps(id);
-  if (!surfaceRun) openMotion(id);  // the motion-capture panel (pages/motion.js)
+  if (surfaceRun) loadPlayback(id);
+  else openMotion(id);  // the motion-capture panel (pages/motion.js)
   if (r.data.reference_run_id) {  // a campaign run: overlaid on its reference at once
     $("rv-other").value = String(r.data.reference_run_id);
     compare();
@@ -174,6 +258,7 @@ async function compare() {
     { x: r.data.b.series.t, y: r.data.b.series.eta_centre, color: "#1565c0", label: `run ${r.data.b.run.id} (mm)` },
     { x: r.data.a.series.t, y: r.data.a.series.eta_centre, color: "#c62828", label: `run ${r.data.a.run.id} (mm)`, dash: [6, 4] }] });
   $("rv-compare-plot").dataset.runs = `${b},${a}`;
+  if (play.s) timeLine(play.s.times_s[play.i]);  // the playback's time line on the new plot too
 }
 $("rv-compare").addEventListener("click", compare);
 // Campaign pairs: every run that names a reference run (made by a campaign on the Record page). Picking one
