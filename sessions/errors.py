@@ -24,5 +24,9 @@ class ArchiveError(SessionsError):
     """An archive lookup or update names something that does not exist or is not allowed."""
 
 
+class NotFoundError(ArchiveError):
+    """The session, run or campaign named does not exist (the server answers 404: server/error_handlers.py)."""
+
+
 class RecordingError(SessionsError):
     """A recording cannot start (disk, rate, plan) or stopped early; the message says why."""

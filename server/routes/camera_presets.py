@@ -27,7 +27,6 @@ from tankside.server.security.auth import Principal, client_of, current_user
 from tankside.server.station import Station, get_station
 from tankside.sessions.archive.index import Archive
 from tankside.sessions.archive.presets import camera_preset, preset_from_settings, save_camera_presets
-from tankside.sessions.errors import ArchiveError
 
 router = APIRouter(prefix="/api")
 
@@ -38,10 +37,7 @@ class PresetRequest(BaseModel):
 
 
 def _session_presets(a: Archive, name: str) -> dict[str, Any]:
-    try:
-        return dict(a.find_session(name).camera_presets or {})
-    except ArchiveError as exc:
-        raise HTTPException(404, str(exc)) from None
+    return dict(a.find_session(name).camera_presets or {})  # NotFoundError: 404 (server/error_handlers.py)
 
 
 @router.get("/cameras/presets")

@@ -12,7 +12,6 @@ from typing import Any
 from fastapi import APIRouter, Depends, HTTPException, Path, Request
 from pydantic import BaseModel, Field
 from tankside.server.security.auth import Principal, audit, client_of, current_user, require_role
-from tankside.server.security.lease import LeaseConflict
 from tankside.server.station import Station, get_station
 
 router = APIRouter(prefix="/api")
@@ -50,10 +49,7 @@ def take_control(
     st: Station = Depends(get_station),
 ) -> dict[str, Any]:
     """Take control; from another holder only with ``handover: true`` (logged with both names)."""
-    try:
-        previous = st.lease.take(p.name, handover=body.handover)
-    except LeaseConflict as exc:
-        raise HTTPException(409, str(exc)) from None
+    previous = st.lease.take(p.name, handover=body.handover)  # LeaseConflict: 409 (server/error_handlers.py)
     if previous is not None:
         st.db.audit(p.name, "control.handover", target=previous, client=client_of(request), reason=body.reason)
         st.publish({"type": "alarm", "level": "info", "text": f"control handed over from {previous} to {p.name}"})

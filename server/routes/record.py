@@ -25,13 +25,13 @@ from pydantic import BaseModel, Field
 from tankside.pipeline.errors import PipelineError
 from tankside.server.archive_access import find_run, get_archive
 from tankside.server.db import Comment
-from tankside.server.rig_board import Board, BoardUnavailable, get_board
+from tankside.server.rig_board import Board, get_board
 from tankside.server.routes.control import require_control
 from tankside.server.security.auth import Principal, current_user, require_role
 from tankside.server.security.paths import PathEscape, safe_join
 from tankside.server.station import Station, get_station
 from tankside.sessions.archive.index import Archive, run_record, run_subject
-from tankside.sessions.errors import SessionsError
+from tankside.sessions.errors import NotFoundError, SessionsError
 
 router = APIRouter()  # paths under /api: api_runs includes it under its prefix
 staff = require_role("technician", "admin")
@@ -113,10 +113,7 @@ def start_record(
         raise HTTPException(422, f"a floating body ({body.body}) is recorded in raw mode, not {body.mode}")
     session_name = body.session
     if body.run_id is not None:  # a planned campaign item: record it in its own session
-        try:
-            planned = a.get_run(body.run_id)
-        except SessionsError as exc:
-            raise HTTPException(404, str(exc)) from None
+        planned = a.get_run(body.run_id)  # NotFoundError: 404 (server/error_handlers.py)
         if planned.state != "planned":
             raise HTTPException(409, f"run {body.run_id} is {planned.state}, not planned")
         session_name = next(n for r, n in a.runs() if r.id == body.run_id)
@@ -159,16 +156,14 @@ def start_record(
     free = shutil.disk_usage(st.data_dir).free
     if need > free:
         raise HTTPException(422, f"raw recording needs about {need / 1e6:.0f} MB but only {free / 1e6:.0f} MB is free")
-    try:
-        cameras = None
-        if genicam:  # the station's own cameras, lent by the Setup page's previews for the run
-            from tankside.server.record_cameras import genicam_source
-            from tankside.server.routes.cameras import get_live
+    cameras = None
+    if genicam:  # the station's own cameras, lent by the Setup page's previews for the run
+        from tankside.server.record_cameras import genicam_source
+        from tankside.server.routes.cameras import get_live
 
-            cameras = genicam_source(st.config, board, live=get_live(st))
-        devices = board.run_devices(wavemaker=plan is not None, interlock=lambda: st.estop_reason, cameras=cameras)
-    except BoardUnavailable as exc:
-        raise HTTPException(503, str(exc)) from None
+        cameras = genicam_source(st.config, board, live=get_live(st))
+    # BoardUnavailable (a DriverError): 503 (server/error_handlers.py)
+    devices = board.run_devices(wavemaker=plan is not None, interlock=lambda: st.estop_reason, cameras=cameras)
     sess = a.get_or_create_session(session_name)
     run_id = body.run_id or a.add_run(sess.id, operator=p.name, mode=body.mode, tags=tags).id
     if body.run_id is not None and tags:
@@ -499,10 +494,7 @@ def edit_campaign(
     """Rename a campaign (technicians and admins)."""
     from tankside.sessions.archive.campaign import progress, rename
 
-    try:
-        rename(a, campaign_id, body.name)
-    except SessionsError as exc:
-        raise HTTPException(404 if "no campaign" in str(exc) else 422, str(exc)) from None
+    rename(a, campaign_id, body.name)  # NotFoundError: 404, another SessionsError: 422 (server/error_handlers.py)
     return progress(a, campaign_id)
 
 
@@ -519,8 +511,10 @@ def redo_campaign_run(
 
     try:
         new_id = redo_item(a, campaign_id, run_id)
-    except SessionsError as exc:
-        raise HTTPException(404 if "has no run" in str(exc) else 409, str(exc)) from None
+    except NotFoundError:
+        raise  # 404 (server/error_handlers.py)
+    except SessionsError as exc:  # a run still planned or recording
+        raise HTTPException(409, str(exc)) from None
     return {**progress(a, campaign_id), "redo_run_id": new_id}
 
 
@@ -530,10 +524,7 @@ def get_campaign(
 ) -> dict[str, Any]:
     from tankside.sessions.archive.campaign import progress
 
-    try:
-        return progress(a, campaign_id)
-    except SessionsError as exc:
-        raise HTTPException(404, str(exc)) from None
+    return progress(a, campaign_id)  # NotFoundError: 404 (server/error_handlers.py)
 
 
 @router.get("/reprocess")

@@ -9,7 +9,6 @@ from fastapi.responses import FileResponse
 from pydantic import BaseModel, Field
 from sqlalchemy import select
 from tankside.server.db import ROLES, AuditEntry, Comment, User
-from tankside.server.errors import AccountError
 from tankside.server.security import accounts
 from tankside.server.security.auth import Principal, client_of, current_user, end_sessions_of, require_role
 from tankside.server.security.paths import PathEscape, safe_join
@@ -41,10 +40,7 @@ def list_users(_: Principal = Depends(admin), st: Station = Depends(get_station)
 def add_user(
     body: NewUser, request: Request, p: Principal = Depends(admin), st: Station = Depends(get_station)
 ) -> dict[str, str]:
-    try:
-        accounts.add_user(st.db, body.name, body.role, body.password)
-    except AccountError as exc:
-        raise HTTPException(422, str(exc)) from None
+    accounts.add_user(st.db, body.name, body.role, body.password)  # AccountError: 422 (server/error_handlers.py)
     st.db.audit(p.name, "user.add", target=body.name, client=client_of(request), role=body.role)
     return {"name": body.name, "role": body.role}
 

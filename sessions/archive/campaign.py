@@ -21,7 +21,7 @@ from typing import Any
 
 from sqlalchemy import select
 from tankside.sessions.archive.index import Archive, CampaignRow, RunRow
-from tankside.sessions.errors import ArchiveError
+from tankside.sessions.errors import ArchiveError, NotFoundError
 
 MAX_ITEMS = 20000
 
@@ -135,7 +135,7 @@ def redo_item(archive: Archive, campaign_id: int, run_id: int) -> int:
     with archive.session() as s:
         old = s.get(RunRow, run_id)
         if old is None or old.campaign_id != campaign_id:
-            raise ArchiveError(f"campaign {campaign_id} has no run {run_id}")
+            raise NotFoundError(f"campaign {campaign_id} has no run {run_id}")
         if old.state in ("planned", "recording"):
             raise ArchiveError(f"run {run_id} is {old.state}: nothing to redo yet")
         new = RunRow(
@@ -167,7 +167,7 @@ def rename(archive: Archive, campaign_id: int, name: str) -> None:
     with archive.session() as s:
         camp = s.get(CampaignRow, campaign_id)
         if camp is None:
-            raise ArchiveError(f"no campaign with id {campaign_id}")
+            raise NotFoundError(f"no campaign with id {campaign_id}")
         was = f"campaign:{camp.name}"
         camp.name = name.strip()
         for r in s.scalars(select(RunRow).where(RunRow.campaign_id == campaign_id)).all():
@@ -179,7 +179,7 @@ def progress(archive: Archive, campaign_id: int) -> dict[str, Any]:
     with archive.session() as s:
         camp = s.get(CampaignRow, campaign_id)
         if camp is None:
-            raise ArchiveError(f"no campaign with id {campaign_id}")
+            raise NotFoundError(f"no campaign with id {campaign_id}")
         runs = s.scalars(select(RunRow).where(RunRow.campaign_id == campaign_id).order_by(RunRow.campaign_index)).all()
         counts: dict[str, int] = {}
         for r in runs:

@@ -36,7 +36,7 @@ from sqlalchemy.engine import Engine
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column, sessionmaker
 from tankside.sessions.archive import run_files as rf
-from tankside.sessions.errors import ArchiveError
+from tankside.sessions.errors import ArchiveError, NotFoundError
 
 STATES = ("planned", "recording", "complete", "aborted", "interrupted")
 MIGRATIONS = Path(__file__).resolve().parents[1] / "migrations"
@@ -213,7 +213,7 @@ class Archive:
         with self.session() as s:
             row = s.scalar(select(SessionRow).where(SessionRow.name == name))
             if row is None:
-                raise ArchiveError(f"no session named {name!r}")
+                raise NotFoundError(f"no session named {name!r}")
             if "rig_config" in fields:
                 fields["rig_config"] = {**(row.rig_config or {}), **fields["rig_config"]}
             for k, v in fields.items():
@@ -224,7 +224,7 @@ class Archive:
         with self.session() as s:
             row = s.scalar(select(SessionRow).where(SessionRow.name == name))
         if row is None:
-            raise ArchiveError(f"no session named {name!r}")
+            raise NotFoundError(f"no session named {name!r}")
         return row
 
     # --- runs ----------------------------------------------------------------------------------
@@ -242,7 +242,7 @@ class Archive:
         with self.session() as s:
             run = s.get(RunRow, run_id)
         if run is None:
-            raise ArchiveError(f"no run with id {run_id}")
+            raise NotFoundError(f"no run with id {run_id}")
         return self._overlay(run)
 
     def update_run(self, run_id: int, **fields: Any) -> RunRow:
@@ -270,7 +270,7 @@ class Archive:
             with self.session() as s:
                 row = s.get(RunRow, run_id)
             if row is None:
-                raise ArchiveError(f"no run with id {run_id}") from None
+                raise NotFoundError(f"no run with id {run_id}") from None
             return self._overlay(row)
         with self._held_lock:
             if self._held.get(run_id) == fields:
@@ -281,7 +281,7 @@ class Archive:
         with self.session() as s:
             run = s.get(RunRow, run_id)
             if run is None:
-                raise ArchiveError(f"no run with id {run_id}")
+                raise NotFoundError(f"no run with id {run_id}")
             for k, v in fields.items():
                 setattr(run, k, v)
             return run
