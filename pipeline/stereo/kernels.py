@@ -78,7 +78,7 @@ def _prefetch_window(image, c, jj, half):
     xi = min(max(int(np.rint(u0)), half), w - 1 - half)
     yi = min(max(int(np.rint(v0)), half), h - 1 - half)
     for y in range(yi - half, yi + half + 1):
-        _prefetch(image, y, xi - half)
+        _prefetch(image, y, xi - half)  # type: ignore[call-arg]  # (typingctx is numba's, not an argument)
         _prefetch(image, y, xi + half)
 
 

@@ -309,7 +309,7 @@ class Reconstructor:
             ))  # fmt: skip
 
         def camera(k: int) -> tuple[int, int, int, int]:
-            return track_camera(*calls[k])  # type: ignore[no-any-return]
+            return track_camera(*calls[k])
 
         timings = {"detect": 0.0, "index": 0.0, "triangulate": 0.0, "acquire": 0.0}
         t1 = time.perf_counter()
