@@ -7,11 +7,12 @@ FLASH_BYTES   ?= 253952   # 256 KB minus the 8 KB boot section of the Arduino bo
 RAM_BYTES     ?= 8192
 # The stack's measured high-water mark is 310 B (tests/firmware/test_avr_build.py paints the stack and
 # reads it after a ramp run, protocol traffic, a trigger train and a probe calibration): frames are
-# decoded in place and streamed out with no frame-sized buffers.  768 B keeps 2.5x that (the 256 B step ring
-# of the fast step path came out of the old 1024 B reserve).
+# decoded in place and streamed out with no frame-sized buffers.  768 B keeps 2.5x that (the step ring of the
+# fast step path came out of the old 1024 B reserve).
 STACK_RESERVE ?= 768
-# 440 segments of 13 B (5720 B): 2.1 s of the rig's fastest plan (6 Hz at 100 mm/s, ~208 segments/s).
-QUEUE_CAPACITY ?= 440
+# 420 segments of 13 B (5460 B): 2.03 s of the rig's fastest plan (6 Hz at 100 mm/s, ~208 segments/s); 440 until
+# the step ring grew to 256 entries (512 B).
+QUEUE_CAPACITY ?= 420
 CXX      := avr-g++
 OBJCOPY  := avr-objcopy
 SIZE     := avr-size

@@ -28,14 +28,16 @@ constexpr uint8_t kEnableBit = PA2;  // D24, LOW = driver enabled (ENA active lo
 constexpr uint8_t kStepHighUs = 3;   // step pulse width (DM542 needs 2.5 µs, DRV8825 1.9 µs)
 // The fastest schedule this port plays with every step within 10 µs of its planned time, measured under
 // simavr (drivers/firmware_bench.py, `tankside firmware bench --board mega2560`): plain segments 55.6 kHz with
-// heartbeats and an APPEND checked mid-run; ramp segments (fitted cubic wave plans) 50 kHz when queued before
-// START (6 Hz at 2.65 mm = 100 mm/s: worst 2.1 µs) but 37.7 kHz while 18-segment APPENDs stream in during the
-// fastest part (6 Hz at 2.0 mm: worst 4.8 µs; 2.3 mm = 43 kHz fell 1.5 ms behind).  The ceiling holds for every
-// case: 37 kHz (74 mm/s at 500 steps/mm; the first port managed 15 kHz).  BOARD_MAX_STEP_RATE_HZ.
+// heartbeats and an APPEND checked mid-run (worst 5.3 µs; 58.8 kHz falls behind); ramp segments of the rig's
+// fastest plan (6 Hz at 2.65 mm = 100 mm/s, 50 kHz peaks) streamed in APPENDs during the run: worst 5.9 µs.
+// The 256-entry step ring (src/step_ring.h: 5 ms at 50 kHz) rides out the main loop's longest visits (an
+// APPEND checked, a HEARTBEAT answered), which drained the former 128 entries (2.5 ms) at 50 kHz.  The ceiling
+// holds for every case: 50 kHz, the rig's 100 mm/s at 500 steps/mm (the first port managed 15 kHz, the
+// 128-entry ring 37 kHz).  BOARD_MAX_STEP_RATE_HZ.
 #ifdef RIG_BOARD_MAX_STEP_RATE_HZ
 constexpr uint32_t kMaxStepRateHz = RIG_BOARD_MAX_STEP_RATE_HZ;  // the bench image (hal_avr/Makefile)
 #else
-constexpr uint32_t kMaxStepRateHz = 37000;
+constexpr uint32_t kMaxStepRateHz = 50000;
 #endif
 
 // Inputs on port E with pull-ups.  E-stop: normally-closed contact to GND on D2 (INT4); the input

@@ -3,7 +3,7 @@
 ; registers for the whole batch (~120 cycles a step), so ramp plans keep up with 50 kHz.  Same arithmetic,
 ; bit for bit (pipeline/wavemaker/step_segments.py expand(); the simavr tests compare every step):
 ;   repeat n_left times, or until t > horizon:
-;     ring[h] = (t << 1) | dir; h = (h + 1) & 0x7F; *head = h; written++
+;     ring[h] = (t << 1) | dir; h = h + 1 (a byte: 256 entries); *head = h; written++
 ;     if this was the last of n_left and stop_last: done (the segment's last step has no next interval)
 ;     v += d; d += j; f += v; t += f >> 44; f &= 2^44 - 1
 ; Registers: v r2..r9, d r10..r17, f r18..r25, Z -> the block; r0, r26..r29 scratch; r1 stays 0.
@@ -109,10 +109,8 @@ rig_ramp_fill:
   adc r29, r1
   st Y, r26
   std Y+1, r27
-  ; h = (h + 1) & 0x7F ; *head = h
+  ; h = h + 1 (256 entries: the byte wraps) ; *head = h
   inc r0
-  ldi r26, 0x7F
-  and r0, r26
   std Z+B_H, r0
   ldd r28, Z+B_HEAD+0
   ldd r29, Z+B_HEAD+1

@@ -75,7 +75,7 @@ using namespace board;
 //   STEP down at least kStepHighUs after it rose (both paths are padded to >= 48 cycles), DIR = bit 0 of e.
 // Registers: r24-r27, r30, r31 and SREG are saved; nothing is called.
 static_assert(offsetof(StepRing, tick) == 0, "tick[] first");
-static_assert(StepRing::kMask == 0x7F, "mask 0x7F below");
+static_assert(StepRing::kMask == 0xFF, "256 entries: the byte index wraps by itself below");
 static_assert(kStepHighUs == 3 && F_CPU == 16000000UL, "48-cycle pulse below");
 ISR(TIMER4_COMPA_vect, ISR_NAKED) {
   asm volatile(
@@ -90,7 +90,6 @@ ISR(TIMER4_COMPA_vect, ISR_NAKED) {
       "push r31                    \n\t"
       "lds r24, rig_step_ring+%[tail] \n\t"
       "inc r24                     \n\t"
-      "andi r24, 0x7F              \n\t"
       "sts rig_step_ring+%[tail], r24 \n\t"
       "lds r25, rig_step_ring+%[head] \n\t"
       "cp r24, r25                 \n\t"

@@ -121,8 +121,10 @@ class Executor {
     return executed_ - n;
   }
   // START's time base is this far after the command on a board with a step ring, so the main loop has the
-  // first steps in the ring before they are due (START answers with the base; 0 elsewhere).
-  static constexpr uint32_t kRingStartLeadUs = 1000;
+  // first steps in the ring before they are due (START answers with the base; 0 elsewhere).  3 ms: filling an
+  // empty 256-entry ring takes 1.9 ms on the Mega, and the camera trigger's first edge (due at the base) must
+  // be handed to the timer before it is due (with 1 ms it was set late by software, its fall 2.8 ms late).
+  static constexpr uint32_t kRingStartLeadUs = 3000;
   uint32_t start_lead_us() const { return ring_ ? kRingStartLeadUs : 0u; }
   // A board's step ring is full: nothing to do until its interrupt takes a step out.
   bool ring_full() const { return ring_ && ring_->running && ring_->room() < StepRing::kBatch; }

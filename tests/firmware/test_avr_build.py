@@ -161,27 +161,28 @@ def _cfg_value(run: object, seq: int) -> tuple[int, int]:
 
 
 def test_the_board_reports_its_step_ceiling_and_keeps_up_at_it(runner: Path) -> None:
-    """BOARD_MAX_STEP_RATE_HZ is 37 kHz on this port (the fast step path, hal_avr/board.h) and caps
-    MAX_STEP_RATE_HZ; a 2 000-step schedule at the shortest interval it allows (28 µs) is stepped with every
-    step within 10 µs of its time (simulated CPU cycles, not wall-clock time; the first port: 15 kHz, 300 µs)."""
+    """BOARD_MAX_STEP_RATE_HZ is 50 kHz on this port (the fast step path, hal_avr/board.h) and caps
+    MAX_STEP_RATE_HZ; a 2 000-step schedule at the shortest interval it allows (20 µs) is stepped with every
+    step within 10 µs of its time (simulated CPU cycles, not wall-clock time; the first port: 15 kHz, 300 µs;
+    the 128-entry step ring: 37 kHz)."""
     s = AvrScript()
     _boot(s)
     ceiling = s.cmd(Cmd.GET_CONFIG, bytes([ConfigKey.BOARD_MAX_STEP_RATE_HZ]))
     default = s.cmd(Cmd.GET_CONFIG, bytes([ConfigKey.MAX_STEP_RATE_HZ]))
-    over = s.cmd(Cmd.SET_CONFIG, pack_config(ConfigKey.MAX_STEP_RATE_HZ, 50_000))
+    over = s.cmd(Cmd.SET_CONFIG, pack_config(ConfigKey.MAX_STEP_RATE_HZ, 60_000))
     after = s.cmd(Cmd.GET_CONFIG, bytes([ConfigKey.MAX_STEP_RATE_HZ]))
     readonly = s.cmd(Cmd.SET_CONFIG, pack_config(ConfigKey.BOARD_MAX_STEP_RATE_HZ, 50_000))
     s.cmd(Cmd.ARM)
-    fast = s.cmd(Cmd.APPEND, pack_segments([(10, 1, 27)]))  # 37.04 kHz: over the ceiling
-    segments = [(500, 1, 28)] * 4
+    fast = s.cmd(Cmd.APPEND, pack_segments([(10, 1, 19)]))  # 52.6 kHz: over the ceiling
+    segments = [(500, 1, 20)] * 4
     ap = s.cmd(Cmd.APPEND, pack_segments(segments))
     s.cmd(Cmd.END)
     s.cmd(Cmd.START, wait_us=200_000)
     run = s.execute()
-    assert _cfg_value(run, ceiling) == (Result.OK, 37_000)
-    assert _cfg_value(run, default) == (Result.OK, 37_000)  # the protocol's 50 kHz default, lowered
+    assert _cfg_value(run, ceiling) == (Result.OK, 50_000)
+    assert _cfg_value(run, default) == (Result.OK, 50_000)  # the protocol's 50 kHz default: the rig's 100 mm/s
     assert run.response(over, Cmd.SET_CONFIG)[1].payload[0] == Result.RATE_LIMIT
-    assert _cfg_value(run, after) == (Result.OK, 37_000)
+    assert _cfg_value(run, after) == (Result.OK, 50_000)
     assert run.response(readonly, Cmd.SET_CONFIG)[1].payload[0] == Result.BAD_VALUE
     assert run.response(fast, Cmd.APPEND)[1].payload[0] == Result.RATE_LIMIT
     assert run.response(ap, Cmd.APPEND)[1].payload[0] == Result.OK
@@ -190,7 +191,7 @@ def test_the_board_reports_its_step_ceiling_and_keeps_up_at_it(runner: Path) -> 
     c0 = run.steps[0][0]
     rel = [(c - c0) / CYCLES_PER_US - (p - plan[0]) for (c, _), p in zip(run.steps, plan, strict=True)]
     late = [e - min(rel) for e in rel]  # no step comes before its due time: the earliest one was on time
-    print(f"\n2000 steps at 28 µs: worst {max(late):.2f} µs late, mean {sum(late) / len(late):.3f} µs")
+    print(f"\n2000 steps at 20 µs: worst {max(late):.2f} µs late, mean {sum(late) / len(late):.3f} µs")
     assert max(late) <= 10, max(late)
 
 

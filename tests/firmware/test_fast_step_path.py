@@ -1,11 +1,11 @@
 """The Mega 2560's fast step path (firmware/hal_avr/stepper.cpp, ramp_fill.S, src/step_ring.h) under simavr:
-the rig's fastest plan (6 Hz at 100 mm/s, 50 kHz) queued before START and constant rates to 45 kHz with protocol
-traffic play with every step within 10 µs of its time, trigger edges stay timer-exact during fast motion, and the
-bench reports the figures.
+the rig's fastest plan (6 Hz at 100 mm/s, 50 kHz) queued before START or streamed in APPENDs during the run, and
+constant rates to 55.6 kHz with protocol traffic, play with every step within 10 µs of its time, trigger edges stay
+timer-exact during fast motion, and the bench reports the figures.
 
-The bench image has the board ceiling lifted (drivers/firmware_bench.py builds it); the shipped image's ceiling
-(37 kHz, test_avr_build.py) is lower because ramps with APPENDs streaming in at the fastest point fall behind
-above ~38 kHz.  Needs gcc-avr, avr-libc, simavr, libsimavr-dev (docker/system-deps.sh); fails under CI=true.
+The bench image has the board ceiling lifted (drivers/firmware_bench.py builds it); the shipped image's ceiling is
+50 kHz (test_avr_build.py), the rig's 100 mm/s.  Needs gcc-avr, avr-libc, simavr, libsimavr-dev
+(docker/system-deps.sh); fails under CI=true.
 """
 
 from __future__ import annotations
@@ -46,11 +46,30 @@ def test_the_100_mm_s_plan_plays_within_10_us(images: tuple) -> None:
     assert out["directions_right"] and out["worst_late_us"] <= fb.LATE_LIMIT_US
 
 
-@pytest.mark.parametrize("interval_us", [25, 22])
-def test_constant_rates_to_45_khz_with_traffic(images: tuple, interval_us: int) -> None:
-    """40 and 45.5 kHz, back and forth, with a HEARTBEAT every 20 ms and an 18-segment APPEND checked while the
-    first 18 segments play: every step played, none more than 10 µs late, no fault.  (50 kHz falls behind once
-    heartbeats arrive during the run: firmware/README.md.)"""
+def test_the_100_mm_s_plan_streams_on_the_shipped_image_within_10_us(images: tuple) -> None:
+    """The same plan, 4 cycles, on the shipped image (ceiling 50 kHz: accepted): 18 segments before START, the
+    rest in 18-segment APPENDs every 90 ms during the run with a HEARTBEAT between (about the rate the plan uses
+    segments, 208 a second: what the station sends once the queue is full), also at the fastest point (with the
+    128-entry step ring this fell 3.5 ms behind): every step within 10 µs.  (APPENDs every 60 or 30 ms keep the
+    UART busy and the byte handling starves the ramp filling at 50 kHz: 1.6 / 5 ms late; firmware/README.md.)"""
+    from tankside.pipeline.wavemaker import step_schedule as ss
+    from tankside.pipeline.wavemaker import waveforms as wf
+    from tankside.pipeline.wavemaker.rig import WavemakerRig
+
+    shipped, _bench_elf, runner = images
+    plan = ss.plan(wf.regular(6.0, 2.65, 4), WavemakerRig())
+    out = fb.mega_plan_run(runner, shipped, plan.segments(), preload=18, append_every_us=90_000)
+    print(f"\nstreamed 6 Hz / 2.65 mm: worst {out.get('worst_late_us')} µs, mean {out.get('mean_late_us')} µs")
+    assert len(out["appends"]) > 2 and set(out["appends"]) == {"OK"} and out["start"] == "OK" and not out["faults"]
+    assert out["steps_played"] == out["steps_planned"] == plan.total_steps
+    assert out["directions_right"] and out["worst_late_us"] <= fb.LATE_LIMIT_US
+
+
+@pytest.mark.parametrize("interval_us", [25, 20, 18])
+def test_constant_rates_to_55_khz_with_traffic(images: tuple, interval_us: int) -> None:
+    """40, 50 and 55.6 kHz, back and forth, with a HEARTBEAT every 20 ms and an 18-segment APPEND checked while
+    the first 18 segments play: every step played, none more than 10 µs late, no fault.  (With the former
+    128-entry step ring 50 kHz fell 2.8 ms behind once heartbeats arrived during the run.)"""
     _shipped, bench_elf, runner = images
     r = fb.mega_rate_run(runner, bench_elf, interval_us)
     print(f"\n{r.rate_hz:.0f} Hz: worst {r.worst_late_us:.2f} µs, mean {r.mean_late_us:.3f} µs {r.problems}")
@@ -93,12 +112,14 @@ def test_trigger_edges_stay_exact_while_stepping_fast(images: tuple) -> None:
 
 
 def test_bench_reports_the_mega_figures(images: tuple) -> None:
-    """The bench's constant-rate ramp with traffic finds the ceiling at 45.5 kHz (whole-µs intervals 22 pass, 20
-    falls behind), with flash/RAM of the shipped image and the queue's seconds of the rig's fastest plan."""
-    report = fb.bench("mega2560", rates_hz=(1e6 / 25, 1e6 / 22, 1e6 / 20))
+    """The bench's constant-rate ramp with traffic finds the ceiling at 55.6 kHz (whole-µs intervals 20 and 18
+    pass, 17 falls behind), with flash/RAM of the shipped image and the queue's seconds of the rig's fastest plan."""
+    report = fb.bench("mega2560", rates_hz=(1e6 / 20, 1e6 / 18, 1e6 / 17))
     print("\n" + report.to_json())
-    assert 45_000 <= report.max_step_rate_hz < 50_000 and report.worst_late_us <= fb.LATE_LIMIT_US
-    assert report.queue_capacity_segments == 440 and report.queue_seconds_at_max_rate >= 2.0
+    assert report.max_step_rate_hz == pytest.approx(1e6 / 18) and report.worst_late_us <= fb.LATE_LIMIT_US
+    assert report.rates[0].worst_late_us <= fb.LATE_LIMIT_US  # 50 kHz
+    assert report.rates[-1].worst_late_us > fb.LATE_LIMIT_US  # 58.8 kHz: the ramp does find a limit
+    assert report.queue_capacity_segments == 420 and report.queue_seconds_at_max_rate >= 2.0
     assert report.flash_bytes and 4096 < report.flash_bytes < 253_952
     assert report.ram_bytes and report.ram_bytes + 768 <= 8192
     assert CYCLES_PER_US == 16 and Evt.FAULT and Result.OK == 0
