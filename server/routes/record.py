@@ -11,6 +11,7 @@ creating campaigns needs a technician or admin; reading needs a signed-in user. 
 from __future__ import annotations
 
 import json
+import logging
 import math
 import pathlib
 import shutil
@@ -32,6 +33,8 @@ from tankside.server.security.paths import PathEscape, safe_join
 from tankside.server.station import Station, get_station
 from tankside.sessions.archive.index import Archive, run_record, run_subject
 from tankside.sessions.errors import NotFoundError, SessionsError
+
+log = logging.getLogger(__name__)
 
 router = APIRouter()  # paths under /api: api_runs includes it under its prefix
 staff = require_role("technician", "admin")
@@ -238,21 +241,53 @@ def start_record(
             if st.hub is not None:
                 st.hub.alarm("error", f"run {run_id} refused: {exc}")
         finally:
+            if previews is not None:
+                previews.give_back()
             if devices.wavemaker is not None:
                 devices.wavemaker.settle()
             if st.hub is not None:
                 st.hub.check_health()
 
+    previews = _pause_previews(st, devices) if not genicam else None  # given back by the run's end (work)
     rs.update(
         run_id=run_id, error="", recorder=None, thread=threading.Thread(target=work, name="recording", daemon=True)
     )
     if devices.wavemaker is not None:  # the board's job: no wavemaker run or calibration beside it
-        board.start_job("recording", work)
+        try:
+            board.start_job("recording", work)
+        except HTTPException:
+            if previews is not None:
+                previews.give_back()
+            raise
         rs["thread"] = board.job_thread
     else:
         rs["thread"].start()
     st.db.audit(p.name, "run.record", target=str(run_id), session=session_name, duration_s=duration_s, stop=body.stop)
     return {"run_id": run_id, "duration_s": duration_s, "stop": body.stop}
+
+
+def _pause_previews(st: Station, devices: Any) -> Any:
+    """The simulated rig's cameras record the run: the Setup page's previews (when any run) pause until the
+    acquisition is over, as they do for GenICam cameras (one stream per camera), instead of rendering and analysing
+    the flume beside the recording (measured in a page-driven soak: the previews' rendering, focus metric, peaking
+    and JPEG/deflate were most of the station's CPU while it recorded).  Returns the paused previews or None."""
+    previews = getattr(st, "_live_cameras", None)
+    if previews is None:
+        return None
+    try:
+        previews.lend()
+    except Exception as exc:  # a preview that does not let go must not stop the run
+        log.warning("previews did not pause for the recording: %s", exc)
+        previews.give_back()
+        return None
+    release = devices.release
+
+    def release_all() -> None:
+        release()
+        previews.give_back()
+
+    devices.release = release_all
+    return previews
 
 
 def plan_file(data_dir: pathlib.Path, given: str) -> pathlib.Path:

@@ -117,3 +117,23 @@ def test_the_homing_page_state_never_follows_its_end(station) -> None:
         assert board.wait(30.0)
         s = c.get("/api/probes/calibration").json()
         assert s["state"] == "idle" and "homed" in s["message"], s
+
+
+def test_the_setup_previews_pause_while_the_simulated_rig_records(station) -> None:
+    """One rig: the simulated cameras that record the run are the ones the Setup page previews, so the previews
+    pause for the run (as GenICam cameras' do) instead of rendering and analysing the flume beside it, and come
+    back once the acquisition is over."""
+    c, _plan, data = station
+    with c.websocket_connect("/api/cameras/cam0/live?peaking=1") as ws:
+        for _ in range(2):
+            ws.receive_text()
+            ws.receive_bytes()
+    live = c.app.state.station._live_cameras
+    preview = live.previews["cam0"]
+    run_id, run_dir = _record(c, data)
+    _wait(lambda: any(e.get("name") == "motor_start" for e in _journal(run_dir)), 60, "motor start")
+    seq, _jpeg, _meta = preview.wait_newer(preview.latest()[0], timeout_s=1.0)  # a worker mid-grab finishes
+    assert preview.wait_newer(seq, timeout_s=1.5)[0] == seq  # then nothing new while the run records
+    run = _ended(c, run_id)
+    assert run["state"] == "complete", run
+    _wait(lambda: preview.wait_newer(seq, timeout_s=0.5)[0] > seq, 30, "a preview frame after the run")
