@@ -19,6 +19,11 @@ import numpy as np
 from tankside.pipeline.errors import CalibrationError
 from tankside.pipeline.types import Array
 
+#: the iterative undistortion's stopping rule (cv2.undistortPoints' criteria: at most this many steps, or until the
+#: re-distorted point is within this many px of the measured one); the compiled tracking uses the same.
+UNDISTORT_MAX_ITER = 40
+UNDISTORT_EPS_PX = 1e-10
+
 
 @dataclass
 class Camera:
@@ -93,7 +98,7 @@ class Camera:
         if self.dist is None or len(uv) == 0:
             return uv
         assert self.K is not None
-        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-10)
+        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, UNDISTORT_MAX_ITER, UNDISTORT_EPS_PX)
         pts = uv.reshape(-1, 1, 2)
         legacy = getattr(cv2, "undistortPointsIter", None)  # OpenCV 4.x name of the iterative solver
         if legacy is not None:
@@ -101,6 +106,17 @@ class Camera:
         else:
             out = cv2.undistortPoints(pts, self.K, self.dist, R=None, P=self.K, criteria=crit)
         return np.asarray(out.reshape(-1, 2), dtype=np.float64)
+
+    def kernel_distortion(self) -> tuple[Array, Array] | None:
+        """(K (3, 3), k (12,) = k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4) for the compiled undistortion
+        (:func:`.kernels.undistort_point`), or None for a tilted model (τx, τy ≠ 0: OpenCV's path only) or a camera
+        without distortion."""
+        if self.dist is None or (len(self.dist) > 12 and np.any(self.dist[12:] != 0)):
+            return None
+        assert self.K is not None
+        k = np.zeros(12)
+        k[: min(len(self.dist), 12)] = self.dist[:12]
+        return np.ascontiguousarray(self.K), k
 
     def distort_pixels(self, uv: Array) -> Array:
         """Ideal pixels (N, 2) → distorted pixels as the sensor sees them."""

@@ -582,11 +582,116 @@ def track_camera(
     return n_ok, rejected, n_found, n_prev
 
 
+@_jit_inline
+def undistort_point(u, v, K, k, max_iter, eps):
+    """Measured pixel (u, v) → ideal pixel: OpenCV's iterative undistortion (cv2.undistortPoints with
+    ``criteria`` = (COUNT | EPS, max_iter, eps), R = None, P = K) for k (12,) = k1, k2, p1, p2, k3, k4, k5, k6,
+    s1, s2, s3, s4 (no tilt): the same fixed-point steps, stopping test and fallback (a negative inverse radial
+    factor returns the point unchanged in normalised coordinates).  Returns (u_ideal, v_ideal)."""
+    fx = K[0, 0]
+    fy = K[1, 1]
+    cx = K[0, 2]
+    cy = K[1, 2]
+    ifx = 1.0 / fx
+    ify = 1.0 / fy
+    x0 = (u - cx) * ifx
+    y0 = (v - cy) * ify
+    x = x0
+    y = y0
+    error = np.inf
+    j = 0
+    while j < max_iter and not error < eps:
+        r2 = x * x + y * y
+        icdist = (1 + ((k[7] * r2 + k[6]) * r2 + k[5]) * r2) / (1 + ((k[4] * r2 + k[1]) * r2 + k[0]) * r2)
+        if icdist < 0:
+            x = x0
+            y = y0
+            break
+        dx = 2 * k[2] * x * y + k[3] * (r2 + 2 * x * x) + k[8] * r2 + k[9] * r2 * r2
+        dy = k[2] * (r2 + 2 * y * y) + 2 * k[3] * x * y + k[10] * r2 + k[11] * r2 * r2
+        x = (x0 - dx) * icdist
+        y = (y0 - dy) * icdist
+        r2 = x * x + y * y
+        r4 = r2 * r2
+        r6 = r4 * r2
+        cdist = 1 + k[0] * r2 + k[1] * r4 + k[4] * r6
+        icdist2 = 1.0 / (1 + k[5] * r2 + k[6] * r4 + k[7] * r6)
+        xd = x * cdist * icdist2 + k[2] * 2 * x * y + k[3] * (r2 + 2 * x * x) + k[8] * r2 + k[9] * r4
+        yd = y * cdist * icdist2 + k[2] * (r2 + 2 * y * y) + k[3] * 2 * x * y + k[10] * r2 + k[11] * r4
+        error = math.sqrt((xd * fx + cx - u) ** 2 + (yd * fy + cy - v) ** 2)
+        j += 1
+    ww = 1.0 / (K[2, 0] * x + K[2, 1] * y + K[2, 2])
+    return (K[0, 0] * x + K[0, 1] * y + K[0, 2]) * ww, (K[1, 0] * x + K[1, 1] * y + K[1, 2]) * ww
+
+
+@_jit
+def undistort_pixels(uv, K, k, max_iter, eps):
+    """:func:`undistort_point` for each row of uv (N, 2); returns the ideal pixels (N, 2)."""
+    out = np.empty_like(uv)
+    for i in range(uv.shape[0]):
+        out[i, 0], out[i, 1] = undistort_point(uv[i, 0], uv[i, 1], K, k, max_iter, eps)
+    return out
+
+
+@_jit
+def track_camera_distorted(
+    image, last_uv, model_uv, w, h, win, iterations, prm, ref, cons, Hpix_inv, Hlat_inv, cols, tol, reject, K, k,
+    max_iter, eps, out, out_ideal,
+):  # fmt: skip
+    """:func:`track_camera` for a camera with lens distortion: each accepted dot undistorted by
+    :func:`undistort_point` (K, k, max_iter, eps), its index checked on the ideal pixel, then measured pixels into
+    ``out`` (n, 2) and ideal ones into ``out_ideal`` (n, 2) (both filled with NaN by the caller).
+
+    Returns (dots accepted, candidates rejected, nodes verified, nodes that had a last position)."""
+    n_prev = 0
+    for i in range(last_uv.shape[0]):
+        if math.isfinite(last_uv[i, 0]):
+            n_prev += 1
+    sel, m = track_windows(image, last_uv, model_uv, w, h, win, iterations, prm, ref, cons)
+    uv = m[0]
+    reason = m[5]
+    n_ok = 0
+    rejected = 0
+    n_found = 0
+    for j in range(sel.shape[0]):
+        if reject[reason[j]]:
+            rejected += 1
+        if reason[j] != _OK:
+            continue
+        n_ok += 1
+        iu, iv = undistort_point(uv[j, 0], uv[j, 1], K, k, max_iter, eps)
+        hx = Hpix_inv[0, 0] * iu + Hpix_inv[0, 1] * iv + Hpix_inv[0, 2]
+        hy = Hpix_inv[1, 0] * iu + Hpix_inv[1, 1] * iv + Hpix_inv[1, 2]
+        hz = Hpix_inv[2, 0] * iu + Hpix_inv[2, 1] * iv + Hpix_inv[2, 2]
+        X = hx / hz
+        Y = hy / hz
+        lx = Hlat_inv[0, 0] * X + Hlat_inv[0, 1] * Y + Hlat_inv[0, 2]
+        ly = Hlat_inv[1, 0] * X + Hlat_inv[1, 1] * Y + Hlat_inv[1, 2]
+        lz = Hlat_inv[2, 0] * X + Hlat_inv[2, 1] * Y + Hlat_inv[2, 2]
+        node = sel[j]
+        if math.hypot(lx / lz - node % cols, ly / lz - node // cols) < tol:
+            out[node, 0] = uv[j, 0]
+            out[node, 1] = uv[j, 1]
+            out_ideal[node, 0] = iu
+            out_ideal[node, 1] = iv
+            n_found += 1
+        else:
+            rejected += 1
+    return n_ok, rejected, n_found, n_prev
+
+
 @_jit
 def finish_pair(uv0, uv1, last0, last1, miss0, miss1, lost_after, P0, P1, max_res, xyz, resid):
+    """:func:`finish_pair_ideal` for cameras without distortion (ideal pixels = measured)."""
+    return finish_pair_ideal(uv0, uv1, uv0, uv1, last0, last1, miss0, miss1, lost_after, P0, P1, max_res, xyz, resid)
+
+
+@_jit
+def finish_pair_ideal(uv0, uv1, ideal0, ideal1, last0, last1, miss0, miss1, lost_after, P0, P1, max_res, xyz, resid):
     """End of a tracked pair (:meth:`.reconstruction.Reconstructor.process`), in place: each camera's last
     positions and missing counts (a node missing for ``lost_after`` frames forgets its last position), then the
-    nodes seen by both cameras triangulated by :func:`triangulate2` (uv = ideal pixels, no distortion) into
+    nodes seen by both cameras (finite in uv0 and uv1, the measured pixels) triangulated by :func:`triangulate2` from
+    their ideal pixels ideal0, ideal1 into
     xyz (n, 3) mm and resid (n,) px, NaN where not seen by both or the residual exceeds ``max_res``.
 
     Returns (nodes kept, nodes rejected by the residual gate)."""
@@ -618,10 +723,10 @@ def finish_pair(uv0, uv1, last0, last1, miss0, miss1, lost_after, P0, P1, max_re
     U1 = np.empty((m, 2))
     for j in range(m):
         i = both[j]
-        U0[j, 0] = uv0[i, 0]
-        U0[j, 1] = uv0[i, 1]
-        U1[j, 0] = uv1[i, 0]
-        U1[j, 1] = uv1[i, 1]
+        U0[j, 0] = ideal0[i, 0]
+        U0[j, 1] = ideal0[i, 1]
+        U1[j, 0] = ideal1[i, 0]
+        U1[j, 1] = ideal1[i, 1]
     X, res = triangulate2(P0, P1, U0, U1)
     kept = 0
     for j in range(m):
@@ -640,10 +745,24 @@ def finish_pair_checked(
     uv0, uv1, last0, last1, miss0, miss1, lost_after, P0, P1, max_res, xyz, resid, rows, cols, R, k_sigma, k_grow,
     floor, filters, variances,
 ):  # fmt: skip
-    """:func:`finish_pair`, then (k_sigma > 0) the neighbour-consistency check of :func:`neighbour_outliers` on the
-    (rows, cols) grid of Z, its outliers set to NaN in xyz and resid (in place) — the reconstruction's whole end of a
-    tracked pair in one call.  Returns (nodes kept by the residual gate, nodes it rejected, outliers set to NaN)."""
-    kept, bad = finish_pair(uv0, uv1, last0, last1, miss0, miss1, lost_after, P0, P1, max_res, xyz, resid)
+    """:func:`finish_pair_checked_ideal` for cameras without distortion (ideal pixels = measured)."""
+    return finish_pair_checked_ideal(
+        uv0, uv1, uv0, uv1, last0, last1, miss0, miss1, lost_after, P0, P1, max_res, xyz, resid, rows, cols, R,
+        k_sigma, k_grow, floor, filters, variances,
+    )  # fmt: skip
+
+
+@_jit
+def finish_pair_checked_ideal(
+    uv0, uv1, ideal0, ideal1, last0, last1, miss0, miss1, lost_after, P0, P1, max_res, xyz, resid, rows, cols, R,
+    k_sigma, k_grow, floor, filters, variances,
+):  # fmt: skip
+    """:func:`finish_pair_ideal`, then (k_sigma > 0) the neighbour-consistency check of :func:`neighbour_outliers` on
+    the (rows, cols) grid of Z, its outliers set to NaN in xyz and resid (in place) — the reconstruction's whole end of
+    a tracked pair in one call.  Returns (nodes kept by the residual gate, nodes it rejected, outliers set to NaN)."""
+    kept, bad = finish_pair_ideal(
+        uv0, uv1, ideal0, ideal1, last0, last1, miss0, miss1, lost_after, P0, P1, max_res, xyz, resid
+    )
     if k_sigma <= 0:
         return kept, bad, 0
     z = np.empty((rows, cols))
@@ -932,8 +1051,8 @@ def later_of_close_pairs(uv, r):
 def warm_up(dtypes: tuple[type, ...] = (np.uint8, np.uint16), step_path: bool = True) -> None:
     """Compile (or load from the on-disk cache) the kernels for the image types ``dtypes``, so the first frame
     of a run is not slowed by compilation; cheap once cached (≈ 0.8 s of numba's start, then ≈ 10–60 ms a kernel).
-    ``step_path`` also loads the step-by-step tracking kernels (cameras with lens distortion); the default loads
-    everything (``make`` compiles them all at install)."""
+    ``step_path`` also loads the step-by-step tracking kernels (the reference path, tilted lens models); the default
+    loads everything (``make`` compiles them all at install)."""
     c = np.array([[10.0, 10.0]])
     prm = np.array([0.0, 8.0, 254.0, 3.0, 0.35])
     nan2 = np.array([np.nan, np.nan])
@@ -946,6 +1065,8 @@ def warm_up(dtypes: tuple[type, ...] = (np.uint8, np.uint16), step_path: bool = 
         refine_windows(img, c, 9, 2, prm, True, nan2, cons)
         out2 = np.full((1, 2), np.nan)
         track_camera(img, c, c, 21, 21, 9, 2, prm, nan2, cons, np.eye(3), np.eye(3), 50, 0.3, lut, out2)
+        track_camera_distorted(img, c, c, 21, 21, 9, 2, prm, nan2, cons, np.eye(3), np.eye(3), 50, 0.3, lut,
+                               np.eye(3), np.zeros(12), 40, 1e-10, out2, out2.copy())  # fmt: skip
         if step_path:
             sel, out = track_windows(img, c, c, 21, 21, 9, 2, prm, nan2, cons)
             verify_nodes(sel, out[0], out[5], np.eye(3), np.eye(3), 50, 0.3, 1, lut)
@@ -958,24 +1079,33 @@ def warm_up(dtypes: tuple[type, ...] = (np.uint8, np.uint16), step_path: bool = 
         neighbour_outliers(np.zeros((5, 5)), 2, 3.5, 2.5, 0.05, h, v)
         finish_pair(U, U, U.copy(), U.copy(), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), 3, P, P, 1.0,
                     np.empty((1, 3)), np.empty(1))  # fmt: skip
-    finish_pair_checked(
-        U, U, U.copy(), U.copy(), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), 3, P, P, 1.0,
+    finish_pair_checked_ideal(
+        U, U, U, U, U.copy(), U.copy(), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), 3, P, P, 1.0,
         np.empty((1, 3)), np.empty(1), 1, 1, 2, 3.5, 2.5, 0.05, h, v,
     )  # fmt: skip
+    if step_path:
+        finish_pair_checked(
+            U, U, U.copy(), U.copy(), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), 3, P, P, 1.0,
+            np.empty((1, 3)), np.empty(1), 1, 1, 2, 3.5, 2.5, 0.05, h, v,
+        )  # fmt: skip
 
 
 FloatArray = NDArray[np.float64]
 __all__ = [
     "finish_pair",
     "finish_pair_checked",
+    "finish_pair_checked_ideal",
+    "finish_pair_ideal",
     "full_neighbourhood_filter",
     "later_of_close_pairs",
     "neighbour_outliers",
     "plane_lattice",
     "refine_windows",
     "track_camera",
+    "track_camera_distorted",
     "track_windows",
     "triangulate2",
+    "undistort_pixels",
     "verify_nodes",
     "verify_nodes_into",
     "warm_up",

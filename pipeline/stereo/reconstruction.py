@@ -114,6 +114,8 @@ class Reconstructor:
         self._plane_inv = [np.linalg.inv(rig[k].plane_homography(config.z0_mm)) for k in range(2)]
         self._lattice_inv = np.eye(3)
         self._P = [np.ascontiguousarray(rig[k].P, dtype=np.float64) for k in range(2)]
+        # (K, k1…s4) of each camera's compiled undistortion; None without distortion or for a tilted model
+        self._distortion = [rig[k].kernel_distortion() for k in range(2)]
         self._loo_filter: tuple[Array, Array] | None = None
         # the detector's kernel arguments per (camera, image dtype, reference): made once, not per frame
         self._detector_cache: dict[tuple[int, str, tuple[float, float] | None], tuple[Array, Array, Array]] = {}
@@ -266,29 +268,31 @@ class Reconstructor:
         return int(flat.sum())
 
     def _fused_pair(self) -> bool:
-        """Whether a tracked pair can take :meth:`_process_fused`: both cameras without lens distortion (ideal
-        pixels = measured), compiled tracking, linear triangulation."""
+        """Whether a tracked pair can take :meth:`_process_fused`: compiled tracking, linear triangulation, and each
+        camera without lens distortion or with a model the compiled undistortion handles (not tilted)."""
         return (
             self.cfg.tracking
             and self.compiled_tracking
             and not self.cfg.refine_triangulation
-            and self.rig[0].dist is None
-            and self.rig[1].dist is None
+            and all(self.rig[k].dist is None or self._distortion[k] is not None for k in range(2))
         )
 
     def _process_fused(self, images: Sequence[Image]) -> FrameResult:
         """A tracked pair in three compiled calls: :func:`.kernels.track_camera` per camera (windows, consistency,
-        index check; camera 1 on the worker thread) and :func:`.kernels.finish_pair_checked` (last positions, missing
+        index check; :func:`.kernels.track_camera_distorted` undistorts in the call for a camera with distortion;
+        camera 1 on the worker thread) and :func:`.kernels.finish_pair_checked_ideal` (last positions, missing
         counts, triangulation, residual gate, neighbour check) — the same arithmetic as the step-by-step path of
         :meth:`process`.
         The index check is inside the tracking call, so its time is counted in ``detect`` (``index`` = 0)."""
+        from tankside.pipeline.stereo.camera import UNDISTORT_EPS_PX, UNDISTORT_MAX_ITER
         from tankside.pipeline.stereo.detection import _check_image, _detector_arrays
-        from tankside.pipeline.stereo.kernels import finish_pair_checked, track_camera
+        from tankside.pipeline.stereo.kernels import finish_pair_checked_ideal, track_camera, track_camera_distorted
 
         cfg = self.cfg
         det = cfg.detector
         n = cfg.rows * cfg.cols
         uv = np.full((2, n, 2), np.nan)
+        ideal = [uv[k] if self._distortion[k] is None else np.full((n, 2), np.nan) for k in range(2)]
         # Every argument is prepared here, so camera 1's worker thread runs only the compiled call (no Python work
         # on it competing with this thread for the GIL).
         calls = []
@@ -302,14 +306,22 @@ class Reconstructor:
             if arrays is None:
                 arrays = self._detector_cache[key] = _detector_arrays(image, det, self.reference[k])
             prm, ref, cons = arrays
-            calls.append((
+            args = (
                 np.ascontiguousarray(image), self.last_uv[k], self.model_uv[k], int(w), int(h), int(det.window),
                 int(det.iterations), prm, ref, cons, self._plane_inv[k], self._lattice_inv, int(cfg.cols),
-                float(cfg.index_tolerance), _REJECT, uv[k],
-            ))  # fmt: skip
+                float(cfg.index_tolerance), _REJECT,
+            )  # fmt: skip
+            dist = self._distortion[k]
+            if dist is None:  # ideal pixels = measured
+                calls.append((track_camera, (*args, uv[k])))
+            else:  # undistorted in the call: measured pixels into uv[k], ideal ones into ideal[k]
+                calls.append(
+                    (track_camera_distorted, (*args, *dist, UNDISTORT_MAX_ITER, UNDISTORT_EPS_PX, uv[k], ideal[k]))
+                )
 
         def camera(k: int) -> tuple[int, int, int, int]:
-            return track_camera(*calls[k])
+            fn, a = calls[k]
+            return fn(*a)
 
         timings = {"detect": 0.0, "index": 0.0, "triangulate": 0.0, "acquire": 0.0}
         t1 = time.perf_counter()
@@ -321,14 +333,16 @@ class Reconstructor:
             if prev >= 12 and found < 0.5 * prev:
                 t3 = time.perf_counter()  # lost most dots: re-detect this camera in the whole frame
                 m = detect_dots(images[k], det)
-                uv[k], _, _ = self._index_full(k, m)  # (the tracking's rejections stay counted, as in process)
+                uv[k], full_ideal, _ = self._index_full(k, m)  # (the tracking's rejections stay counted, as in process)
+                if self._distortion[k] is not None:
+                    ideal[k] = full_ideal  # (without distortion ideal[k] is a view of uv[k])
                 detected[k] = int(m.ok.sum())
                 timings["acquire"] += time.perf_counter() - t3
         t4 = time.perf_counter()
         xyz = np.empty((n, 3))
         resid = np.empty(n)
-        kept, bad, inconsistent = finish_pair_checked(
-            uv[0], uv[1], self.last_uv[0], self.last_uv[1], self.missing[0], self.missing[1],
+        kept, bad, inconsistent = finish_pair_checked_ideal(
+            uv[0], uv[1], ideal[0], ideal[1], self.last_uv[0], self.last_uv[1], self.missing[0], self.missing[1],
             int(cfg.lost_after_frames), self._P[0], self._P[1], float(cfg.max_reprojection_px), xyz, resid,
             int(cfg.rows), int(cfg.cols), 2, float(cfg.max_neighbour_sigma), 2.5, float(cfg.neighbour_floor_mm),
             *self._neighbour_filters(),

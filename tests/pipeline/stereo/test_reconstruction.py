@@ -112,10 +112,22 @@ def test_bad_pairs_are_refused():
             rec.process(dark.render(0.0).images)
 
 
-def test_fused_tracking_equals_the_step_by_step_path():
-    """The compiled tracking step (prediction, windows, index check in two kernels) gives the same nodes,
-    counts and 3D points as the step-by-step path, frame after frame of a moving wave with dust and glare."""
-    r = renderer(optics=Optics(spot_mm=0.9, blur_px=0.8, dust=10, bubbles=10, glare=1), seed=21)
+# Lens models of the fused-path test: OpenCV's radial + tangential (5), rational (8) and thin-prism (12) terms.
+_DIST_5 = (-0.08, 0.02, 0.0005, -0.0003, 0.004)
+_DIST_12 = (-0.12, 0.05, 0.0007, -0.0004, -0.01, 0.03, -0.02, 0.006, 0.0008, -0.0002, -0.0006, 0.0003)
+
+
+@pytest.mark.parametrize("lens", ["none", "radial-tangential", "thin-prism", "one-camera"])
+def test_fused_tracking_equals_the_step_by_step_path(lens):
+    """The compiled tracking step (prediction, windows, undistortion where the lens has distortion, index check in
+    one kernel per camera) gives the same nodes, counts and 3D points as the step-by-step path (OpenCV's
+    undistortion), frame after frame of a moving wave with dust and glare."""
+    dist = {"none": (None, None), "radial-tangential": (_DIST_5, _DIST_5), "thin-prism": (_DIST_12, _DIST_5)}.get(
+        lens, (None, _DIST_12)
+    )
+    cams = [CameraSpec(**{**c.__dict__, "dist": d}) for c, d in zip(small_cameras(), dist, strict=True)]
+    r = renderer(cameras=cams, optics=Optics(spot_mm=0.9, blur_px=0.8, dust=10, bubbles=10, glare=1), seed=21)
+    assert [cam.dist is not None for cam in r.rig.cameras] == [d is not None for d in dist]
     frames = [r.render(i / 100.0) for i in range(6)]
     recs = [Reconstructor(r.rig, ReconstructionConfig(rows=27, cols=50, threads=1)) for _ in range(2)]
     recs[1].compiled_tracking = False
@@ -127,11 +139,40 @@ def test_fused_tracking_equals_the_step_by_step_path():
             assert np.nanmax(np.abs(a.uv - b.uv), initial=0.0) < 1e-9
             np.testing.assert_array_equal(a.n_detected, b.n_detected)
             assert (a.n_indexed, a.n_rejected) == (b.n_indexed, b.n_rejected)
+            np.testing.assert_array_equal(np.isnan(a.xyz), np.isnan(b.xyz))  # the same missing points
             np.testing.assert_allclose(a.xyz, b.xyz, atol=1e-9, equal_nan=True)
+            np.testing.assert_allclose(a.residual_px, b.residual_px, atol=1e-9, equal_nan=True)
         assert a.n_indexed > 1000 and a.n_rejected > 0  # a real scene: most nodes measured, some rejected
     finally:
         for rec in recs:
             rec.close()
+
+
+def test_compiled_undistortion_equals_opencv():
+    """kernels.undistort_pixels (the fused path's undistortion) equals Camera.undistort_pixels (cv2.undistortPoints,
+    same criteria) for 5-, 8- and 12-term models, strong distortion and image corners included; a tilted model
+    is left to OpenCV (no kernel coefficients, so the reconstruction takes the step-by-step path)."""
+    from tankside.pipeline.stereo.camera import UNDISTORT_EPS_PX, UNDISTORT_MAX_ITER, Camera
+    from tankside.pipeline.stereo.kernels import undistort_pixels
+
+    K = np.array([[1500.0, 0.4, 1020.0], [0.0, 1510.0, 770.0], [0.0, 0.0, 1.0]])
+    P = K @ np.c_[np.eye(3), [0.0, 0.0, 1000.0]]
+    uv = np.random.default_rng(0).uniform([0, 0], [2048, 1536], (3000, 2))
+    uv[:4] = [[0, 0], [2047, 0], [0, 1535], [2047, 1535]]
+    for d in [_DIST_5, _DIST_12[:8], _DIST_12, (0.5, 0.3, 0.0, 0.0, 0.2), (-0.3, 0.1, 0.002, -0.001, 0.0)]:
+        cam = Camera(P=P, K=K, dist=np.array(d))
+        kd = cam.kernel_distortion()
+        assert kd is not None
+        got = undistort_pixels(uv, *kd, UNDISTORT_MAX_ITER, UNDISTORT_EPS_PX)
+        ref = cam.undistort_pixels(uv)
+        assert np.abs(got - ref).max() < 1e-9, d
+        assert np.abs(ref - uv).max() > 1.0  # the model moves points, so equality is not trivial
+    tilted = Camera(P=P, K=K, dist=np.array([*_DIST_12, 0.01, 0.0]))
+    assert tilted.kernel_distortion() is None
+    r = renderer(seed=1)
+    r.rig.cameras[1] = tilted
+    with Reconstructor(r.rig, ReconstructionConfig(rows=27, cols=50, threads=1)) as rec:
+        assert not rec._fused_pair()
 
 
 def test_points_unlike_their_neighbours_are_flagged():
