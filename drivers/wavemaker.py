@@ -22,12 +22,17 @@ from tankside.pipeline.wavemaker.step_schedule import StepPlan
 
 from . import protocol as p
 from .base import Device, DeviceState
-from .errors import BoardFault, BoardTimeout, CommandRefused, DeviceStopped, DriverError
+from .errors import BoardFault, BoardNotFound, BoardTimeout, CommandRefused, DeviceStopped, DriverError, ProtocolError
 from .serial_link import SerialLink
 from .streaming import StreamReport, segment_ends_us
 
 if TYPE_CHECKING:
     from .link_process import ProcessLink
+
+
+#: Failures on the host's side of the link (no answer, a bad frame, the link gone): not the board's faults, not a
+#: refusal; the device's state says so after a run that ended by one (:meth:`Wavemaker._link_failed`).
+LINK_FAILURES = (BoardTimeout, ProtocolError, BoardNotFound)
 
 
 @dataclass(frozen=True)
@@ -73,6 +78,7 @@ class Wavemaker(Device):
         self._ready: tuple[StepPlan, TriggerTiming | None] | None = None  # the plan ready() armed the board for
         self.last_link_stats: dict[str, float] = {}  # the link's figures over the last run (longest gap between frames)
         self._prepared: tuple[StepPlan, list[tuple[int, ...]], list[int]] | None = None  # last plan's segments, ends
+        self.runs_started = 0  # plans this device has started to play, for any caller (a page's Start, a recording)
 
     @property
     def simulated(self) -> bool:
@@ -193,6 +199,7 @@ class Wavemaker(Device):
         self._halted.clear()
         link.start_heartbeat()
         self._set_state(DeviceState.BUSY, "running a plan")
+        self.runs_started += 1
         try:
             try:
                 assert self._prepared is not None
@@ -202,6 +209,9 @@ class Wavemaker(Device):
             except BoardFault as exc:
                 self._set_state(DeviceState.STOPPED, f"board fault {p.Fault(exc.fault).name}")
                 raise
+            except LINK_FAILURES as exc:
+                self._link_failed(exc)
+                raise
             except DriverError:  # DeviceStopped (a STOP), a refusal: the run is over, the device usable
                 self._idle()
                 raise
@@ -209,10 +219,14 @@ class Wavemaker(Device):
             scale = link.info.time_scale if link.info else 1.0
             late = max(0.0, (start_at or 0.0) - time.monotonic())
             wait = timeout_s if timeout_s is not None else plan.duration_us / 1e6 / scale + 5.0 + late
-            ev = self._wait_end(wait)
-            self._raise_if_fault(ev)
-            executed, pos, last = struct.unpack("<IiQ", ev.payload)
-            pulses = link.status().trigger_pulses
+            try:
+                ev = self._wait_end(wait)
+                self._raise_if_fault(ev)
+                executed, pos, last = struct.unpack("<IiQ", ev.payload)
+                pulses = link.status().trigger_pulses
+            except LINK_FAILURES as exc:  # no end of run heard, or the link went meanwhile
+                self._link_failed(exc)
+                raise
         finally:
             self.last_link_stats = self._stats()
             link.stop_heartbeat()
@@ -230,12 +244,16 @@ class Wavemaker(Device):
         if not segs:
             raise DriverError("plan has no segments")
         link = self.link
-        self.configure()
-        link.request(p.Cmd.STOP)
-        link.request(p.Cmd.CLEAR)
-        self._check_start(plan, link.status().position_steps)
-        self.arm()
-        timing = self.set_trigger(trigger)
+        try:
+            self.configure()
+            link.request(p.Cmd.STOP)
+            link.request(p.Cmd.CLEAR)
+            self._check_start(plan, link.status().position_steps)
+            self.arm()
+            timing = self.set_trigger(trigger)
+        except LINK_FAILURES as exc:
+            self._link_failed(exc)
+            raise
         self._ready = (plan, timing)
         return segs, timing
 
@@ -278,6 +296,15 @@ class Wavemaker(Device):
         if self.state == DeviceState.BUSY:  # an e-stop that came meanwhile keeps STOPPED
             self._set_state(DeviceState.OK)
 
+    def _link_failed(self, exc: DriverError) -> None:
+        """A run or its preparation ended by the host's side of the link, not by the board (no answer in time, an
+        undecodable frame, the link gone): the device says so (LOST when the link is gone, DEGRADED otherwise)
+        until the next ARM succeeds. An e-stop that came meanwhile keeps STOPPED."""
+        if self.state in (DeviceState.STOPPED, DeviceState.CLOSED):
+            return
+        lost = isinstance(exc, BoardNotFound)
+        self._set_state(DeviceState.LOST if lost else DeviceState.DEGRADED, f"last run failed: {exc}")
+
     def _wait_end(self, wait_s: float) -> p.Frame:
         """The board's RUN_DONE or FAULT event; DeviceStopped once :meth:`halt` has stopped the run."""
         deadline = time.monotonic() + wait_s
@@ -291,7 +318,7 @@ class Wavemaker(Device):
                     self._idle()
                     raise DeviceStopped("wavemaker run stopped by the host (STOP) before the plan's end") from None
                 if time.monotonic() >= deadline:
-                    raise
+                    raise BoardTimeout(f"no end of the run from the board within {wait_s:.1f} s") from None
 
     def halt(self) -> None:
         """Stop a run now without an emergency stop (board STOP: no fault, the device stays usable), e.g. at the

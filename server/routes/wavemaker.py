@@ -10,6 +10,10 @@
 * ``POST /api/wavemaker/start`` – play the armed plan in the background; ``stop`` halts it now;
 * ``GET  /api/wavemaker/state`` – the run state (also published as ``{"type": "wavemaker", ...}`` events).
 
+An armed plan stays armed only while nothing else plays the board: once a recording (the Record page) has started
+the wavemaker since Arm, the board was readied for the recording's plan, so the job says ``idle`` with the run that
+played it (:func:`consumed_by_recording`; reading the state checks, so does Start).
+
 Arm, start and stop need the control lease (:func:`require_control`).  A refused plan is never stored and
 nothing reaches the board: the server plans from the fields itself, and the driver checks again.
 """
@@ -55,6 +59,30 @@ def armed_plan(board: Board) -> tuple[str, StepPlan] | None:
 
 def _public(s: dict[str, Any]) -> dict[str, Any]:
     return public_state(s)
+
+
+_consumed_lock = threading.Lock()
+
+
+def consumed_by_recording(st: Station, board: Board) -> dict[str, Any]:
+    """The job state, no longer ``armed`` when the wavemaker has started a run since Arm that was not this page's
+    Start (a recording on the Record page: it readies the board for its own plan, so the arming is used up; the
+    device counts every run it starts, ``runs_started``). Then the plan is dropped and every page is told."""
+    with _consumed_lock:
+        s = _state(board)
+        wm = board.wavemaker
+        if s.get("state") != "armed" or wm is None or wm.runs_started <= int(s.get("_runs_at_arm", 0)):
+            return s
+        run = (st.hub.run if st.hub is not None else None) or {}
+        by = f"the recording of run {run['run']}" if run.get("run") is not None else "a recording"
+        s.pop("_plan", None)
+        return _publish(
+            st,
+            board,
+            state="idle",
+            finished_at=time.time(),
+            message=f"the armed plan was used up: {by} (Record page) played the board since Arm; arm again to run here",
+        )
 
 
 def _board_words(body: dict[str, Any], board: Board) -> dict[str, Any]:
@@ -106,8 +134,10 @@ def upload_csv(
 
 
 @router.get("/state")
-def state(_: Principal = Depends(current_user), board: Board = Depends(get_board)) -> dict[str, Any]:
-    return _public(_state(board)) | {"board": board.describe()}
+def state(
+    _: Principal = Depends(current_user), st: Station = Depends(get_station), board: Board = Depends(get_board)
+) -> dict[str, Any]:
+    return _public(consumed_by_recording(st, board)) | {"board": board.describe()}
 
 
 def _not_stopped(st: Station) -> None:
@@ -173,6 +203,7 @@ def arm(
         executed_steps=0,
         message="",
         _plan=planned.plan,
+        _runs_at_arm=wm.runs_started,
         started_at=None,
         finished_at=None,
     )
@@ -238,9 +269,11 @@ def start(
     st: Station = Depends(get_station),
     board: Board = Depends(get_board),
 ) -> dict[str, Any]:
+    used = str(consumed_by_recording(st, board).get("message") or "")
     armed = armed_plan(board)
     if armed is None or _state(board).get("state") != "armed":
-        raise HTTPException(409, "no armed plan: arm a waveform first")
+        why = f" ({used})" if used.startswith("the armed plan was used up") else ""
+        raise HTTPException(409, f"no armed plan: arm a waveform first{why}")
     _not_stopped(st)
     user_stop = threading.Event()
     board.start_job("wavemaker run", lambda: _run(st, board, armed[1], user_stop))

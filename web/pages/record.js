@@ -67,6 +67,12 @@ on("run", ["run", "state", "reason", "frames_recorded", "frames_planned"], (ev) 
 });
 on("hello", [], () => { live.starting = false; loadPlans(); });
 on("wavemaker", ["state"], (ev) => { if (ev.state === "armed") loadPlans(); });
+// A run that played the board used up the Wavemaker page's armed plan: reading the wavemaker's state makes the
+// station say so (to every page), then the plan list no longer offers it as armed.
+on("run", ["state"], (ev) => {
+  if (ev.state === "recording") return;
+  api("GET", "/api/wavemaker/state").then(loadPlans);
+});
 onLease(buttons);  // the lease (or who is signed in) changed
 onLink(buttons);
 

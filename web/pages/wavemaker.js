@@ -233,6 +233,19 @@ async function refresh() {
   schedule();
 }
 onLink((up) => { if (!up) { $("wm-state").textContent = "unknown (link lost)"; buttons(); } });
+// A recording (Record page) that plays the board uses up an armed plan: the station says so when its state is read
+// (GET /api/wavemaker/state), so the page reads it when a run starts or ends, and when it is shown.
+let lastRun = "";
+on("run", ["run", "state"], (ev) => {
+  const key = `${ev.run}:${ev.state}`;
+  if (key === lastRun) return;  // progress events of the same run state
+  lastRun = key;
+  api("GET", "/api/wavemaker/state").then((r) => { if (r.ok) renderRun(r.data); });
+});
 // the canvas has its size only once the page is shown
-window.addEventListener("hashchange", () => { if (location.hash === "#wavemaker") schedule(); });
+window.addEventListener("hashchange", () => {
+  if (location.hash !== "#wavemaker") return;
+  schedule();
+  api("GET", "/api/wavemaker/state").then((r) => { if (r.ok) renderRun(r.data); });
+});
 showFields();
