@@ -57,8 +57,10 @@ class RecordRequest(BaseModel):
     run_id: int | None = Field(default=None, ge=1, le=ID_MAX)  # a planned campaign run
     body: str = Field(default="", pattern="^(|decay|regular)$")  # markers on a simulated float (sim_rig)
     # simulated cameras: cache still water and one wave period before the run, so rendering (≈6 ms of CPU a
-    # pair at 320×240) takes nothing from the station while it records (as `tankside record --prerender`)
-    prerender: bool | None = None
+    # pair at 320×240) takes nothing from the station while it records (as `tankside record --prerender`); the
+    # default, so a run started from the Record page gets it (null: only above 640×480 px, as the CLI's default).
+    # Fronts and ramps of a planned wave still render frame by frame.
+    prerender: bool | None = True
     tags: list[str] = Field(default_factory=list, max_length=20)  # each 1–64 characters, no comma
     note: str = Field(default="", max_length=2000)  # kept as the run's first comment, by the operator
     reference_run_id: int | None = Field(default=None, ge=1, le=ID_MAX)  # the run this one's RAO is taken against
