@@ -21,7 +21,7 @@ import resource
 import tempfile
 import threading
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import cv2
@@ -29,6 +29,7 @@ import numpy as np
 from tankside.pipeline.calibration.formats import write_json
 from tankside.pipeline.flume.evaluate import score
 from tankside.pipeline.flume.render import FlumeRenderer, Frame
+from tankside.pipeline.flume.scene import FlumeScene
 from tankside.pipeline.stereo.grid import assign_nodes
 from tankside.pipeline.stereo.hough import hough_dots
 from tankside.pipeline.stereo.kernels import warm_up
@@ -49,11 +50,13 @@ def _hough_pair(rec: Reconstructor, images: list[np.ndarray]) -> np.ndarray:
     n = cfg.rows * cfg.cols
     node_uv = []
     for k in range(2):
-        uv = hough_dots(images[k])
+        ideal = rec.rig[k].undistort_pixels(hough_dots(images[k]))  # (identity without lens distortion)
         out = np.full((n, 2), np.nan)
-        row, col, _ = assign_nodes(rec.model, rec.rig[k].pixels_to_plane(uv, cfg.z0_mm), cfg.index_tolerance)
+        row, col, _ = assign_nodes(
+            rec.model, rec.rig[k].pixels_to_plane(ideal, cfg.z0_mm, undistort=False), cfg.index_tolerance
+        )
         hit = row >= 0
-        out[row[hit] * cfg.cols + col[hit]] = uv[hit]
+        out[row[hit] * cfg.cols + col[hit]] = ideal[hit]
         node_uv.append(out)
     both = np.isfinite(node_uv[0][:, 0]) & np.isfinite(node_uv[1][:, 0])
     X, res = triangulate([rec.rig[0].P, rec.rig[1].P], [u[both] for u in node_uv])
@@ -121,11 +124,16 @@ def run_benchmark(
     seed: int = 0,
     live_fps: float = 0.0,
     live_s: float = 10.0,
+    distortion: tuple[float, ...] | None = None,
 ) -> dict[str, object]:
-    """Run the benchmark; returns the figures as a dict (see the module docstring)."""
+    """Run the benchmark; returns the figures as a dict (see the module docstring).  ``distortion``: OpenCV lens
+    coefficients (k1, k2, p1, p2[, k3, ...]) given to both cameras (a calibrated rig's case), None for ideal lenses."""
     rss0 = _peak_rss_mb()
     load_before = os.getloadavg()
-    renderer = FlumeRenderer(seed=seed)
+    scene = FlumeScene()
+    if distortion is not None:
+        scene = replace(scene, cameras=[replace(c, dist=tuple(distortion)) for c in scene.cameras])
+    renderer = FlumeRenderer(scene=scene, seed=seed)
     t = time.perf_counter()
     frames = renderer.frames(pairs, fps=100.0)
     render_s = time.perf_counter() - t
@@ -174,6 +182,7 @@ def run_benchmark(
         "pairs_per_s_including_first": pairs / (t2 - t0),
         "cpu_ms_per_pair": 1000 * cpu_s / steady,
         "threads": cfg.threads,
+        "distortion": None if distortion is None else list(distortion),
         "first_pair_s": t1 - t0,
         "kernel_load_cpu_s": kernel_load_cpu_s,
         "stage_ms": {k: 1000 * v / steady for k, v in stage.items()},
