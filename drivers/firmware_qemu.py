@@ -23,11 +23,13 @@ import shutil
 import struct
 import subprocess
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import DriverError
+from .sim_board import die_with_parent
 
 FIRMWARE = Path(__file__).resolve().parents[1] / "firmware"
 BUILD = FIRMWARE / "build" / "cortex-m4"
@@ -149,7 +151,15 @@ class QemuBoard:
             f"shift={icount_shift},align=on",
         ]
         self._log = open(Path(self._dir.name) / "qemu.log", "w+b")  # closed in close()
-        self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=self._log, stderr=subprocess.STDOUT)
+        # never outlives the process that started it (a test run killed at its timeout left QEMUs running)
+        on_main = threading.current_thread() is threading.main_thread()
+        self.proc = subprocess.Popen(
+            cmd,
+            stdin=subprocess.DEVNULL,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            preexec_fn=die_with_parent if on_main else None,
+        )
         self.port = self._wait_port(sock, pty)
 
     def _wait_port(self, sock: Path, pty: bool, timeout_s: float = 10.0) -> str:
