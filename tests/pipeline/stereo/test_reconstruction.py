@@ -128,13 +128,19 @@ def test_fused_tracking_equals_the_step_by_step_path(lens):
     cams = [CameraSpec(**{**c.__dict__, "dist": d}) for c, d in zip(small_cameras(), dist, strict=True)]
     r = renderer(cameras=cams, optics=Optics(spot_mm=0.9, blur_px=0.8, dust=10, bubbles=10, glare=1), seed=21)
     assert [cam.dist is not None for cam in r.rig.cameras] == [d is not None for d in dist]
-    frames = [r.render(i / 100.0) for i in range(6)]
+    pairs = [list(r.render(i / 100.0).images) for i in range(7)]
+    covered = pairs[4][0].copy()  # camera 0 loses most dots (60 % of the frame covered): re-detected in the whole frame
+    covered[:, : int(0.6 * covered.shape[1])] = np.median(covered)
+    pairs[4][0] = covered
     recs = [Reconstructor(r.rig, ReconstructionConfig(rows=27, cols=50, threads=1)) for _ in range(2)]
     recs[1].compiled_tracking = False
     assert recs[0]._fused_pair() and not recs[1]._fused_pair()  # whole pair compiled vs step by step
     try:
-        for f in frames:
-            a, b = (rec.process(f.images) for rec in recs)
+        for i, images in enumerate(pairs):
+            a, b = (rec.process(images) for rec in recs)
+            if i == 4:
+                assert a.timings["acquire"] > 0 and b.timings["acquire"] > 0  # both took the re-detection
+                assert 100 < np.isfinite(a.xyz[..., 2]).sum() < 900
             np.testing.assert_array_equal(np.isnan(a.uv), np.isnan(b.uv))
             assert np.nanmax(np.abs(a.uv - b.uv), initial=0.0) < 1e-9
             np.testing.assert_array_equal(a.n_detected, b.n_detected)
