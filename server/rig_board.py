@@ -93,7 +93,8 @@ class StationWavemaker(Wavemaker):
         self.link.close()
 
     def settle(self) -> None:
-        """After a run that ended without a board fault (done, or a host-side error): no longer busy."""
+        """After a run that ended without a board fault: no longer busy (a host-side error has already left it
+        degraded or lost, drivers/wavemaker.py)."""
         if self.state == DeviceState.BUSY:
             self._set_state(DeviceState.OK)
 

@@ -379,7 +379,9 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
             if status != 202:
                 outcomes.append({"run": None, "state": f"refused {status}", "reason": json.dumps(answer)})
                 continue
-            run = _wait_run(c, plan_s + 600)  # the first run after an install also compiles the kernels
+            # until its products are made too (the next recording waits for them): 9 min for a 60 s run at 100 fps
+            # with two busy CPUs and a browser, measured; the first run after an install also compiles the kernels
+            run = _wait_run(c, plan_s + 1800)
             motor = _motor(data, run)
             outcomes.append(
                 {
