@@ -28,6 +28,7 @@ from tankside.server.archive_access import find_run, get_archive
 from tankside.server.db import Comment
 from tankside.server.rig_board import Board, get_board
 from tankside.server.routes.control import require_control
+from tankside.server.routes.wavemaker import consumed_by_recording
 from tankside.server.security.auth import Principal, current_user, require_role
 from tankside.server.security.paths import PathEscape, safe_join
 from tankside.server.station import Station, get_station
@@ -247,6 +248,7 @@ def start_record(
                 previews.give_back()
             if devices.wavemaker is not None:
                 devices.wavemaker.settle()
+                consumed_by_recording(st, board)  # the Wavemaker page is told at once that its arming was used up
             if st.hub is not None:
                 st.hub.check_health()
 
@@ -339,7 +341,7 @@ def record_plans(
 ) -> dict[str, Any]:
     """The plans a recording can play, newest first (at most 50): the Wavemaker page's kept plans and
     ``plans/*.csv``; the one armed on the Wavemaker page is marked ``armed``."""
-    wm = board.jobs.get("wavemaker", {})
+    wm = consumed_by_recording(st, board)  # a plan a recording has played since Arm is no longer armed
     armed = wm.get("plan_file") if wm.get("state") == "armed" else None
     found: list[tuple[float, pathlib.Path]] = []
     for folder in PLAN_FOLDERS:
