@@ -24,6 +24,7 @@ from . import protocol as p
 from .errors import BoardFault, CommandRefused, DeviceStopped
 
 PRELOAD_S = 0.5  # board seconds of motion queued before START (the queue fills to capacity while it plays)
+FILL_MARGIN_S = 0.05  # a START on the caller's tick: the wait before it fills the queue until this close to it
 
 
 class Link(Protocol):
@@ -41,13 +42,14 @@ class StreamReport:
     """``start_us``: board time of START; ``appends``: APPEND frames sent; ``min_queue_s``: least motion left
     in the queue while segments were still being sent, once it had first filled (board s; the whole plan when
     it never filled);
-    ``polls``: STATUS reads."""
+    ``polls``: STATUS reads; ``queued_at_start_s``: board seconds of motion queued when START was sent."""
 
     start_us: int
     segments: int
     appends: int
     min_queue_s: float
     polls: int
+    queued_at_start_s: float = 0.0
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -56,6 +58,7 @@ class StreamReport:
             "appends": self.appends,
             "min_queue_s": self.min_queue_s,
             "polls": self.polls,
+            "queued_at_start_s": self.queued_at_start_s,
         }
 
 
@@ -101,7 +104,9 @@ def stream_segments(
     """Preload ``segments``, START, append the rest as the queue frees, END (see module docstring).
 
     ``start_at`` (``time.monotonic()`` seconds) sends START on that tick once the preload is queued, so the
-    motion starts on time even when arming and preloading took a while.
+    motion starts on time even when arming and preloading took a while; the wait before it keeps filling the
+    queue (up to :data:`FILL_MARGIN_S` before the tick), so a recording's motion starts with the queue full rather
+    than with APPENDs back to back behind a fast start (which delayed steps on the Mega 2560).
     Raises :class:`BoardFault` when the board faults while segments are still being sent (e-stop, watchdog,
     underrun), :class:`DeviceStopped` when a STOP ended the run meanwhile, :class:`CommandRefused` for a
     refused APPEND that no fault explains."""
@@ -110,9 +115,14 @@ def stream_segments(
     chunk = p.SEGMENTS_PER_APPEND
     sent, free, appends, polls = 0, queue_capacity, 0, 0
 
-    def append_some(until_us: float = float("inf")) -> None:
+    def append_some(until_us: float = float("inf"), deadline: float = float("inf")) -> None:
         nonlocal sent, free, appends
-        while sent < total and free >= min(chunk, total - sent) and (sent == 0 or ends[sent - 1] < until_us):
+        while (
+            sent < total
+            and free >= min(chunk, total - sent)
+            and (sent == 0 or ends[sent - 1] < until_us)
+            and time.monotonic() < deadline
+        ):
             part = list(segments[sent : sent + chunk])
             try:
                 data = link.request(p.Cmd.APPEND, p.pack_segments(part))
@@ -128,8 +138,11 @@ def stream_segments(
             progress(sent, total)
 
     append_some(preload_s * 1e6)  # enough to start on; the rest follows while it plays
+    if start_at is not None:  # time to spare before the tick: fill the queue meanwhile
+        append_some(deadline=start_at - FILL_MARGIN_S)
     if sent == total:
         link.request(p.Cmd.END)
+    queued_us = float(ends[sent - 1]) if sent else 0.0
     if start_at is not None:  # START on the caller's tick (time.monotonic(): one clock for every process)
         while (wait := start_at - time.monotonic()) > 0:
             time.sleep(min(wait, 0.05))
@@ -160,4 +173,4 @@ def stream_segments(
             link.request(p.Cmd.END)
     if min_left_us == float("inf"):  # the queue never filled: the whole rest of the plan was queued ahead
         min_left_us = float(ends[-1]) if ends else 0.0
-    return StreamReport(start_us, total, appends, min_left_us / 1e6, polls)
+    return StreamReport(start_us, total, appends, min_left_us / 1e6, polls, queued_us / 1e6)

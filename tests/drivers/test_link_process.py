@@ -16,6 +16,7 @@ from tankside.drivers import protocol as p
 from tankside.drivers.errors import BoardFault, CommandRefused
 from tankside.drivers.link_process import ProcessLink
 from tankside.drivers.sim_board import SimOptions
+from tankside.drivers.streaming import PRELOAD_S
 from tankside.drivers.wavemaker import Wavemaker
 from tankside.pipeline.wavemaker import step_schedule as ss
 from tankside.pipeline.wavemaker import waveforms as wf
@@ -51,6 +52,27 @@ def test_a_plan_plays_through_the_link_process(tmp_path) -> None:
     assert report.executed_steps == plan.total_steps == got.shape[0]
     assert np.abs(got[:, 0] - report.start_us - t_plan).max() <= 10
     assert np.array_equal(got[:, 2], pos_plan)
+
+
+def test_the_wait_before_a_timed_start_fills_the_queue() -> None:
+    """A START on the caller's tick (a recording's pre-roll) spends the wait filling the board's queue, so the motion
+    starts with seconds queued, not with APPENDs back to back behind a fast start; START still comes on the tick."""
+    rig = WavemakerRig()
+    plan = ss.plan(wf.regular(2.0, 1.5, 40, ramp_cycles=1), rig)  # 20 s of motion, more than the preload
+    link = ProcessLink("sim", sim=SimOptions(speed=1.0))
+    link.open()
+    try:
+        wm = Wavemaker(link, rig)
+        wm.ready(plan)
+        start_at = time.monotonic() + 1.0
+        started: list[float] = []
+        wm.run(plan, start_at=start_at, on_start=lambda _us, at: started.append(at))
+        stream = wm.last_stream
+        assert stream is not None
+        assert stream.queued_at_start_s > 4 * PRELOAD_S, stream  # the preload alone is 0.5 s
+        assert started and 0 <= started[0] - start_at < 0.5
+    finally:
+        link.close()
 
 
 def test_errors_cross_the_pipe_typed() -> None:
