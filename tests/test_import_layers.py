@@ -156,3 +156,12 @@ def test_every_sessions_module_is_imported_by_a_test() -> None:
         if p.name != "__init__.py"
     }
     assert not sorted(modules - imported), f"sessions modules no test imports: {sorted(modules - imported)}"
+
+
+def test_no_two_test_files_share_a_name() -> None:
+    """pytest imports test files by their base name (no packages under tests/): a second test_x.py anywhere stops
+    the whole suite at collection, which running one folder at a time does not show."""
+    seen: dict[str, list[str]] = {}
+    for p in (ROOT / "tests").rglob("test_*.py"):
+        seen.setdefault(p.name, []).append(str(p.relative_to(ROOT)))
+    assert not {n: ps for n, ps in seen.items() if len(ps) > 1}

@@ -12,45 +12,19 @@ from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
-from station_helpers import PASSWORD, login, make_config
-from tankside.drivers.sim_board import SimOptions
+from station_helpers import journal_of, plan_station, wait_until
 from tankside.pipeline.wavemaker import step_schedule as ss
 from tankside.pipeline.wavemaker import waveforms as wf
 from tankside.pipeline.wavemaker.rig import WavemakerRig
-from tankside.server.app import create_app
-from tankside.server.security.accounts import add_user
-from tankside.sessions.archive.journal import Journal
 
 pytestmark = pytest.mark.usefixtures("simulator")
 
 
 @pytest.fixture
 def station(tmp_path: Path) -> Iterator[tuple[TestClient, object, Path]]:
-    data = tmp_path / "data"
-    (data / "plans").mkdir(parents=True)
     plan = ss.plan(wf.regular(2.0, 3.0, 16, ramp_cycles=1), WavemakerRig.from_toml(None))
-    plan.write_csv(data / "plans" / "PLAN.csv")
-    app = create_app(make_config(data))
-    app.state.board_sim = SimOptions(speed=1.0)
-    add_user(app.state.station.db, "technician", "technician", PASSWORD)
-    with TestClient(app) as c:
-        login(c, "technician")
-        assert c.post("/api/control/take", json={}).status_code == 200
-        yield c, plan, data
-
-
-def _journal(run_dir: Path) -> list[dict]:  # type: ignore[type-arg]
-    p = run_dir / "journal.jsonl"
-    return list(Journal.read(p)) if p.exists() else []
-
-
-def _wait(cond, timeout_s: float, what: str) -> None:  # type: ignore[no-untyped-def]
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if cond():
-            return
-        time.sleep(0.02)
-    raise AssertionError(f"{what} not within {timeout_s} s")
+    for c in plan_station(tmp_path / "data", plan):
+        yield c, plan, tmp_path / "data"
 
 
 def test_estop_during_a_recording_stops_the_wavemaker_and_aborts_the_run(station) -> None:  # type: ignore[no-untyped-def]
@@ -67,7 +41,7 @@ def test_estop_during_a_recording_stops_the_wavemaker_and_aborts_the_run(station
     assert r.status_code == 202, r.text
     run_id = r.json()["run_id"]
     run_dir = data / c.get(f"/api/runs/{run_id}").json()["directory"]
-    _wait(lambda: any(e.get("name") == "motor_start" for e in _journal(run_dir)), 30, "motor start")
+    wait_until(lambda: any(e.get("name") == "motor_start" for e in journal_of(run_dir)), 30, "motor start")
     time.sleep(1.5)  # about 2 s into the recording
     board = c.app.state.board  # type: ignore[attr-defined]
     before = board.link.status().executed_steps
@@ -87,12 +61,12 @@ def test_estop_during_a_recording_stops_the_wavemaker_and_aborts_the_run(station
         f"e-stop answered in {answered_ms:.1f} ms, wavemaker stopped after {stop_ms} ms; board stopped at "
         f"{at_answer.executed_steps} of {plan.total_steps} steps"
     )
-    _wait(lambda: not c.get("/api/record").json()["running"], 60, "run end")
+    wait_until(lambda: not c.get("/api/record").json()["running"], 60, "run end")
     run = c.get(f"/api/runs/{run_id}").json()
     assert run["state"] == "aborted" and "emergency stop by technician" in run["reason"], run["reason"]
-    frames = [r for r in _journal(run_dir) if r.get("k") == "frame"]
+    frames = [r for r in journal_of(run_dir) if r.get("k") == "frame"]
     assert 0 < run["frames_recorded"] == len(frames) < 500  # the frames before the stop are kept, no more
-    assert not any(e.get("name") == "motor_done" for e in _journal(run_dir))
+    assert not any(e.get("name") == "motor_done" for e in journal_of(run_dir))
     refused = c.post("/api/record", json=body)
     assert refused.status_code == 409 and "emergency stop by technician" in refused.json()["detail"]
     assert (
@@ -103,7 +77,7 @@ def test_estop_during_a_recording_stops_the_wavemaker_and_aborts_the_run(station
     short = {**body, "duration_s": 1.0, "plan_path": None}
     r = c.post("/api/record", json=short)
     assert r.status_code == 202, r.text
-    _wait(lambda: not c.get("/api/record").json()["running"], 30, "short run end")
+    wait_until(lambda: not c.get("/api/record").json()["running"], 30, "short run end")
     assert c.get(f"/api/runs/{r.json()['run_id']}").json()["state"] == "complete"
 
 
@@ -118,6 +92,6 @@ def test_estop_before_the_board_is_connected_keeps_its_drivers_stopped(station) 
     assert c.post("/api/devices/rearm").status_code == 200
     r = c.post("/api/record", json={**body, "duration_s": 1.0})
     assert r.status_code == 202, r.text
-    _wait(lambda: not c.get("/api/record").json()["running"], 60, "run end")
+    wait_until(lambda: not c.get("/api/record").json()["running"], 60, "run end")
     run = c.get(f"/api/runs/{r.json()['run_id']}").json()
     assert run["state"] == "complete", run["reason"]

@@ -13,50 +13,25 @@ from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
-from station_helpers import PASSWORD, login, make_config
+from station_helpers import journal_of, plan_station, wait_until
 from tankside.drivers import protocol as p
 from tankside.drivers.base import DeviceState
 from tankside.drivers.sim_board import SimOptions
 from tankside.pipeline.wavemaker import step_schedule as ss
 from tankside.pipeline.wavemaker import waveforms as wf
 from tankside.pipeline.wavemaker.rig import WavemakerRig
-from tankside.server.app import create_app
-from tankside.server.security.accounts import add_user
-from tankside.sessions.archive.journal import Journal
 
 pytestmark = pytest.mark.usefixtures("simulator")
 
 
 @pytest.fixture
 def station(tmp_path: Path) -> Iterator[tuple[TestClient, ss.StepPlan, Path]]:
-    data = tmp_path / "data"
-    (data / "plans").mkdir(parents=True)
     plan = ss.plan(wf.regular(2.0, 3.0, 6, ramp_cycles=1), WavemakerRig.from_toml(None))
-    plan.write_csv(data / "plans" / "PLAN.csv")
-    app = create_app(make_config(data))
-    app.state.board_sim = SimOptions(speed=1.0)
-    add_user(app.state.station.db, "technician", "technician", PASSWORD)
-    with TestClient(app) as c:
-        login(c, "technician")
-        assert c.post("/api/control/take", json={}).status_code == 200
-        yield c, plan, data
+    for c in plan_station(tmp_path / "data", plan):
+        yield c, plan, tmp_path / "data"
 
 
 BODY = {"session": "R", "plan_path": "plans/PLAN.csv", "duration_s": 4.5, "fps": 25.0, "preroll_s": 0.3}
-
-
-def _journal(run_dir: Path) -> list[dict]:
-    path = run_dir / "journal.jsonl"
-    return list(Journal.read(path)) if path.exists() else []
-
-
-def _wait(cond, timeout_s: float, what: str) -> None:
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if cond():
-            return
-        time.sleep(0.02)
-    raise AssertionError(f"{what} not within {timeout_s} s")
 
 
 def _record(c: TestClient, data: Path) -> tuple[int, Path]:
@@ -67,14 +42,14 @@ def _record(c: TestClient, data: Path) -> tuple[int, Path]:
 
 
 def _ended(c: TestClient, run_id: int) -> dict:
-    _wait(lambda: c.get(f"/api/runs/{run_id}").json()["state"] not in ("planned", "recording"), 120, "run end")
+    wait_until(lambda: c.get(f"/api/runs/{run_id}").json()["state"] not in ("planned", "recording"), 120, "run end")
     return c.get(f"/api/runs/{run_id}").json()
 
 
 def test_rearm_and_home_after_a_board_fault_let_the_next_recording_play(station) -> None:
     c, plan, data = station
     run_id, run_dir = _record(c, data)
-    _wait(lambda: any(e.get("name") == "motor_start" for e in _journal(run_dir)), 60, "motor start")
+    wait_until(lambda: any(e.get("name") == "motor_start" for e in journal_of(run_dir)), 60, "motor start")
     time.sleep(0.5)
     board = c.app.state.board
     assert board.link.request(p.Cmd.ESTOP) == b""  # a fault on the board itself, not the station's e-stop
@@ -89,16 +64,16 @@ def test_rearm_and_home_after_a_board_fault_let_the_next_recording_play(station)
     r = c.post("/api/wavemaker/home")  # at once: the aborted run may still be making its products
     assert r.status_code == 200, r.text
     assert r.json()["state"] in ("homing", "idle"), r.json()
-    _wait(lambda: c.get("/api/wavemaker/state").json()["state"] != "homing", 60, "the page to leave 'homing'")
+    wait_until(lambda: c.get("/api/wavemaker/state").json()["state"] != "homing", 60, "the page to leave 'homing'")
     s = c.get("/api/wavemaker/state").json()
     assert s["state"] == "idle" and "homed" in s["message"], s
     assert board.link.status().position_steps == 0 and wm.state == DeviceState.OK
 
-    _wait(lambda: not c.get("/api/record").json()["running"], 120, "the aborted run's products")
+    wait_until(lambda: not c.get("/api/record").json()["running"], 120, "the aborted run's products")
     run_id, run_dir = _record(c, data)
     run = _ended(c, run_id)
     assert run["state"] == "complete", run
-    done = [e for e in _journal(run_dir) if e.get("name") == "motor_done"]
+    done = [e for e in journal_of(run_dir) if e.get("name") == "motor_done"]
     assert done and done[0]["detail"]["executed_steps"] == done[0]["detail"]["planned"] == plan.total_steps
 
 
@@ -131,9 +106,9 @@ def test_the_setup_previews_pause_while_the_simulated_rig_records(station) -> No
     live = c.app.state.station._live_cameras
     preview = live.previews["cam0"]
     run_id, run_dir = _record(c, data)
-    _wait(lambda: any(e.get("name") == "motor_start" for e in _journal(run_dir)), 60, "motor start")
+    wait_until(lambda: any(e.get("name") == "motor_start" for e in journal_of(run_dir)), 60, "motor start")
     seq, _jpeg, _meta = preview.wait_newer(preview.latest()[0], timeout_s=1.0)  # a worker mid-grab finishes
     assert preview.wait_newer(seq, timeout_s=1.5)[0] == seq  # then nothing new while the run records
     run = _ended(c, run_id)
     assert run["state"] == "complete", run
-    _wait(lambda: preview.wait_newer(seq, timeout_s=0.5)[0] > seq, 30, "a preview frame after the run")
+    wait_until(lambda: preview.wait_newer(seq, timeout_s=0.5)[0] > seq, 30, "a preview frame after the run")
