@@ -335,7 +335,11 @@ def test_probe_routine_shows_rail_position_and_time_left(page: Page, station: tu
     want = f"running: 20 / 53 points (P5); rail at {points[-1]['position_mm']:g} mm; about {left:.0f} s left"
     page.wait_for(f"document.getElementById('pr-state').textContent === {json.dumps(want)}", what=want)
     assert page.eval("document.getElementById('pr-progress').value") == 20
-    assert page.eval("!document.getElementById('pr-stop').disabled && document.getElementById('pr-accept').disabled")
+    # the buttons follow the control lease too, which can reach the page after the state (it re-renders on it)
+    page.wait_for(
+        "!document.getElementById('pr-stop').disabled && document.getElementById('pr-accept').disabled",
+        what="Stop enabled and Accept disabled while the routine runs",
+    )
     page.screenshot(SHOTS / "truth-probes-eta.png")
 
 
