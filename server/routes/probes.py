@@ -161,8 +161,14 @@ def home(
     board: Board = Depends(get_board),
 ) -> dict[str, Any]:
     """Home the probe rail (after a fault, say); 409 while e-stopped or while the board is busy."""
-    publish = lambda **changes: _publish(st, board, **changes)  # noqa: E731
-    start_homing(st, board, publish, message="homing the rail against the limit switch", fit=None, points=[])
+    start_homing(
+        st,
+        board,
+        lambda **changes: _publish(st, board, **changes),
+        message="homing the rail against the limit switch",
+        fit=None,
+        points=[],
+    )
     st.db.audit(who.name, "probe.home", client=client_of(request))
     return _public(_state(board))
 

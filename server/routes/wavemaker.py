@@ -293,8 +293,7 @@ def home(
     board: Board = Depends(get_board),
 ) -> dict[str, Any]:
     """Home the plunger (after a fault, say); 409 while e-stopped or while the board is busy."""
-    publish = lambda **changes: _publish(st, board, **changes)  # noqa: E731
-    start_homing(st, board, publish, message="homing against the limit switch")
+    start_homing(st, board, lambda **changes: _publish(st, board, **changes), message="homing against the limit switch")
     st.db.audit(who.name, "wavemaker.home", client=client_of(request))
     return _public(_state(board))
 
