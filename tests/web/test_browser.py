@@ -78,10 +78,14 @@ def wait_run_finished(page: Page) -> str:
 
 
 def take_control(page: Page, name: str = "technician") -> None:
-    """Take control with the header button (it toggles: nothing is clicked when ``name`` holds it already)."""
-    if page.eval("document.getElementById('control-state').textContent") == f"Control: {name}":
-        return
-    page.click("#control-button")
+    """Take control through the page's own API client, then wait for the header to show it.
+
+    Not with the header button: it toggles on what the page believes, and a click that races the page's
+    first lease event (control still held from an earlier test) releases control instead (a clean-clone CI
+    run got 409 "control is not taken" right after such a click).
+    """
+    status = page.eval("tankside.api('POST', '/api/control/take', {handover: false}).then((r) => r.status)")
+    assert status == 200, f"POST /api/control/take answered {status}"
     page.wait_for(f"document.getElementById('control-state').textContent === 'Control: {name}'", what="control")
 
 

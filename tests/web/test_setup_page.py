@@ -15,7 +15,7 @@ from live_server import LiveServer, free_port
 from tankside.server.app import create_app
 from tankside.server.config import parse_config
 from tankside.server.security.accounts import add_user
-from test_browser import SHOTS, sign_in
+from test_browser import SHOTS, sign_in, take_control
 
 PASSWORD = "correct horse battery"
 
@@ -40,8 +40,7 @@ def test_setup_page_streams_both_cameras_and_applies_exposure(setup_station: tup
     try:
         page = b.new_page()
         sign_in(page, base, "technician")
-        page.click("#control-button")
-        page.wait_for("document.getElementById('control-state').textContent === 'Control: technician'")
+        take_control(page)
         for name in ("cam0", "cam1"):
             page.wait_for(
                 f"(window.tankside.cameras['{name}']||{{}}).frames > 5 && "
@@ -101,9 +100,7 @@ def test_setup_page_presets_threshold_and_focus_roi(setup_station: tuple[Any, st
     try:
         page = b.new_page()
         sign_in(page, base, "technician")
-        if page.eval("document.getElementById('control-state').textContent") != "Control: technician":
-            page.click("#control-button")
-        page.wait_for("document.getElementById('control-state').textContent === 'Control: technician'")
+        take_control(page)  # control is still held from the first test: the header button would toggle it off
         page.wait_for("(window.tankside.cameras['cam0']||{}).frames > 2", timeout=40, what="cam0 stream")
         assert page.eval("tankside.api('POST', '/api/sessions', {name: 'B1'}).then((r) => r.status)") == 201
         assert (
