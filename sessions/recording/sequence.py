@@ -11,7 +11,8 @@ or board failing — stops the wavemaker first, then acquisition; what was recor
 ``aborted`` with the reason.  Progress (frames, drops, live surface) goes to ``on_progress`` every 0.25 s.
 A source that delivers frames slower than the trigger (acquisition more than the ring's duration behind its
 ticks, ``max_lag_s``) is named in the reason of a complete run: a hardware-triggered camera would lose those.
-Times in the journal are seconds since ``t0``.
+Times in the journal are seconds since ``t0``.  A probe source with ``start``/``read``/``stop`` (:mod:`.board_probes`:
+the board's stream, on before frame 0 and off at the end or abort) takes the place of the host-timed sampling.
 
 A **hardware-triggered** source (one with ``start_trigger``: GenICam cameras on the board's trigger line,
 ``server/record_cameras.py``) is sized from ``preview()`` instead of frame 0, and ``start_trigger(t0)`` starts
@@ -368,6 +369,9 @@ class Recorder:
     def _probes(self) -> None:
         if self.probes is None:
             return
+        if callable(getattr(self.probes, "read", None)):  # a probe source: the board's stream (board_probes.py)
+            self._probe_source()
+            return
         dt = 1.0 / self.s.probe_hz
         n = 0
         while not self._stop.is_set():
@@ -385,6 +389,31 @@ class Recorder:
                 self._jw("probe", t=ts, mm=vals, names=self.probes.names)
             elif n * dt >= self.s.duration_s:
                 return
+
+    def _probe_source(self) -> None:
+        """A probe source with ``start``/``read``/``stop`` (:mod:`.board_probes`): on before frame 0, its records
+        journaled as they come, off at the run's end or abort (the samples so far kept); the source it used (board
+        or host model, calibration, clock) goes to the journal (``probe_source``) and run.json (``probes``)."""
+        src = self.probes
+        info = src.start(self._t0, self.s.duration_s, self.s.probe_hz)
+        self._jw("event", name="probe_source", t=round(time.monotonic() - self._t0, 6), detail=info)
+        try:
+            meta = json.loads((self.dir / rf.RUN_JSON).read_text())
+            atomic_write_json(self.dir / rf.RUN_JSON, {**meta, "probes": info})
+        except (OSError, ValueError):
+            pass
+        try:
+            while not self._stop.is_set() and not src.done:
+                for rec in src.read(0.2):
+                    self._jw(rec.pop("k"), **rec)
+        except Exception as exc:  # a broken stream must not cost the run: the samples so far are kept
+            self._jw("event", name="probe_failed", t=round(time.monotonic() - self._t0, 6), detail=str(exc))
+        finally:
+            try:
+                for rec in src.stop():
+                    self._jw(rec.pop("k"), **rec)
+            finally:
+                self._jw("event", name="probe_end", t=round(time.monotonic() - self._t0, 6), detail=src.summary())
 
     def _wavemaker(self) -> None:
         """Arm and preload now (during the pre-roll); the board STARTs on the pre-roll's last tick."""

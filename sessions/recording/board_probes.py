@@ -1,0 +1,254 @@
+"""The wave probes of a recording as the board samples them (issue 13 item 4): a probe source for the recorder.
+
+A probe source is what :class:`~.sequence.Recorder` takes as ``probes`` when it has ``start``/``read``/``stop``:
+
+* ``start(t0, duration_s, rate_hz) -> dict`` — begin before frame 0 (``t0``: the run's ``time.monotonic()``
+  tick of frame 0); returns what the run stores about its probes (journal event ``probe_source``, run.json
+  ``probes``): ``source`` (``board`` or ``host``), why not the board, the calibration used, the rate;
+* ``read(timeout_s) -> list[dict]`` — the journal records of the samples that came (``{"k": "probe", "t": [...],
+  "mm": [[...]], "names": [...]}``, t in run seconds, 0 ≤ t < duration), waiting up to ``timeout_s``; ``done``
+  once every sample of the run has come;
+* ``stop() -> list[dict]`` — the board stops streaming; the last records; ``summary()`` the counts.
+
+:class:`BoardProbes` streams them from the board (:class:`tankside.drivers.probe_stream.ProbeStreamer`, handed in
+by the station: ``sessions`` builds no device).  Times: each sample's board µs → station ``time.monotonic()`` by
+the board's clock anchor (the STATUS round trip with the least delay, taken before the run: good to ± half of it,
+stored) → run seconds since ``t0``, the clock the frames are on; consecutive samples are exactly one board
+period apart (``board_us`` and ``period_us`` are journaled with every record).  Counts become mm with the
+station's current probe calibration (:func:`current_calibration`; ``pipeline/probes``); without one the records
+are ``probe_counts`` with ``counts`` (raw ADC counts) instead, and the source says so: no mm is invented.
+
+On the simulated rig the simulator's probe reads the run's simulated surface at the probe's position
+(``water``): the host hands the simulator that water before the run (``ProbeStreamer.sim_water``, a
+simulation-only side channel, never sent to a board), so the samples are what a probe in that water would read.
+
+When the board cannot stream (no link, a firmware without probe streaming, a refusal) the host-side model
+(``fallback``: :class:`~.sim_rig.SimProbes` on the same water) is sampled on the host clock instead, as before,
+and ``source`` is ``host`` with the reason.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tankside.pipeline.errors import PipelineError
+from tankside.pipeline.flume.surfaces import Surface
+from tankside.pipeline.probes import calibration as pc
+
+WATER_DT_S = 1e-3  # the simulated water's table step (linear interpolation between)
+WATER_MARGIN_S = 2.0  # the table covers the run and this much on either side
+
+
+def current_calibration(data_dir: Path) -> tuple[pc.ProbeCalibration, Path] | None:
+    """The station's current probe calibration for the board's probe input (channel 0, the one the Probes page's
+    routine calibrates): the newest current calibration under ``data_dir/probes``, with its file; None if none."""
+    best: tuple[pc.ProbeCalibration, Path] | None = None
+    for f in sorted((Path(data_dir) / "probes").glob("*.json")):
+        try:
+            cal, _history = pc.load(data_dir, f.stem)
+        except (PipelineError, ValueError, KeyError, TypeError, OSError):
+            continue
+        if best is None or cal.created_unix > best[0].created_unix:
+            best = (cal, f)
+    return best
+
+
+class BoardProbes:
+    """The board's probe stream as a recording's probe source (see module docstring).
+
+    ``streamer``: a :class:`~tankside.drivers.probe_stream.ProbeStreamer` (None: no board, host model only);
+    ``calibration``: (calibration, file) or None (counts are stored); ``water``: the simulated surface (the
+    simulator's probe follows it; ignored on a real board); ``position_mm``: where the probe stands (x, y);
+    ``fallback``: the host model (``names``, ``sample(t)``) used when the board cannot stream."""
+
+    def __init__(
+        self,
+        streamer: Any,
+        calibration: tuple[pc.ProbeCalibration, Path] | None = None,
+        water: Surface | None = None,
+        position_mm: tuple[float, float] = (0.0, 0.0),
+        fallback: Any = None,
+    ) -> None:
+        self.streamer, self.calibration, self.water = streamer, calibration, water
+        self.position_mm = (float(position_mm[0]), float(position_mm[1]))
+        self.fallback = fallback
+        self.source = "board"
+        self.info: dict[str, Any] = {}
+        self.done = False
+        self.kept = self.early = self.late = 0  # samples stored; before frame 0; after the run's end
+        self._t0 = 0.0
+        self._duration = 0.0
+        self._anchor: Any = None
+        self._host_n = 0
+        self._host_dt = 0.01
+
+    @property
+    def names(self) -> list[str]:
+        if self.source == "host" and self.fallback is not None:
+            return list(self.fallback.names)
+        return [self.calibration[0].probe if self.calibration else "probe0"]
+
+    # --- the recorder's interface ----------------------------------------------------------------------------
+    def start(self, t0: float, duration_s: float, rate_hz: float) -> dict[str, Any]:
+        self._t0, self._duration = float(t0), float(duration_s)
+        self._host_dt = 1.0 / float(rate_hz)
+        why = "no board in this run" if self.streamer is None else ""
+        if self.streamer is not None:
+            try:
+                self._anchor = self.streamer.clock()
+                water = self._give_water()
+                self.streamer.start(rate_hz=max(1, round(rate_hz)))
+            except Exception as exc:  # a board without probe streaming, a refusal, a link gone: the host model
+                why = f"the board could not stream its probe: {type(exc).__name__}: {exc}"
+                self._clear_water()
+            else:
+                self.info = {
+                    "source": "board",
+                    **self.streamer.describe(),
+                    "names": self.names,
+                    "position_mm": list(self.position_mm),
+                    "clock": self._anchor.as_dict(),
+                    "clock_uncertainty_ms": round(self._anchor.rtt_s * 500, 3),
+                    "calibration": self._calibration_info(),
+                    "units": "mm" if self.calibration else "counts",
+                    "sim_water": water,
+                }
+                return self.info
+        self.source = "host"
+        self.info = {
+            "source": "host",
+            "reason": why,
+            "names": self.names,
+            "rate_hz": float(rate_hz),
+            "units": "mm",
+            "model": "simulated on the host (the virtual flume's surface at the probes, with sensor noise)",
+        }
+        if self.fallback is None:
+            self.done = True
+            self.info["reason"] = why + "; no host model either: no probe samples"
+        return self.info
+
+    def read(self, timeout_s: float = 0.2) -> list[dict[str, Any]]:
+        if self.done:
+            return []
+        if self.source == "host":
+            return self._host(timeout_s)
+        return [r for b in self.streamer.read(timeout_s) if (r := self._record(b)) is not None]
+
+    def stop(self) -> list[dict[str, Any]]:
+        if self.source == "host":
+            self.done = True
+            return []
+        try:
+            return [r for b in self.streamer.stop() if (r := self._record(b)) is not None]
+        finally:
+            self.done = True
+            self._clear_water()
+
+    def summary(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"source": self.source, "kept": self.kept}
+        if self.source == "board":
+            out.update(
+                streamed=int(self.streamer.samples),
+                lost=int(self.streamer.lost_samples),
+                before_frame0=self.early,
+                after_end=self.late,
+            )
+        return out
+
+    # --- the board's samples ----------------------------------------------------------------------------------
+    def _record(self, block: Any) -> dict[str, Any] | None:
+        t = self._anchor.mono_at(block.board_us) - self._t0
+        keep = (t >= 0) & (t < self._duration)
+        self.early += int(np.count_nonzero(t < 0))
+        late = int(np.count_nonzero(t >= self._duration))
+        self.late += late
+        if late:
+            self.done = True
+        if not keep.any():
+            return None
+        t, counts, us = t[keep], np.asarray(block.counts)[keep], block.board_us[keep]
+        self.kept += len(t)
+        rec: dict[str, Any] = {
+            "t": [round(float(v), 6) for v in t],
+            "names": self.names,
+            "board_us": int(us[0]),
+            "period_us": int(self.streamer.period_us),
+        }
+        if self.calibration is None:
+            return {"k": "probe_counts", **rec, "counts": counts.astype(int).tolist()}
+        mm = pc.apply(self.calibration[0], counts)
+        return {"k": "probe", **rec, "mm": np.round(mm, 4).tolist()}
+
+    def _calibration_info(self) -> dict[str, Any] | None:
+        if self.calibration is None:
+            return None
+        cal, path = self.calibration
+        return {
+            "probe": cal.probe,
+            "file": str(path),
+            "gain_per_mm": cal.gain,
+            "offset": cal.offset,
+            "r2": cal.r2,
+            "created_unix": cal.created_unix,
+            "accepted_by": cal.meta.get("accepted_by"),
+        }
+
+    # --- simulation only: the water the simulator's probe reads -------------------------------------------------
+    def water_level(self, t_run: np.ndarray) -> np.ndarray:
+        """η (mm) of the simulated surface at the probe at run times ``t_run`` (s)."""
+        assert self.water is not None
+        x, y = self.position_mm
+        t_run = np.asarray(t_run, dtype=np.float64)
+        try:
+            eta = np.asarray(self.water(np.full(t_run.shape, x), np.full(t_run.shape, y), t_run), dtype=np.float64)
+            if eta.shape == t_run.shape:
+                return eta
+        except (TypeError, ValueError):
+            pass
+        return np.array([float(np.asarray(self.water(x, y, float(t)))) for t in t_run])
+
+    def _give_water(self) -> dict[str, Any] | None:
+        if self.water is None or not getattr(self.streamer, "simulated", False):
+            return None
+        t_run = np.arange(-WATER_MARGIN_S, self._duration + WATER_MARGIN_S, WATER_DT_S)
+        path = self.streamer.sim_water(self._t0 + float(t_run[0]), WATER_DT_S, self.water_level(t_run))
+        if path is None:
+            return {"given": False, "why": "the simulator's cable has no water file (a pty)"}
+        return {
+            "given": True,
+            "file": str(path),
+            "surface": json.loads(json.dumps(self.water.describe(), default=str)),
+            "dt_s": WATER_DT_S,
+            "simulation_only": True,
+        }
+
+    def _clear_water(self) -> None:
+        if self.water is not None and self.streamer is not None and getattr(self.streamer, "simulated", False):
+            try:
+                self.streamer.clear_sim_water()
+            except OSError:
+                pass
+
+    # --- the host model (the board could not stream) ----------------------------------------------------------
+    def _host(self, timeout_s: float) -> list[dict[str, Any]]:
+        """The samples due by now on the host clock (t = n / rate), waiting up to ``timeout_s`` for the next."""
+        dt, end_n = self._host_dt, int(np.ceil(self._duration / self._host_dt - 1e-9))
+        due = self._t0 + self._host_n * dt - time.monotonic()
+        if due > 0:
+            time.sleep(min(due, timeout_s))
+        now_n = min(end_n, int((time.monotonic() - self._t0) / dt) + 1)
+        ts, vals = [], []
+        while self._host_n < now_n:
+            t = self._host_n * dt
+            ts.append(round(t, 6))
+            vals.append([round(float(v), 4) for v in self.fallback.sample(t)])
+            self._host_n += 1
+        if self._host_n >= end_n:
+            self.done = True
+        self.kept += len(ts)
+        return [{"k": "probe", "t": ts, "mm": vals, "names": self.names}] if ts else []
