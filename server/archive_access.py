@@ -61,6 +61,8 @@ async def archive_lifespan(app: FastAPI) -> AsyncIterator[None]:
         if rs.get("recorder") is not None and rs.get("thread") is not None and rs["thread"].is_alive():
             rs["recorder"].request_stop("station shut down")
             rs["thread"].join(timeout=30)
+        for th in list(rs.get("finishing", {}).values()):  # earlier runs' products (their own processes)
+            th.join(timeout=30)
         a = getattr(app.state, "archive", None)
         if a is not None:
             a.close()

@@ -308,14 +308,29 @@ class _Pages:
             self._pw.stop()
 
 
-def _wait_run(c: httpx.Client, timeout_s: float) -> dict[str, Any]:
+def _wait_run(c: httpx.Client, timeout_s: float, products: bool = False) -> dict[str, Any]:
+    """The current run once it has ended (its acquisition over: the next recording may start while its products
+    are made in their own process), or once its products are made too (``products``)."""
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         st = c.get("/api/record").json()
-        if not st["running"] and st["run"] and st["run"]["state"] not in ("planned", "recording"):
-            return dict(st["run"])
+        run = st["run"]
+        if run and run["state"] not in ("planned", "recording"):
+            if not products or (not st["running"] and run["id"] not in st.get("products_pending", [])):
+                return dict(run)
         time.sleep(0.2)
     raise RuntimeError(f"a recording did not end within {timeout_s:.0f} s")
+
+
+def _wait_products(c: httpx.Client, timeout_s: float) -> float:
+    """Seconds until no run's products are still being made (``timeout_s`` at most)."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        st = c.get("/api/record").json()
+        if not st["running"] and not st.get("products_pending"):
+            break
+        time.sleep(0.5)
+    return time.monotonic() - t0
 
 
 def _motor(data: Path, run: dict[str, Any]) -> dict[str, Any]:
@@ -346,6 +361,7 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
     faults: Counter[str] = Counter()
     probes: list[dict[str, Any]] = []
     estop: dict[str, Any] = {}
+    products_wait_s: float | None = None
     pages: _Pages | None = None
     t_start, load_start = time.monotonic(), os.getloadavg()
     try:
@@ -379,9 +395,10 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
             if status != 202:
                 outcomes.append({"run": None, "state": f"refused {status}", "reason": json.dumps(answer)})
                 continue
-            # until its products are made too (the next recording waits for them): 9 min for a 60 s run at 100 fps
-            # with two busy CPUs and a browser, measured; the first run after an install also compiles the kernels
-            run = _wait_run(c, plan_s + 1800)
+            # until its acquisition is over: its products are made in their own process beside the next run (in
+            # the station's process they took 9 min for a 60 s run at 100 fps with two busy CPUs and a browser); the
+            # readers read the first run, so that one is waited for until its products are made too
+            run = _wait_run(c, plan_s + 1800, products=i == 0 and bool(s.readers))
             motor = _motor(data, run)
             outcomes.append(
                 {
@@ -411,6 +428,10 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
             probes.append(_probe_routine(c, faults, pages))
         if s.estop:
             estop = _estop(c, body, pages, data)
+        products_wait_s = round(_wait_products(c, 1800), 1)  # the runs' products, made beside the later runs
+        for o in outcomes:
+            if o["run"] is not None:
+                o["products"] = sorted(c.get(f"/api/runs/{o['run']}").json().get("products", {}))
     finally:
         if pages is not None:
             pages.close()
@@ -446,6 +467,8 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
         ),
         "median_min_queue_s": statistics.median(queues) if queues else None,
         "estop": estop,
+        "products_wait_s": products_wait_s,  # after the last run and the e-stop, until every product was made
+        "with_surface": sum("surface" in o.get("products", []) for o in outcomes),
         "notes": notes,
         "wall_s": round(time.monotonic() - t_start, 1),
         "data_dir": str(data),

@@ -49,9 +49,10 @@ class Station:
     limiter: LoginLimiter = field(default_factory=LoginLimiter)
     rig: StereoRig | None = None
     board: Any = None  # the rig controller (server/rig_board.Board), created on first use
-    # the one recording in progress (server/routes/record.py): recorder, thread, run id, error
+    # the one recording in progress (server/routes/record.py): recorder, thread, run id, error; and the earlier
+    # runs whose products are still being made beside it ("finishing": {run id: thread})
     recording: dict[str, Any] = field(
-        default_factory=lambda: {"recorder": None, "thread": None, "run_id": None, "error": ""}
+        default_factory=lambda: {"recorder": None, "thread": None, "run_id": None, "error": "", "finishing": {}}
     )
     estop_reason: str = ""  # set by the emergency stop until the devices are re-armed
     _live_cameras: Any = field(default=None, repr=False)  # LiveCameras, created by server/routes/cameras.py

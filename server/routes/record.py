@@ -26,6 +26,7 @@ from pydantic import BaseModel, Field
 from tankside.pipeline.errors import PipelineError
 from tankside.server.archive_access import find_run, get_archive
 from tankside.server.db import Comment
+from tankside.server.products_process import products_in_child
 from tankside.server.rig_board import Board, get_board
 from tankside.server.routes.control import require_control
 from tankside.server.routes.wavemaker import consumed_by_recording
@@ -80,11 +81,16 @@ def record_status(
 ) -> dict[str, Any]:
     rs = st.recording
     t = rs["thread"]
+    run = run_record(*find_run(a, rs["run_id"])) if rs["run_id"] else None
+    pending = [rid for rid, th in list(rs["finishing"].items()) if th.is_alive()]
+    if t is not None and t.is_alive() and run is not None and run["state"] not in ("planned", "recording"):
+        pending.append(rs["run_id"])  # over, its products still being made
     return {
         "running": bool(t and t.is_alive()),
         "run_id": rs["run_id"],
         "error": rs["error"],
-        "run": run_record(*find_run(a, rs["run_id"])) if rs["run_id"] else None,
+        "run": run,
+        "products_pending": sorted(pending),
     }
 
 
@@ -106,9 +112,11 @@ def start_record(
     rs = st.recording
     if rs["thread"] is not None and rs["thread"].is_alive():
         row = find_run(a, rs["run_id"])[0] if rs["run_id"] else None
-        if row is not None and row.state not in ("planned", "recording"):  # acquisition over, products being made
-            raise HTTPException(409, f"run {rs['run_id']} is {row.state} and making its products; wait for them")
-        raise HTTPException(409, f"run {rs['run_id']} is recording; stop it first")
+        if row is None or row.state in ("planned", "recording"):
+            raise HTTPException(409, f"run {rs['run_id']} is recording; stop it first")
+        # its acquisition is over and its devices are free; its products are being made in a process of their
+        # own (server/products_process.py), which goes on beside the new run
+        rs["finishing"][rs["run_id"]] = rs["thread"]
     why = st.stopped()
     if why:
         raise HTTPException(409, f"{why}: nothing moves until the devices are re-armed")
@@ -179,6 +187,7 @@ def start_record(
     if body.note.strip():
         with st.db.session() as db_session:
             db_session.add(Comment(user=p.name, subject=run_subject(run_id), text=body.note.strip()))
+    devices.products = products_in_child  # in a child process below the station's priority, not in its GIL
     req = SimRunRequest(
         session_name,
         plan,
@@ -218,6 +227,20 @@ def start_record(
         live.tap(r)
         rs["recorder"] = r
 
+    finished: list[bool] = []
+
+    def devices_done() -> None:
+        """Once, when the run no longer needs the devices (before its products are made, so a new run may start
+        meanwhile) or, if it never got that far, when it ends: previews back, wavemaker settled, pages told."""
+        if finished:
+            return
+        finished.append(True)
+        if previews is not None:
+            previews.give_back()
+        if devices.wavemaker is not None:
+            devices.wavemaker.settle()
+            consumed_by_recording(st, board)  # the Wavemaker page is told at once that its arming was used up
+
     def work() -> None:
         try:
             row = record_run(
@@ -239,20 +262,25 @@ def start_record(
             if row.state != "complete" and st.hub is not None:
                 st.hub.alarm("error", f"run {run_id} {row.state}: {row.reason}")
         except Exception as exc:  # record_run has marked the run aborted with the reason
-            rs["error"] = str(exc)
+            if rs["run_id"] == run_id:
+                rs["error"] = str(exc)
             st.publish({"type": "run", "state": "aborted", "run": run_id, "progress": None, "reason": str(exc)})
             if st.hub is not None:
                 st.hub.alarm("error", f"run {run_id} refused: {exc}")
         finally:
-            if previews is not None:
-                previews.give_back()
-            if devices.wavemaker is not None:
-                devices.wavemaker.settle()
-                consumed_by_recording(st, board)  # the Wavemaker page is told at once that its arming was used up
+            devices_done()
+            rs["finishing"].pop(run_id, None)
             if st.hub is not None:
                 st.hub.check_health()
 
-    previews = _pause_previews(st, devices) if not genicam else None  # given back by the run's end (work)
+    previews = _pause_previews(st) if not genicam else None  # given back once the devices are done (devices_done)
+    release = devices.release
+
+    def release_devices() -> None:
+        release()
+        devices_done()
+
+    devices.release = release_devices
     rs.update(
         run_id=run_id, error="", recorder=None, thread=threading.Thread(target=work, name="recording", daemon=True)
     )
@@ -270,7 +298,7 @@ def start_record(
     return {"run_id": run_id, "duration_s": duration_s, "stop": body.stop}
 
 
-def _pause_previews(st: Station, devices: Any) -> Any:
+def _pause_previews(st: Station) -> Any:
     """The simulated rig's cameras record the run: the Setup page's previews (when any run) pause until the
     acquisition is over, as they do for GenICam cameras (one stream per camera), instead of rendering and analysing
     the flume beside the recording (measured in a page-driven soak: the previews' rendering, focus metric, peaking
@@ -284,13 +312,6 @@ def _pause_previews(st: Station, devices: Any) -> Any:
         log.warning("previews did not pause for the recording: %s", exc)
         previews.give_back()
         return None
-    release = devices.release
-
-    def release_all() -> None:
-        release()
-        previews.give_back()
-
-    devices.release = release_all
     return previews
 
 
@@ -393,6 +414,20 @@ class LiveFigures:
         probes: Any = found
         self._names = list(probes.names)
         figures = self
+        if callable(getattr(probes, "read", None)):  # a probe source (the board's stream): copy what it reads
+            read = probes.read
+
+            def tapped(timeout_s: float = 0.2) -> Any:
+                recs = read(timeout_s)
+                with figures._lock:
+                    for r in recs:
+                        if r.get("k") == "probe":
+                            figures._names = list(r["names"])
+                            figures._samples.extend((float(t), list(v)) for t, v in zip(r["t"], r["mm"], strict=True))
+                return recs
+
+            probes.read = tapped
+            return
 
         class Tap:
             names = probes.names

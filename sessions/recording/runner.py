@@ -43,13 +43,20 @@ class RunDevices:
     ``None`` for the virtual flume's cameras; ``interlock``: why nothing may move now (``""``: armed);
     ``board_pid``: the firmware simulator's pid (fault tests), when there is one; ``release``: called once the
     recording no longer needs the devices (acquisition and motion over, cameras closed), before its products are
-    made, so the board can take another job (Home after a fault) meanwhile."""
+    made, so the board can take another job (Home after a fault) meanwhile; ``products``: how the run's products
+    are made once it ends (``run_dir, recon -> {name: file}``; the station's makes them in a child process,
+    ``server/products_process.py``), ``None`` for :func:`~tankside.sessions.reconstruct.reprocess.process_run_dir`
+    in this process."""
 
     wavemaker: Any = None
     cameras: Callable[[SimRigSpec], Any] | None = None
     interlock: Callable[[], str] = field(default=lambda: "")
     board_pid: int | None = None
     release: Callable[[], None] = field(default=lambda: None)
+    # the run's probe source for its simulated water and data dir (start/read/stop: the board's stream,
+    # sessions/recording/board_probes.py); None: the host-side simulated probes (SimProbes)
+    probes: Callable[[Any, Path], Any] | None = None
+    products: Callable[[Path, ReconstructionConfig], dict[str, str]] | None = None
 
 
 @dataclass
@@ -225,10 +232,10 @@ def _record(
             req.settings,
             wavemaker=wm if plan else None,
             plan=plan,
-            probes=SimProbes(spec.surface()),
+            probes=SimProbes(spec.surface()) if dev.probes is None else dev.probes(spec.surface(), archive.data_dir),
             on_progress=on_progress,
             on_surface=on_surface,
-            finalize=_products_after if body is None else None,
+            finalize=(dev.products or _products_after) if body is None else None,
             live=body is None,
             interlock=dev.interlock,
             on_acquired=acquired,
