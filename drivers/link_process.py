@@ -36,7 +36,7 @@ from typing import Any
 from . import errors as e
 from . import protocol as p
 from .probe_stream import ProbeSamples, probe_stream
-from .serial_link import HEARTBEAT_S, BoardInfo, SerialLink
+from .serial_link import HEARTBEAT_S, BoardInfo, EventRoutes, SerialLink
 from .sim_board import SimOptions
 from .streaming import StreamReport, segment_ends_us
 
@@ -204,8 +204,9 @@ class SimHandle:
         self._link._call("estop_input", active)
 
 
-class ProcessLink:
-    """A :class:`SerialLink` whose port lives in a child process (see module docstring)."""
+class ProcessLink(EventRoutes):
+    """A :class:`SerialLink` whose port lives in a child process (see module docstring).  Events are routed per
+    consumer and heartbeats counted per user on this side, as on :class:`SerialLink`."""
 
     def __init__(
         self,
@@ -233,6 +234,10 @@ class ProcessLink:
         self.info: BoardInfo | None = None
         self.priority: str | None = None  # the link process's scheduling ("SCHED_RR 10", "nice -10") when raised
         self.events: queue.Queue[p.Frame] = queue.Queue()
+        self._routes: dict[int, queue.Queue[p.Frame]] = {}
+        self._routes_lock = threading.Lock()
+        self._hb_users: set[str] = set()  # who wants heartbeats now; the link process beats while any is left
+        self._hb_lock = threading.Lock()
         self.pid: int | None = None
         self._proc: Any = None
         self._conn: Connection | None = None
@@ -302,6 +307,8 @@ class ProcessLink:
         if conn is not None:
             conn.close()
         self._conn, self._proc, self.info, self.sim = None, None, None, None
+        with self._hb_lock:
+            self._hb_users.clear()
         if self._reader is not None:
             self._reader.join(2)
             self._reader = None
@@ -326,7 +333,7 @@ class ProcessLink:
                         ev.set()
                 return
             if msg[0] == "event":
-                self.events.put(p.Frame(msg[1], msg[2], msg[3]))
+                self._deliver(p.Frame(msg[1], msg[2], msg[3]))
             elif msg[0] == "resp":
                 with self._lock:
                     waiter = self._waiting.get(msg[1])
@@ -430,12 +437,18 @@ class ProcessLink:
         assert isinstance(stats, dict)
         return stats
 
-    def start_heartbeat(self) -> None:
-        self._call("heartbeat", True)
+    def start_heartbeat(self, user: str = "") -> None:
+        """Heartbeats on for ``user`` (:meth:`SerialLink.start_heartbeat`); the link process's statistics restart."""
+        with self._hb_lock:
+            self._hb_users.add(user)
+            self._call("heartbeat", True)
 
-    def stop_heartbeat(self) -> None:
-        if self._conn is not None and not self._lost:
-            self._call("heartbeat", False)
+    def stop_heartbeat(self, user: str = "") -> None:
+        """``user`` no longer needs heartbeats; the link process stops them once no user is left."""
+        with self._hb_lock:
+            self._hb_users.discard(user)
+            if not self._hb_users and self._conn is not None and not self._lost:
+                self._call("heartbeat", False)
 
     def play(
         self,

@@ -2,7 +2,9 @@
 
 One reader thread splits the byte stream into frames: responses wake the waiting request (matched by
 sequence number), board events (run done, faults, calibration samples, bad-frame reports) go to an
-event queue.  An optional heartbeat thread keeps the firmware's watchdog fed.  Open by port path,
+event queue, except the types a consumer has routed to its own queue (:meth:`~EventRoutes.route`: a recording's
+probe stream beside the wavemaker's run).  A heartbeat thread keeps the firmware's watchdog fed while any user wants
+it (``start_heartbeat(user)`` / ``stop_heartbeat(user)``: on while one user or more is left).  Open by port path,
 by USB identity (``"VID:PID"`` or ``"VID:PID:SERIAL"``, hex), or ``"sim"`` for the simulator.
 """
 
@@ -20,7 +22,7 @@ import serial
 import serial.tools.list_ports
 
 from . import protocol as p
-from .errors import BoardNotFound, BoardTimeout, CommandRefused, ProtocolError
+from .errors import BoardNotFound, BoardTimeout, CommandRefused, DriverError, ProtocolError
 from .probe_stream import ProbeSamples, probe_stream
 from .sim_board import SimOptions, SimulatedBoard
 from .socket_port import UnixSocketPort, open_port
@@ -58,7 +60,41 @@ def find_port_by_usb(identity: str) -> str:
     raise BoardNotFound(f"no serial port for USB device {identity}; serial ports present: {seen}")
 
 
-class SerialLink:
+class EventRoutes:
+    """Board events by consumer: :meth:`route` gives a consumer its own queue for some event types (a probe stream's
+    PROBE_SAMPLES while the wavemaker waits for RUN_DONE on ``events``); everything else goes to ``events``.
+    A routed type never reaches ``events``, so a consumer that drains or filters ``events`` (the wavemaker's run
+    does both) cannot eat another's frames."""
+
+    events: queue.Queue[p.Frame]
+    _routes: dict[int, queue.Queue[p.Frame]]
+    _routes_lock: threading.Lock
+
+    def route(self, types: set[int]) -> queue.Queue[p.Frame]:
+        """A new queue receiving every later event whose type is in ``types`` (instead of ``events``), until
+        :meth:`unroute`; DriverError if another consumer routes one of them already."""
+        q: queue.Queue[p.Frame] = queue.Queue()
+        with self._routes_lock:
+            taken = sorted(t for t in types if t in self._routes)
+            if taken:
+                raise DriverError(f"board events {[hex(t) for t in taken]} are already routed to another consumer")
+            for t in types:
+                self._routes[int(t)] = q
+        return q
+
+    def unroute(self, q: queue.Queue[p.Frame]) -> None:
+        """Events routed to ``q`` go to ``events`` again."""
+        with self._routes_lock:
+            for t in [t for t, r in self._routes.items() if r is q]:
+                del self._routes[t]
+
+    def _deliver(self, frame: p.Frame) -> None:
+        with self._routes_lock:
+            q = self._routes.get(frame.type)
+        (q if q is not None else self.events).put(frame)
+
+
+class SerialLink(EventRoutes):
     """Request/response link with heartbeats.  ``port`` is a path, ``"sim"`` or ``None`` with ``usb``."""
 
     def __init__(
@@ -80,6 +116,10 @@ class SerialLink:
         self.sim: SimulatedBoard | None = None
         self.info: BoardInfo | None = None
         self.events: queue.Queue[p.Frame] = queue.Queue()
+        self._routes: dict[int, queue.Queue[p.Frame]] = {}
+        self._routes_lock = threading.Lock()
+        self._hb_users: set[str] = set()  # who wants heartbeats now (start_heartbeat / stop_heartbeat)
+        self._hb_lock = threading.Lock()
         self.bad_frames_received = 0
         self._ser: serial.Serial | UnixSocketPort | None = None
         self._seq = 0
@@ -136,7 +176,9 @@ class SerialLink:
         return round(wall_ms * scale)
 
     def close(self) -> None:
-        """Stop heartbeats, close the port and end a simulator this link started."""
+        """Stop heartbeats (every user's), close the port and end a simulator this link started."""
+        with self._hb_lock:
+            self._hb_users.clear()
         self.stop_heartbeat()
         self._stop.set()
         if self._reader is not None:
@@ -194,7 +236,7 @@ class SerialLink:
                         waiter[1].append(item)
                         waiter[0].set()
                 else:
-                    self.events.put(item)
+                    self._deliver(item)
 
     def send_raw(self, data: bytes) -> None:
         """Write raw bytes (tests use it to send corrupted frames)."""
@@ -311,18 +353,27 @@ class SerialLink:
         last started (the watchdog fires past WATCHDOG_MS)."""
         return {"tx_gap_max_ms": round(self.tx_gap_max_s * 1000, 2)}
 
-    def start_heartbeat(self) -> None:
-        self.tx_gap_max_s, self._last_tx = 0.0, 0.0
-        self._hb_on.set()
-        if self._hb is None or not self._hb.is_alive():
-            self._hb = threading.Thread(target=self._hb_loop, name="heartbeat", daemon=True)
-            self._hb.start()
+    def start_heartbeat(self, user: str = "") -> None:
+        """Heartbeats on for ``user`` (the default user ``""``: the board's one job — a run, a calibration; a
+        recording's probe stream is another), until that user stops them; :meth:`link_stats` counts from here."""
+        with self._hb_lock:
+            self._hb_users.add(user)
+            self.tx_gap_max_s, self._last_tx = 0.0, 0.0
+            self._hb_on.set()
+            if self._hb is None or not self._hb.is_alive():
+                self._hb = threading.Thread(target=self._hb_loop, name="heartbeat", daemon=True)
+                self._hb.start()
 
-    def stop_heartbeat(self) -> None:
-        self._hb_on.clear()
-        if self._hb is not None:
-            self._hb.join(timeout=2)
-            self._hb = None
+    def stop_heartbeat(self, user: str = "") -> None:
+        """``user`` no longer needs heartbeats; they stop once no user is left."""
+        with self._hb_lock:
+            self._hb_users.discard(user)
+            if self._hb_users:
+                return
+            self._hb_on.clear()
+            if self._hb is not None:
+                self._hb.join(timeout=2)
+                self._hb = None
 
     def _hb_loop(self) -> None:
         """HEARTBEAT every ``heartbeat_s`` on a fixed schedule, without waiting for the answers (a slow answer must

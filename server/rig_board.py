@@ -23,6 +23,7 @@ import os
 import threading
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from fastapi import HTTPException, Request
@@ -32,6 +33,7 @@ from ..drivers import protocol as p
 from ..drivers.base import Device, DeviceState
 from ..drivers.errors import DeviceStopped, DriverError
 from ..drivers.link_process import ProcessLink
+from ..drivers.probe_stream import ProbeStreamer
 from ..drivers.registry import DeviceRegistry
 from ..drivers.sim_board import SimOptions
 from ..drivers.wavemaker import Wavemaker
@@ -218,15 +220,27 @@ class Board:
         self, wavemaker: bool, cameras: Callable[[Any], Any] | None = None, interlock: Callable[[], str] | None = None
     ) -> RunDevices:
         """The devices a recording drives on this rig (:class:`BoardUnavailable` when the board cannot open):
-        this board's wavemaker when ``wavemaker``, the given camera source (``None``: the virtual flume's) and
-        the rig's e-stop as the interlock (``interlock``, or this board's own :meth:`stopped`)."""
+        this board's wavemaker when ``wavemaker``, the given camera source (``None``: the virtual flume's), the
+        rig's e-stop as the interlock (``interlock``, or this board's own :meth:`stopped`) and, when the run uses
+        the board, its probe stream as the run's probes (:func:`board_probe_source`)."""
         from tankside.sessions.recording.runner import RunDevices
 
         wm = self.open()[0] if wavemaker else None
         link = self.link
         pid = link.sim.pid if wm is not None and link is not None and link.sim is not None else None
+        probes = None
+        if wm is not None and link is not None:
+
+            def probes(water: Any, data_dir: Path) -> Any:
+                return board_probe_source(link, water, data_dir)
+
         return RunDevices(
-            wavemaker=wm, cameras=cameras, interlock=interlock or self.stopped, board_pid=pid, release=self.release_job
+            wavemaker=wm,
+            cameras=cameras,
+            interlock=interlock or self.stopped,
+            board_pid=pid,
+            release=self.release_job,
+            probes=probes,
         )
 
     def home(
@@ -328,6 +342,18 @@ class Board:
             "link_pid": link.pid,
             "link_nice": link.priority,
         }
+
+
+def board_probe_source(link: Any, water: Any, data_dir: Path) -> Any:
+    """A recording's probes from this board's stream (:class:`~tankside.sessions.recording.board_probes.BoardProbes`):
+    counts in mm by the station's current probe calibration under ``data_dir``, the simulator's probe in the run's
+    simulated ``water`` (simulation only), the host-side model on the same water when the board cannot stream."""
+    from tankside.sessions.recording.board_probes import BoardProbes, current_calibration
+    from tankside.sessions.recording.sim_rig import SimProbes
+
+    return BoardProbes(
+        ProbeStreamer(link), calibration=current_calibration(data_dir), water=water, fallback=SimProbes(water)
+    )
 
 
 def _sim_options(request: Request) -> SimOptions:

@@ -5,6 +5,8 @@
 //           [--seed N] [--steps-per-mm N] [--switch-mm MM] [--step-log PATH]
 //           [--board-max-step-rate HZ]   (a board that cannot step faster: BOARD_MAX_STEP_RATE_HZ)
 //           [--probe-wave MM:HZ]         (a regular wave at the probe: level + MM * sin(2 pi HZ t), board time)
+//           [--probe-water PATH]         (SIMULATION ONLY: the water at the probe as a table the host writes, see
+//                                         sim_hal.h; default SOCKET_PATH.water with --socket, none on a pty)
 //           [--trigger-out HOST:PORT]... (the trigger line's rising edges as UDP datagrams: see sim_hal.h)
 //           [--socket PATH]              (the serial cable as a Unix stream socket at PATH instead of a pty)
 // Prints "PTY <path>" (or "SOCKET <path>") on stdout once the port is ready.  SIGUSR1 asserts the e-stop input,
@@ -21,7 +23,9 @@
 #include <poll.h>
 #include <signal.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <sys/un.h>
+#include <time.h>
 #include <stdlib.h>
 #include <termios.h>
 #include <unistd.h>
@@ -56,6 +60,7 @@ int main(int argc, char** argv) {
   double speed = 1.0, switch_mm = -5.0;
   const char* log_path = nullptr;
   const char* socket_path = nullptr;
+  std::string water_path;
   long board_max_step_rate = 0;
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
@@ -70,6 +75,7 @@ int main(int argc, char** argv) {
     else if (a == "--switch-mm") switch_mm = std::atof(v);
     else if (a == "--step-log") log_path = v;
     else if (a == "--socket") socket_path = v;
+    else if (a == "--probe-water") water_path = v;
     else if (a == "--board-max-step-rate") board_max_step_rate = std::atol(v);
     else if (a == "--probe-wave") {
       if (std::sscanf(v, "%lf:%lf", &hal.wave_mm, &hal.wave_hz) != 2 || !(hal.wave_hz >= 0))
@@ -133,6 +139,30 @@ int main(int argc, char** argv) {
   ctl.set_board_step_ceiling(uint32_t(board_max_step_rate));
   using clock = std::chrono::steady_clock;
   const auto wall0 = clock::now();
+  timespec mono0{};
+  clock_gettime(CLOCK_MONOTONIC, &mono0);  // steady_clock is CLOCK_MONOTONIC: the host's time.monotonic()
+  hal.mono0_s = double(mono0.tv_sec) + double(mono0.tv_nsec) * 1e-9;
+  hal.speed = speed;
+  if (water_path.empty() && socket_path != nullptr) water_path = std::string(socket_path) + ".water";
+  if (!water_path.empty()) {  // the host's water table: re-read whenever the file changes, dropped when removed
+    std::thread([&hal, water_path] {
+      struct stat seen{};
+      bool have = false;
+      while (!g_quit) {
+        struct stat now{};
+        if (stat(water_path.c_str(), &now) != 0) {
+          if (have) hal.set_water(nullptr);
+          have = false;
+        } else if (!have || now.st_ino != seen.st_ino || now.st_mtim.tv_nsec != seen.st_mtim.tv_nsec ||
+                   now.st_mtim.tv_sec != seen.st_mtim.tv_sec || now.st_size != seen.st_size) {
+          hal.set_water(read_sim_water(water_path.c_str()));
+          seen = now;
+          have = true;
+        }
+        usleep(20000);
+      }
+    }).detach();
+  }
   auto sim_at_wall = [&]() {
     const double us = double(std::chrono::duration_cast<std::chrono::nanoseconds>(clock::now() - wall0).count()) / 1e3;
     return uint64_t(us * speed);

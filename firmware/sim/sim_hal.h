@@ -3,6 +3,11 @@
 // water level = -rail position + an optional regular wave at the probe, wave_mm * sin(2 pi wave_hz t) with t
 // the board time: rig_sim --probe-wave MM:HZ; default none, a still tank), LEDs, the trigger line and the serial port
 // (a pty master, or the connected end of rig_sim --socket).
+// SIMULATION ONLY, the water: rig_sim --probe-water PATH (default SOCKET_PATH.water with --socket) is a table the
+// host writes (drivers/probe_stream.py write_sim_water) of the water level at the probe, mm, on CLOCK_MONOTONIC;
+// while the board time maps into its span (board µs / speed after the simulator's start), the probe reads the
+// table (linear interpolation) instead of -rail + wave: the run's simulated surface at the probe's position, the
+// axis being the wavemaker's plunger then, not the rail.  It plays the role of the water; no board reads it.
 // The trigger line can be wired to simulated cameras (rig_sim --trigger-out HOST:PORT, the "trigger cable"):
 // each rising edge is one UDP datagram "TRG1" + u32 edge count + u64 board time in µs (little-endian).
 #pragma once
@@ -16,9 +21,48 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <memory>
+#include <mutex>
+#include <string_view>
+#include <vector>
 
 #include "../src/hal.h"
 #include "../src/protocol.h"
+
+// The water table of --probe-water (see above): level_mm[i] at CLOCK_MONOTONIC t0_s + i * dt_s.
+struct SimWater {
+  double t0_s = 0.0, dt_s = 1e-3;
+  std::vector<float> level_mm;
+  // The level at CLOCK_MONOTONIC time t (s); false outside the table's span.
+  bool at(double t, double* mm) const {
+    const double x = (t - t0_s) / dt_s;
+    if (level_mm.empty() || !(x >= 0.0) || x > double(level_mm.size() - 1)) return false;
+    const size_t i = size_t(x);
+    const double f = x - double(i);
+    *mm = i + 1 < level_mm.size() ? level_mm[i] * (1.0 - f) + level_mm[i + 1] * f : level_mm[i];
+    return true;
+  }
+};
+
+// Reads a water file: "tankside-sim-water 1", "clock CLOCK_MONOTONIC", "t0_s T", "dt_s D", "n N", N levels (mm).
+inline std::shared_ptr<SimWater> read_sim_water(const char* path) {
+  FILE* f = std::fopen(path, "r");
+  if (!f) return nullptr;
+  auto w = std::make_shared<SimWater>();
+  int version = 0;
+  char clock_name[32] = {};
+  long n = 0;
+  bool ok = std::fscanf(f, " tankside-sim-water %d clock %31s t0_s %lf dt_s %lf n %ld", &version, clock_name,
+                        &w->t0_s, &w->dt_s, &n) == 5 &&
+            version == 1 && std::string_view(clock_name) == "CLOCK_MONOTONIC" && w->dt_s > 0 && n > 0 &&
+            n <= 100000000L;
+  if (ok) {
+    w->level_mm.resize(size_t(n));
+    for (long i = 0; i < n && ok; ++i) ok = std::fscanf(f, "%f", &w->level_mm[size_t(i)]) == 1;
+  }
+  std::fclose(f);
+  return ok ? w : nullptr;
+}
 
 struct SimHal : rig::Hal {
   std::atomic<int> fd{-1};  // the serial port; -1 while no host is connected (--socket): bytes are dropped
@@ -29,6 +73,9 @@ struct SimHal : rig::Hal {
   double steps_per_mm = 500.0;  // rail: 4 mm lead, 2000 micro-steps per revolution
   double gain = 200.0, offset = 32768.0, noise = 3.0;  // counts per mm, counts, counts (1 sigma)
   double wave_mm = 0.0, wave_hz = 0.0;                 // regular wave at the probe: amplitude, frequency
+  double mono0_s = 0.0, speed = 1.0;                   // CLOCK_MONOTONIC s at board time 0; board s per wall s
+  std::shared_ptr<const SimWater> water;               // --probe-water's table (null: none), swapped by its reader
+  std::mutex water_lock;
   uint64_t rng = 0x9E3779B97F4A7C15ull;
   uint32_t led = 0;
   uint64_t trigger_rises = 0;
@@ -51,8 +98,20 @@ struct SimHal : rig::Hal {
   }
   bool limit_switch() override { return physical <= switch_at; }
   bool estop_input() override { return estop; }
-  // The water level the probe sees at board time now_us (mm): still water relative to the rail, plus the wave.
-  double level_mm(uint64_t now_us) const {
+  void set_water(std::shared_ptr<const SimWater> w) {
+    std::lock_guard<std::mutex> g(water_lock);
+    water = std::move(w);
+  }
+  // The water level the probe sees at board time now_us (mm): the host's water table where it has one for this
+  // time, else still water relative to the rail, plus the wave.
+  double level_mm(uint64_t now_us) {
+    std::shared_ptr<const SimWater> w;
+    {
+      std::lock_guard<std::mutex> g(water_lock);
+      w = water;
+    }
+    double mm = 0.0;
+    if (w && w->at(mono0_s + double(now_us) * 1e-6 / speed, &mm)) return mm;
     return -double(physical) / steps_per_mm + wave_mm * std::sin(6.283185307179586 * wave_hz * double(now_us) * 1e-6);
   }
   int32_t probe_adc(uint64_t now_us) override {
