@@ -252,12 +252,16 @@ class ProbeStreamer:
     def clear_sim_water(self) -> None:
         clear_sim_water(self.link)
 
-    def start(self, rate_hz: int | None = None) -> tuple[int, int]:
-        """PROBE_STREAM on (at ``rate_hz``, default the one given); returns (first sample's board µs, period µs)."""
+    def start(self, rate_hz: int | None = None, channels: Sequence[int] | None = None) -> tuple[int, int]:
+        """PROBE_STREAM on (at ``rate_hz``, of ``channels``; default: those given before); returns (first sample's
+        board µs, period µs).  CommandRefused (BAD_VALUE) for channels the board does not have."""
         if rate_hz is not None:
             if not 1 <= int(rate_hz) <= MAX_RATE_HZ:
                 raise DriverError(f"probe stream: rate_hz = {rate_hz} Hz outside 1..{MAX_RATE_HZ} Hz")
             self.rate_hz = int(rate_hz)
+        if channels is not None:
+            self.mask = channel_mask(channels)
+            self.channels = tuple(c for c in range(MAX_CHANNELS) if self.mask >> c & 1)
         self._events = self.link.route({p.Evt.PROBE_SAMPLES})
         self.link.start_heartbeat(HEARTBEAT_USER)
         try:
@@ -335,23 +339,39 @@ def sim_water_path(link: Any) -> Path | None:
     return Path(str(info.port)[len(UNIX_PREFIX) :] + SIM_WATER_SUFFIX)
 
 
-def write_sim_water(link: Any, t0_mono_s: float, dt_s: float, level_mm: np.ndarray) -> Path | None:
-    """Give the simulator's probe the water (simulation only, module docstring): ``level_mm[i]`` is the water level
-    at the probe (mm, relative to its calibration zero) at station time ``t0_mono_s + i * dt_s``
-    (``time.monotonic()``, CLOCK_MONOTONIC); outside that span the simulator's own probe model holds.  Written
-    atomically; returns the file, or None (and writes nothing) when the board is not the simulator."""
+def write_sim_water(link: Any, t0_mono_s: float, dt_s: float, level_mm: np.ndarray, wait_s: float = 2.0) -> Path | None:
+    """Give the simulator's probes the water (simulation only, module docstring): ``level_mm[i, c]`` (or
+    ``level_mm[i]`` for channel 0 alone) is the water level at probe channel c (mm, relative to its calibration
+    zero) at station time ``t0_mono_s + i * dt_s`` (``time.monotonic()``, CLOCK_MONOTONIC); outside that span the
+    simulator's own probe model holds.  Written atomically; returns once the simulator has taken it (its
+    ``PATH.ok`` names this table's token; DriverError after ``wait_s``), or None (nothing written) when the
+    board is not the simulator."""
     path = sim_water_path(link)
     if path is None:
         return None
     if not dt_s > 0:
         raise DriverError(f"sim water: dt {dt_s} s must be > 0")
-    levels = np.asarray(level_mm, dtype=np.float64).ravel()
-    head = f"{SIM_WATER_MAGIC}\nclock CLOCK_MONOTONIC\nt0_s {t0_mono_s:.9f}\ndt_s {dt_s:.9f}\nn {levels.size}\n"
-    body = "\n".join(f"{v:.5f}" for v in levels)
+    levels = np.asarray(level_mm, dtype=np.float64)
+    levels = levels.reshape(len(levels), -1)
+    token = time.monotonic_ns()
+    head = (
+        f"{SIM_WATER_MAGIC}\nclock CLOCK_MONOTONIC\ntoken {token}\nt0_s {t0_mono_s:.9f}\ndt_s {dt_s:.9f}\n"
+        f"n {levels.shape[0]}\ncolumns {levels.shape[1]}\nf32le\n"
+    )
     tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
-    tmp.write_text(head + body + "\n")
+    tmp.write_bytes(head.encode() + levels.astype("<f4").tobytes())
     os.replace(tmp, path)
-    return path
+    ok = path.with_name(path.name + ".ok")
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            if ok.read_text().strip() == str(token):
+                return path
+        except OSError:
+            pass
+        if time.monotonic() > deadline:
+            raise DriverError(f"sim water: the simulator did not take {path} within {wait_s:g} s")
+        time.sleep(0.005)
 
 
 def clear_sim_water(link: Any) -> None:
@@ -359,3 +379,4 @@ def clear_sim_water(link: Any) -> None:
     path = sim_water_path(link)
     if path is not None:
         path.unlink(missing_ok=True)
+        path.with_name(path.name + ".ok").unlink(missing_ok=True)

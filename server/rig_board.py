@@ -346,13 +346,17 @@ class Board:
 
 def board_probe_source(link: Any, water: Any, data_dir: Path) -> Any:
     """A recording's probes from this board's stream (:class:`~tankside.sessions.recording.board_probes.BoardProbes`):
-    counts in mm by the station's current probe calibration under ``data_dir``, the simulator's probe in the run's
+    counts in mm by the station's current probe calibrations under ``data_dir``, the simulator's probes in the run's
     simulated ``water`` (simulation only), the host-side model on the same water when the board cannot stream."""
-    from tankside.sessions.recording.board_probes import BoardProbes, current_calibration
-    from tankside.sessions.recording.sim_rig import SimProbes
+    from tankside.sessions.recording.board_probes import BoardProbes, channel_calibrations
+    from tankside.sessions.recording.sim_rig import PROBE_POSITIONS_MM, SimProbes
 
     return BoardProbes(
-        ProbeStreamer(link), calibration=current_calibration(data_dir), water=water, fallback=SimProbes(water)
+        ProbeStreamer(link),
+        calibrations=channel_calibrations(data_dir, len(PROBE_POSITIONS_MM)),
+        water=water,
+        positions_mm=PROBE_POSITIONS_MM,
+        fallback=SimProbes(water, list(PROBE_POSITIONS_MM)),
     )
 
 

@@ -5,6 +5,7 @@
 //           [--seed N] [--steps-per-mm N] [--switch-mm MM] [--step-log PATH]
 //           [--board-max-step-rate HZ]   (a board that cannot step faster: BOARD_MAX_STEP_RATE_HZ)
 //           [--probe-wave MM:HZ]         (a regular wave at the probe: level + MM * sin(2 pi HZ t), board time)
+//           [--probe-channels N]         (probe ADC inputs, 1..4, default 3: the virtual flume's probes)
 //           [--probe-water PATH]         (SIMULATION ONLY: the water at the probe as a table the host writes, see
 //                                         sim_hal.h; default SOCKET_PATH.water with --socket, none on a pty)
 //           [--trigger-out HOST:PORT]... (the trigger line's rising edges as UDP datagrams: see sim_hal.h)
@@ -76,6 +77,11 @@ int main(int argc, char** argv) {
     else if (a == "--step-log") log_path = v;
     else if (a == "--socket") socket_path = v;
     else if (a == "--probe-water") water_path = v;
+    else if (a == "--probe-channels") {
+      const int n = std::atoi(v);
+      if (n < 1 || n > 4) return usage("--probe-channels N: 1 to 4 probe ADC inputs");
+      hal.n_probes = uint8_t(n);
+    }
     else if (a == "--board-max-step-rate") board_max_step_rate = std::atol(v);
     else if (a == "--probe-wave") {
       if (std::sscanf(v, "%lf:%lf", &hal.wave_mm, &hal.wave_hz) != 2 || !(hal.wave_hz >= 0))
@@ -155,7 +161,17 @@ int main(int argc, char** argv) {
           have = false;
         } else if (!have || now.st_ino != seen.st_ino || now.st_mtim.tv_nsec != seen.st_mtim.tv_nsec ||
                    now.st_mtim.tv_sec != seen.st_mtim.tv_sec || now.st_size != seen.st_size) {
-          hal.set_water(read_sim_water(water_path.c_str()));
+          unsigned long long token = 0;
+          auto w = read_sim_water(water_path.c_str(), &token);
+          if (w) {  // in use from now on: tell the host which table (PATH.ok holds its token)
+            hal.set_water(std::move(w));
+            const std::string ok_path = water_path + ".ok", tmp = ok_path + ".tmp";
+            if (FILE* a = std::fopen(tmp.c_str(), "w")) {
+              std::fprintf(a, "%llu\n", token);
+              std::fclose(a);
+              std::rename(tmp.c_str(), ok_path.c_str());
+            }
+          }  // an unreadable or half-written file: read again when it changes
           seen = now;
           have = true;
         }

@@ -3,11 +3,12 @@
 // water level = -rail position + an optional regular wave at the probe, wave_mm * sin(2 pi wave_hz t) with t
 // the board time: rig_sim --probe-wave MM:HZ; default none, a still tank), LEDs, the trigger line and the serial port
 // (a pty master, or the connected end of rig_sim --socket).
+// The probe ADC has --probe-channels N inputs (default 3, the virtual flume's probes); all read the same model.
 // SIMULATION ONLY, the water: rig_sim --probe-water PATH (default SOCKET_PATH.water with --socket) is a table the
-// host writes (drivers/probe_stream.py write_sim_water) of the water level at the probe, mm, on CLOCK_MONOTONIC;
-// while the board time maps into its span (board µs / speed after the simulator's start), the probe reads the
-// table (linear interpolation) instead of -rail + wave: the run's simulated surface at the probe's position, the
-// axis being the wavemaker's plunger then, not the rail.  It plays the role of the water; no board reads it.
+// host writes (drivers/probe_stream.py write_sim_water) of the water level at each probe, mm, on CLOCK_MONOTONIC;
+// while the board time maps into its span (board µs / speed after the simulator's start), channel c reads column c
+// (linear interpolation) instead of -rail + wave: the run's simulated surface at that probe's position, the axis
+// being the wavemaker's plunger then, not the rail.  It plays the role of the water; no board reads it.
 // The trigger line can be wired to simulated cameras (rig_sim --trigger-out HOST:PORT, the "trigger cable"):
 // each rising edge is one UDP datagram "TRG1" + u32 edge count + u64 board time in µs (little-endian).
 #pragma once
@@ -29,36 +30,43 @@
 #include "../src/hal.h"
 #include "../src/protocol.h"
 
-// The water table of --probe-water (see above): level_mm[i] at CLOCK_MONOTONIC t0_s + i * dt_s.
+// The water table of --probe-water (see above): level_mm[i * columns + c], probe channel c's water level at
+// CLOCK_MONOTONIC t0_s + i * dt_s (a channel without a column reads the probe model).
 struct SimWater {
   double t0_s = 0.0, dt_s = 1e-3;
+  size_t columns = 1;
   std::vector<float> level_mm;
-  // The level at CLOCK_MONOTONIC time t (s); false outside the table's span.
-  bool at(double t, double* mm) const {
+  // Channel ch's level at CLOCK_MONOTONIC time t (s); false outside the table's span or columns.
+  bool at(double t, size_t ch, double* mm) const {
+    const size_t rows = level_mm.size() / columns;
     const double x = (t - t0_s) / dt_s;
-    if (level_mm.empty() || !(x >= 0.0) || x > double(level_mm.size() - 1)) return false;
+    if (rows == 0 || ch >= columns || !(x >= 0.0) || x > double(rows - 1)) return false;
     const size_t i = size_t(x);
     const double f = x - double(i);
-    *mm = i + 1 < level_mm.size() ? level_mm[i] * (1.0 - f) + level_mm[i + 1] * f : level_mm[i];
+    const float a = level_mm[i * columns + ch];
+    *mm = i + 1 < rows ? a * (1.0 - f) + level_mm[(i + 1) * columns + ch] * f : a;
     return true;
   }
 };
 
-// Reads a water file: "tankside-sim-water 1", "clock CLOCK_MONOTONIC", "t0_s T", "dt_s D", "n N", N levels (mm).
-inline std::shared_ptr<SimWater> read_sim_water(const char* path) {
-  FILE* f = std::fopen(path, "r");
+// Reads a water file: text lines "tankside-sim-water 1", "clock CLOCK_MONOTONIC", "token K", "t0_s T", "dt_s D",
+// "n N", "columns C", "f32le", one newline, then N rows of C levels (mm) as little-endian float32.  Null when it is
+// not one; *token is the file's token (the host waits for it in PATH.ok, written once the table is in use).
+inline std::shared_ptr<SimWater> read_sim_water(const char* path, unsigned long long* token) {
+  FILE* f = std::fopen(path, "rb");
   if (!f) return nullptr;
   auto w = std::make_shared<SimWater>();
   int version = 0;
   char clock_name[32] = {};
-  long n = 0;
-  bool ok = std::fscanf(f, " tankside-sim-water %d clock %31s t0_s %lf dt_s %lf n %ld", &version, clock_name,
-                        &w->t0_s, &w->dt_s, &n) == 5 &&
+  long n = 0, cols = 0;
+  bool ok = std::fscanf(f, " tankside-sim-water %d clock %31s token %llu t0_s %lf dt_s %lf n %ld columns %ld f32le",
+                        &version, clock_name, token, &w->t0_s, &w->dt_s, &n, &cols) == 7 &&
             version == 1 && std::string_view(clock_name) == "CLOCK_MONOTONIC" && w->dt_s > 0 && n > 0 &&
-            n <= 100000000L;
+            cols > 0 && cols <= 16 && n <= 50000000L / cols && std::fgetc(f) == '\n';
   if (ok) {
-    w->level_mm.resize(size_t(n));
-    for (long i = 0; i < n && ok; ++i) ok = std::fscanf(f, "%f", &w->level_mm[size_t(i)]) == 1;
+    w->columns = size_t(cols);
+    w->level_mm.resize(size_t(n) * size_t(cols));
+    ok = std::fread(w->level_mm.data(), sizeof(float), w->level_mm.size(), f) == w->level_mm.size();
   }
   std::fclose(f);
   return ok ? w : nullptr;
@@ -102,23 +110,28 @@ struct SimHal : rig::Hal {
     std::lock_guard<std::mutex> g(water_lock);
     water = std::move(w);
   }
-  // The water level the probe sees at board time now_us (mm): the host's water table where it has one for this
-  // time, else still water relative to the rail, plus the wave.
-  double level_mm(uint64_t now_us) {
+  // The water level probe channel ch sees at board time now_us (mm): the host's water table where it has one for
+  // this time and channel, else still water relative to the rail, plus the wave (every channel alike).
+  double level_mm(uint8_t ch, uint64_t now_us) {
     std::shared_ptr<const SimWater> w;
     {
       std::lock_guard<std::mutex> g(water_lock);
       w = water;
     }
     double mm = 0.0;
-    if (w && w->at(mono0_s + double(now_us) * 1e-6 / speed, &mm)) return mm;
+    if (w && w->at(mono0_s + double(now_us) * 1e-6 / speed, ch, &mm)) return mm;
     return -double(physical) / steps_per_mm + wave_mm * std::sin(6.283185307179586 * wave_hz * double(now_us) * 1e-6);
   }
-  int32_t probe_adc(uint64_t now_us) override {
-    const double level_mm = this->level_mm(now_us);
-    const double v = offset + gain * level_mm + noise * gauss();
+  // The probes: n_probes ADC channels (rig_sim --probe-channels, the virtual flume's three probes by default), each
+  // with its own noise; channel 0 is the one the calibration routine reads (probe_adc).
+  uint8_t n_probes = 3;
+  uint8_t probe_channels() override { return n_probes; }
+  int32_t probe_adc_channel(uint8_t ch, uint64_t now_us) override {
+    if (ch >= n_probes) return 0;
+    const double v = offset + gain * level_mm(ch, now_us) + noise * gauss();
     return int32_t(std::lround(v < 0 ? 0 : (v > 65535 ? 65535 : v)));
   }
+  int32_t probe_adc(uint64_t now_us) override { return probe_adc_channel(0, now_us); }
   void leds(uint32_t mask) override { led = mask; }
   int trigger_fd = -1;  // UDP socket of the trigger cable (-1: no cable)
   sockaddr_in trigger_to[4] = {};

@@ -14,9 +14,11 @@ A probe source is what :class:`~.sequence.Recorder` takes as ``probes`` when it 
 by the station: ``sessions`` builds no device).  Times: each sample's board µs → station ``time.monotonic()`` by
 the board's clock anchor (the STATUS round trip with the least delay, taken before the run: good to ± half of it,
 stored) → run seconds since ``t0``, the clock the frames are on; consecutive samples are exactly one board
-period apart (``board_us`` and ``period_us`` are journaled with every record).  Counts become mm with the
-station's current probe calibration (:func:`current_calibration`; ``pipeline/probes``); without one the records
-are ``probe_counts`` with ``counts`` (raw ADC counts) instead, and the source says so: no mm is invented.
+period apart (``board_us`` and ``period_us`` are journaled with every record).  Channel c is probe ``probe{c}``
+at ``positions_mm[c]`` (the simulated rig's three probes; a board with one input streams channel 0 alone).
+Counts become mm with the station's current probe calibration of that channel (:func:`channel_calibrations`;
+``pipeline/probes``); a channel without one is stored in ``probe_counts`` records with ``counts`` (raw ADC counts)
+instead, and the source says so (``units``): no mm is invented.
 
 On the simulated rig the simulator's probe reads the run's simulated surface at the probe's position
 (``water``): the host hands the simulator that water before the run (``ProbeStreamer.sim_water``, a
@@ -31,6 +33,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -38,16 +41,19 @@ import numpy as np
 from tankside.pipeline.errors import PipelineError
 from tankside.pipeline.flume.surfaces import Surface
 from tankside.pipeline.probes import calibration as pc
+from tankside.sessions.recording.sim_rig import PROBE_POSITIONS_MM
 
 WATER_DT_S = 1e-3  # the simulated water's table step (linear interpolation between)
 WATER_MARGIN_S = 2.0  # the table covers the run and this much on either side
 
 
-def current_calibration(data_dir: Path) -> tuple[pc.ProbeCalibration, Path] | None:
-    """The station's current probe calibration for the board's probe input (channel 0, the one the Probes page's
-    routine calibrates): the newest current calibration under ``data_dir/probes``, with its file; None if none."""
+def current_calibration(data_dir: Path, probe: str | None = None) -> tuple[pc.ProbeCalibration, Path] | None:
+    """The station's current calibration of ``probe`` (``data_dir/probes/<probe>.json``, the Probes page's store);
+    with ``probe`` None, the newest current calibration of any probe.  None if there is none."""
     best: tuple[pc.ProbeCalibration, Path] | None = None
     for f in sorted((Path(data_dir) / "probes").glob("*.json")):
+        if probe is not None and f.stem != probe:
+            continue
         try:
             cal, _history = pc.load(data_dir, f.stem)
         except (PipelineError, ValueError, KeyError, TypeError, OSError):
@@ -57,29 +63,51 @@ def current_calibration(data_dir: Path) -> tuple[pc.ProbeCalibration, Path] | No
     return best
 
 
+def channel_calibrations(data_dir: Path, channels: int) -> dict[int, tuple[pc.ProbeCalibration, Path]]:
+    """The calibration of each board probe channel: channel c's is the one of probe ``probe{c}``; channel 0 (the
+    input the Probes page's routine reads) falls back to the newest calibration of a probe not named so."""
+    out: dict[int, tuple[pc.ProbeCalibration, Path]] = {}
+    for c in range(channels):
+        found = current_calibration(data_dir, f"probe{c}")
+        if found is not None:
+            out[c] = found
+    if 0 not in out:
+        others = [
+            found
+            for f in sorted((Path(data_dir) / "probes").glob("*.json"))
+            if not (f.stem.startswith("probe") and f.stem[5:].isdigit())
+            and (found := current_calibration(data_dir, f.stem)) is not None
+        ]
+        if others:
+            out[0] = max(others, key=lambda cf: cf[0].created_unix)
+    return out
+
+
 class BoardProbes:
     """The board's probe stream as a recording's probe source (see module docstring).
 
     ``streamer``: a :class:`~tankside.drivers.probe_stream.ProbeStreamer` (None: no board, host model only);
-    ``calibration``: (calibration, file) or None (counts are stored); ``water``: the simulated surface (the
-    simulator's probe follows it; ignored on a real board); ``position_mm``: where the probe stands (x, y);
-    ``fallback``: the host model (``names``, ``sample(t)``) used when the board cannot stream."""
+    ``positions_mm``: where probe channel 0, 1, … stands (x, y), the simulated rig's probes by default (a board
+    with fewer inputs streams channel 0 alone); ``calibrations``: channel → (calibration, file) (a channel without
+    one stores counts); ``water``: the simulated surface (the simulator's probes follow it; ignored on a real
+    board); ``fallback``: the host model (``names``, ``sample(t)``) used when the board cannot stream."""
 
     def __init__(
         self,
         streamer: Any,
-        calibration: tuple[pc.ProbeCalibration, Path] | None = None,
+        calibrations: dict[int, tuple[pc.ProbeCalibration, Path]] | None = None,
         water: Surface | None = None,
-        position_mm: tuple[float, float] = (0.0, 0.0),
+        positions_mm: Sequence[tuple[float, float]] = PROBE_POSITIONS_MM,
         fallback: Any = None,
     ) -> None:
-        self.streamer, self.calibration, self.water = streamer, calibration, water
-        self.position_mm = (float(position_mm[0]), float(position_mm[1]))
+        self.streamer, self.calibrations, self.water = streamer, dict(calibrations or {}), water
+        self.positions_mm = [(float(x), float(y)) for x, y in positions_mm]
         self.fallback = fallback
         self.source = "board"
+        self.channels = list(range(len(self.positions_mm)))
         self.info: dict[str, Any] = {}
         self.done = False
-        self.kept = self.early = self.late = 0  # samples stored; before frame 0; after the run's end
+        self.kept = self.early = self.late = 0  # sample sets stored; before frame 0; after the run's end
         self._t0 = 0.0
         self._duration = 0.0
         self._anchor: Any = None
@@ -90,7 +118,7 @@ class BoardProbes:
     def names(self) -> list[str]:
         if self.source == "host" and self.fallback is not None:
             return list(self.fallback.names)
-        return [self.calibration[0].probe if self.calibration else "probe0"]
+        return [f"probe{c}" for c in self.channels]
 
     # --- the recorder's interface ----------------------------------------------------------------------------
     def start(self, t0: float, duration_s: float, rate_hz: float) -> dict[str, Any]:
@@ -101,20 +129,25 @@ class BoardProbes:
             try:
                 self._anchor = self.streamer.clock()
                 water = self._give_water()
-                self.streamer.start(rate_hz=max(1, round(rate_hz)))
+                self._start_stream(max(1, round(rate_hz)))
             except Exception as exc:  # a board without probe streaming, a refusal, a link gone: the host model
-                why = f"the board could not stream its probe: {type(exc).__name__}: {exc}"
+                why = f"the board could not stream its probes: {type(exc).__name__}: {exc}"
                 self._clear_water()
             else:
                 self.info = {
                     "source": "board",
                     **self.streamer.describe(),
                     "names": self.names,
-                    "position_mm": list(self.position_mm),
+                    "positions_mm": [list(self.positions_mm[c]) for c in self.channels],
                     "clock": self._anchor.as_dict(),
                     "clock_uncertainty_ms": round(self._anchor.rtt_s * 500, 3),
-                    "calibration": self._calibration_info(),
-                    "units": "mm" if self.calibration else "counts",
+                    "calibration": {
+                        n: self._calibration_info(c) for n, c in zip(self.names, self.channels, strict=True)
+                    },
+                    "units": {
+                        n: "mm" if c in self.calibrations else "counts"
+                        for n, c in zip(self.names, self.channels, strict=True)
+                    },
                     "sim_water": water,
                 }
                 return self.info
@@ -124,7 +157,7 @@ class BoardProbes:
             "reason": why,
             "names": self.names,
             "rate_hz": float(rate_hz),
-            "units": "mm",
+            "units": dict.fromkeys(self.names, "mm"),
             "model": "simulated on the host (the virtual flume's surface at the probes, with sensor noise)",
         }
         if self.fallback is None:
@@ -132,19 +165,29 @@ class BoardProbes:
             self.info["reason"] = why + "; no host model either: no probe samples"
         return self.info
 
+    def _start_stream(self, rate_hz: int) -> None:
+        """Every probe channel; channel 0 alone on a board with fewer inputs (it refuses the mask)."""
+        try:
+            self.streamer.start(rate_hz=rate_hz, channels=self.channels)
+        except Exception:
+            if len(self.channels) == 1:
+                raise
+            self.channels = [0]
+            self.streamer.start(rate_hz=rate_hz, channels=self.channels)
+
     def read(self, timeout_s: float = 0.2) -> list[dict[str, Any]]:
         if self.done:
             return []
         if self.source == "host":
             return self._host(timeout_s)
-        return [r for b in self.streamer.read(timeout_s) if (r := self._record(b)) is not None]
+        return [r for b in self.streamer.read(timeout_s) for r in self._records(b)]
 
     def stop(self) -> list[dict[str, Any]]:
         if self.source == "host":
             self.done = True
             return []
         try:
-            return [r for b in self.streamer.stop() if (r := self._record(b)) is not None]
+            return [r for b in self.streamer.stop() for r in self._records(b)]
         finally:
             self.done = True
             self._clear_water()
@@ -161,7 +204,9 @@ class BoardProbes:
         return out
 
     # --- the board's samples ----------------------------------------------------------------------------------
-    def _record(self, block: Any) -> dict[str, Any] | None:
+    def _records(self, block: Any) -> list[dict[str, Any]]:
+        """A block's samples of the run (0 ≤ t < duration) as journal records: ``probe`` (mm) for the calibrated
+        channels, ``probe_counts`` for the others."""
         t = self._anchor.mono_at(block.board_us) - self._t0
         keep = (t >= 0) & (t < self._duration)
         self.early += int(np.count_nonzero(t < 0))
@@ -170,24 +215,28 @@ class BoardProbes:
         if late:
             self.done = True
         if not keep.any():
-            return None
+            return []
         t, counts, us = t[keep], np.asarray(block.counts)[keep], block.board_us[keep]
         self.kept += len(t)
-        rec: dict[str, Any] = {
-            "t": [round(float(v), 6) for v in t],
-            "names": self.names,
-            "board_us": int(us[0]),
-            "period_us": int(self.streamer.period_us),
-        }
-        if self.calibration is None:
-            return {"k": "probe_counts", **rec, "counts": counts.astype(int).tolist()}
-        mm = pc.apply(self.calibration[0], counts)
-        return {"k": "probe", **rec, "mm": np.round(mm, 4).tolist()}
+        head = {"t": [round(float(v), 6) for v in t], "board_us": int(us[0]), "period_us": int(self.streamer.period_us)}
+        mm_cols = [j for j, c in enumerate(self.channels) if c in self.calibrations]
+        raw_cols = [j for j, c in enumerate(self.channels) if c not in self.calibrations]
+        out: list[dict[str, Any]] = []
+        if mm_cols:
+            mm = np.column_stack([pc.apply(self.calibrations[self.channels[j]][0], counts[:, j]) for j in mm_cols])
+            names = [self.names[j] for j in mm_cols]
+            out.append({"k": "probe", **head, "names": names, "mm": np.round(mm, 4).tolist()})
+        if raw_cols:
+            names = [self.names[j] for j in raw_cols]
+            out.append(
+                {"k": "probe_counts", **head, "names": names, "counts": counts[:, raw_cols].astype(int).tolist()}
+            )
+        return out
 
-    def _calibration_info(self) -> dict[str, Any] | None:
-        if self.calibration is None:
+    def _calibration_info(self, channel: int) -> dict[str, Any] | None:
+        if channel not in self.calibrations:
             return None
-        cal, path = self.calibration
+        cal, path = self.calibrations[channel]
         return {
             "probe": cal.probe,
             "file": str(path),
@@ -199,10 +248,10 @@ class BoardProbes:
         }
 
     # --- simulation only: the water the simulator's probe reads -------------------------------------------------
-    def water_level(self, t_run: np.ndarray) -> np.ndarray:
-        """η (mm) of the simulated surface at the probe at run times ``t_run`` (s)."""
+    def water_level(self, t_run: np.ndarray, position_mm: tuple[float, float]) -> np.ndarray:
+        """η (mm) of the simulated surface at ``position_mm`` (x, y) at run times ``t_run`` (s)."""
         assert self.water is not None
-        x, y = self.position_mm
+        x, y = position_mm
         t_run = np.asarray(t_run, dtype=np.float64)
         try:
             eta = np.asarray(self.water(np.full(t_run.shape, x), np.full(t_run.shape, y), t_run), dtype=np.float64)
@@ -213,10 +262,15 @@ class BoardProbes:
         return np.array([float(np.asarray(self.water(x, y, float(t)))) for t in t_run])
 
     def _give_water(self) -> dict[str, Any] | None:
+        """Simulation only: the simulator's probe channel c reads the surface at ``positions_mm[c]``."""
         if self.water is None or not getattr(self.streamer, "simulated", False):
             return None
         t_run = np.arange(-WATER_MARGIN_S, self._duration + WATER_MARGIN_S, WATER_DT_S)
-        path = self.streamer.sim_water(self._t0 + float(t_run[0]), WATER_DT_S, self.water_level(t_run))
+        levels = np.column_stack([self.water_level(t_run, xy) for xy in self.positions_mm])
+        try:
+            path = self.streamer.sim_water(self._t0 + float(t_run[0]), WATER_DT_S, levels)
+        except Exception as exc:  # the simulator did not take it: its probes read their own model
+            return {"given": False, "why": str(exc)}
         if path is None:
             return {"given": False, "why": "the simulator's cable has no water file (a pty)"}
         return {

@@ -45,6 +45,6 @@ def test_stream_prints_samples_rate_and_channels_as_json() -> None:
 
 def test_a_channel_the_board_lacks_is_refused() -> None:
     res = CliRunner().invoke(
-        build_app(), ["probe", "stream", "--port", "sim", "--seconds", "0.2", "--channels", "0,1", "--sim-speed", "5"]
+        build_app(), ["probe", "stream", "--port", "sim", "--seconds", "0.2", "--channels", "0,3", "--sim-speed", "5"]
     )
     assert res.exit_code == 1 and "BAD_VALUE" in res.output, res.output

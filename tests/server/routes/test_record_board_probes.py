@@ -45,27 +45,28 @@ def station(tmp_path: Path) -> Iterator[tuple[TestClient, ss.StepPlan, Path]]:
         yield c, plan, tmp_path / "data"
 
 
-def _calibrate(data: Path) -> None:
-    """The station's current calibration of the board's probe: the simulator's own line (as the Probes page's
-    routine fits it on the simulator)."""
+def _calibrate(data: Path, probes: tuple[str, ...] = ("probe0", "probe1", "probe2")) -> None:
+    """The station's current calibrations of the board's probe channels: the simulator's own line (as the Probes
+    page's routine fits it on the simulator)."""
     levels = [-4.0, 0.0, 4.0]
-    pc.store(
-        pc.ProbeCalibration(
-            probe="wp1",
-            gain=200.0,
-            offset=32768.0,
-            r2=1.0,
-            points=3,
-            level_mm=levels,
-            reading=[32768.0 + 200.0 * v for v in levels],
-            residual_mm=[0.0, 0.0, 0.0],
-            passes=["up", "up", "up"],
-            hysteresis_mm=0.0,
-            residual_rms_mm=0.0,
-            meta={"accepted_by": "technician"},
-        ),
-        data,
-    )
+    for name in probes:
+        pc.store(
+            pc.ProbeCalibration(
+                probe=name,
+                gain=200.0,
+                offset=32768.0,
+                r2=1.0,
+                points=3,
+                level_mm=levels,
+                reading=[32768.0 + 200.0 * v for v in levels],
+                residual_mm=[0.0, 0.0, 0.0],
+                passes=["up", "up", "up"],
+                hysteresis_mm=0.0,
+                residual_rms_mm=0.0,
+                meta={"accepted_by": "technician"},
+            ),
+            data,
+        )
 
 
 def _record(c: TestClient, data: Path, **body: Any) -> tuple[int, Path]:
@@ -101,10 +102,19 @@ def test_a_station_recording_stores_the_boards_probe_stream_of_the_simulated_wat
     assert c.get(f"/api/runs/{run_id}").json()["state"] == "complete"
     journal = journal_of(run_dir)
     src = _event(journal, "probe_source")["detail"]
-    assert src["source"] == "board" and src["units"] == "counts" and src["calibration"] is None, src
+    assert src["source"] == "board" and src["names"] == ["probe0", "probe1", "probe2"], src
+    assert set(src["units"].values()) == {"counts"} and not any(src["calibration"].values()), src
     assert not [r for r in journal if r.get("k") == "probe"], "mm invented without a calibration"
     t, counts, _us = _samples(journal, "probe_counts")
-    assert len(t) >= 100 * 1.5 - 1 and np.all(counts > 30000), (len(t), counts[:3])
+    assert counts.shape[1] == 3 and len(t) >= 100 * 1.5 - 1 and np.all(counts > 30000), (counts.shape, counts[:3])
+
+    # one calibration under another name: the Probes page's routine reads input 0, so channel 0 alone is in mm
+    _calibrate(data, ("wp1",))
+    run_id, run_dir = _record(c, data, duration_s=1.0)
+    wait_until(lambda: not c.get("/api/record").json()["running"], 120, "second run end")
+    src = _event(journal_of(run_dir), "probe_source")["detail"]
+    assert src["units"] == {"probe0": "mm", "probe1": "counts", "probe2": "counts"}, src["units"]
+    assert src["calibration"]["probe0"]["probe"] == "wp1", src["calibration"]
 
     _calibrate(data)
     duration = 4.0
@@ -115,33 +125,37 @@ def test_a_station_recording_stores_the_boards_probe_stream_of_the_simulated_wat
     journal = journal_of(run_dir)
     src = _event(journal, "probe_source")["detail"]
     meta = json.loads((run_dir / "run.json").read_text())
-    assert meta["probes"]["source"] == "board" and meta["probes"]["calibration"]["probe"] == "wp1", meta["probes"]
-    assert src["source"] == "board" and src["units"] == "mm" and src["sim_water"]["given"], src
-    assert src["calibration"]["gain_per_mm"] == 200.0 and src["calibration"]["file"].endswith("wp1.json")
+    assert meta["probes"]["source"] == "board", meta["probes"]
+    assert meta["probes"]["calibration"]["probe2"]["file"].endswith("probe2.json"), meta["probes"]
+    assert src["source"] == "board" and set(src["units"].values()) == {"mm"} and src["sim_water"]["given"], src
+    assert not [r for r in journal if r.get("k") == "probe_counts"]
     t, mm, us = _samples(journal, "probe")
     period_us = src["period_us"]
     assert period_us == 10_000 and src["rate_hz"] >= 100
-    # ≥ 100 samples/s on the channel over the whole run, times spaced by exactly the board period
-    assert abs(len(t) - duration * 1e6 / period_us) <= 1, len(t)
+    # ≥ 100 samples/s per channel over the whole run, times spaced by exactly the board period
+    assert mm.shape == (len(t), 3) and abs(len(t) - duration * 1e6 / period_us) <= 1, (mm.shape, len(t))
     assert np.all(np.diff(us) == period_us), np.unique(np.diff(us))
     assert np.all(np.abs(np.diff(t) - period_us / 1e6) < 2e-6), np.unique(np.round(np.diff(t), 7))
     assert 0 <= t[0] < period_us / 1e6 and t[-1] < duration
     # the frames' clock: run seconds since frame 0, as the frames' t
     frames = [r["t"] for r in journal if r.get("k") == "frame"]
     assert len(frames) == run["frames_recorded"] and max(frames) < duration
-    # the values: the run's simulated surface at the probe's position (x, y) = position_mm
+    # the values: the run's simulated surface at each probe's position (x, y)
     water = plan_surface(ss.StepPlan.read_csv(data / "plans" / "PLAN.csv").header, 0.5, 50.0)
-    x, y = src["position_mm"]
-    eta = np.array([float(water(x, y, float(ti))) for ti in t])
-    assert np.ptp(eta) > 1.0, "the wave never reached the probe: nothing to compare"
-    res = mm[:, 0] - eta
     delta_s = src["clock_uncertainty_ms"] / 1e3
     assert delta_s < 0.025, f"clock anchor ± {delta_s * 1e3:.1f} ms: too coarse to check the times"
-    slope = 2 * math.pi * FREQ_HZ * float(np.abs(eta).max())  # mm/s at most
-    rms, worst = float(np.sqrt(np.mean(res**2))), float(np.abs(res).max())
-    print(f"{len(t)} samples, residual RMS {rms:.4f} mm, max {worst:.4f} mm, clock ± {delta_s * 1e3:.2f} ms")
-    assert rms < 2 * NOISE_MM + slope * delta_s, (rms, delta_s)
-    assert worst < 6 * NOISE_MM + STEP_MM + slope * delta_s, (worst, delta_s)
+    for j, (x, y) in enumerate(src["positions_mm"]):
+        eta = np.array([float(water(x, y, float(ti))) for ti in t])
+        assert np.ptp(eta) > 1.0, f"the wave never reached probe {j} at x = {x} mm: nothing to compare"
+        res = mm[:, j] - eta
+        slope = 2 * math.pi * FREQ_HZ * float(np.abs(eta).max())  # mm/s at most
+        rms, worst = float(np.sqrt(np.mean(res**2))), float(np.abs(res).max())
+        print(
+            f"probe{j} at x = {x} mm: {len(t)} samples, residual RMS {rms:.4f} mm, max {worst:.4f} mm, "
+            f"clock ± {delta_s * 1e3:.2f} ms"
+        )
+        assert rms < 2 * NOISE_MM + slope * delta_s, (j, rms, delta_s)
+        assert worst < 6 * NOISE_MM + STEP_MM + slope * delta_s, (j, worst, delta_s)
     end = _event(journal, "probe_end")["detail"]
     assert end["source"] == "board" and end["kept"] == len(t) and end["lost"] == 0, end
 
