@@ -241,26 +241,36 @@ def start_record(
             devices.wavemaker.settle()
             consumed_by_recording(st, board)  # the Wavemaker page is told at once that its arming was used up
 
+    def ended(row: Any) -> None:  # the end as the recorder counted it, told before its products are made
+        st.publish(
+            {
+                "type": "run",
+                "state": row.state,
+                "run": run_id,
+                "progress": row.frames_recorded / max(row.frames_planned, 1),  # an aborted run: how far it got
+                "frames_recorded": row.frames_recorded,
+                "frames_planned": row.frames_planned,
+                "frames_dropped": row.frames_dropped,
+                "reason": row.reason,
+            }
+        )
+        if row.state != "complete" and st.hub is not None:
+            st.hub.alarm("error", f"run {run_id} {row.state}: {row.reason}")
+
     def work() -> None:
         try:
             row = record_run(
-                a, req, devices, run_id=run_id, on_progress=progress, on_surface=surface, on_recorder=recorder
+                a,
+                req,
+                devices,
+                run_id=run_id,
+                on_progress=progress,
+                on_surface=surface,
+                on_recorder=recorder,
+                on_ended=ended,
             )
-            # the end as the recorder counted it: an aborted run says how far it got, not "100 %"
-            st.publish(
-                {
-                    "type": "run",
-                    "state": row.state,
-                    "run": run_id,
-                    "progress": row.frames_recorded / max(row.frames_planned, 1),
-                    "frames_recorded": row.frames_recorded,
-                    "frames_planned": row.frames_planned,
-                    "frames_dropped": row.frames_dropped,
-                    "reason": row.reason,
-                }
-            )
-            if row.state != "complete" and st.hub is not None:
-                st.hub.alarm("error", f"run {run_id} {row.state}: {row.reason}")
+            if row.reason and "reconstruction after the run failed" in row.reason:  # the products' own failure
+                ended(row)
         except Exception as exc:  # record_run has marked the run aborted with the reason
             if rs["run_id"] == run_id:
                 rs["error"] = str(exc)

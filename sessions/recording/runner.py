@@ -98,12 +98,14 @@ def record_run(
     on_progress: Callable[[dict[str, Any]], None] | None = None,
     on_surface: Callable[[Any], None] | None = None,
     on_recorder: Callable[[Recorder], None] | None = None,
+    on_ended: Callable[[RunRow], None] | None = None,
 ) -> RunRow:
-    """Record ``req`` on ``devices`` (see module docstring); a run given by ``run_id`` is used, else one is added."""
+    """Record ``req`` on ``devices`` (see module docstring); a run given by ``run_id`` is used, else one is added.
+    ``on_ended(row)`` is called once the run's end is written, before its products are made (the return)."""
     dev = devices or RunDevices()
     ids = [run_id] if run_id is not None else []
     try:
-        return _record(archive, req, dev, ids, on_progress, on_surface, on_recorder)
+        return _record(archive, req, dev, ids, on_progress, on_surface, on_recorder, on_ended)
     except BaseException as exc:
         if ids:
             row = archive.get_run(ids[-1])
@@ -120,6 +122,7 @@ def _record(
     on_progress: Callable[[dict[str, Any]], None] | None,
     on_surface: Callable[[Any], None] | None,
     on_recorder: Callable[[Recorder], None] | None,
+    on_ended: Callable[[RunRow], None] | None = None,
 ) -> RunRow:
     from tankside.pipeline.wavemaker.plan_limits import check_plan
     from tankside.pipeline.wavemaker.rig import WavemakerRig
@@ -239,6 +242,7 @@ def _record(
             live=body is None,
             interlock=dev.interlock,
             on_acquired=acquired,
+            on_ended=on_ended,
         )
         if on_recorder is not None:
             on_recorder(rec)

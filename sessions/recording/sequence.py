@@ -73,6 +73,7 @@ class Recorder:
         live: bool = True,
         interlock: Callable[[], str] | None = None,
         on_acquired: Callable[[], None] | None = None,
+        on_ended: Callable[[RunRow], None] | None = None,
     ) -> None:
         settings.check()
         self.archive, self.run_id, self.source, self.rig, self.recon = archive, run_id, source, rig, recon
@@ -83,6 +84,8 @@ class Recorder:
         # called once acquisition and the motion are over, before the run's end is written and its products made
         # (the station frees its board then: Home after a fault need not wait for the reconstruction)
         self.on_acquired = on_acquired
+        # called with the run's row once its end (state, reason, frames) is written, before its products are made
+        self.on_ended = on_ended
         self._motion: threading.Thread | None = None
         self.run_row = archive.get_run(run_id)
         self.dir = archive.run_dir(self.run_row)
@@ -532,6 +535,8 @@ class Recorder:
             frames_dropped=self.dropped,
             products=products,
         )
+        if self.on_ended is not None:
+            self.on_ended(row)
         if self.finalize is not None and self.recorded:  # the run's products, by the caller's reconstruction
             try:
                 products.update(self.finalize(self.dir, self.recon))

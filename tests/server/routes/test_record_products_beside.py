@@ -58,6 +58,8 @@ def test_the_next_run_starts_while_the_last_ones_products_are_made(
         assert st["run"]["state"] == "complete", st
         assert st["running"] and st["products_pending"] == [a], st  # over, its products not made yet
         assert "surface" not in st["run"]["products"]
+        hub = app.state.station.hub  # what every page is told: the run's end, before its products are made
+        assert hub is not None and hub.run["state"] == "complete" and hub.run["run"] == a, hub.run
         second = c.post("/api/record", json={"session": "P", "duration_s": 1.0, "fps": 20.0})
         assert second.status_code == 202, second.text  # was 409 "run … is complete and making its products"
         b = second.json()["run_id"]
