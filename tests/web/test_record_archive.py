@@ -16,6 +16,7 @@ from test_browser import SHOTS, running_station, sign_in, take_control, wait_run
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sessions"))
 from rec_helpers import write_plan
+from sim_probes import calibrate_sim_probes
 
 TRACES = (
     "(() => { const u = tankside.plotChart(document.getElementById('rv-plot')); return !!u &&"
@@ -33,6 +34,7 @@ def station(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, str
     data = tmp_path_factory.mktemp("station")
     (data / "plans").mkdir()
     write_plan(data / "plans" / "PLAN.csv")
+    calibrate_sim_probes(data)  # the board's probes in mm (uncalibrated they are stored as counts)
     with running_station(data, "rec-test", ("technician", "supervisor")) as st:
         yield st
 

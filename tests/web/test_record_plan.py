@@ -17,6 +17,7 @@ from typing import Any
 
 import pytest
 from cdp import Browser, Page, require_chromium
+from sim_probes import calibrate_sim_probes
 from tankside.drivers.sim_board import SimOptions
 from tankside.server.archive_access import open_archive
 from test_browser import SHOTS, running_station, sign_in, take_control, wait_run_finished
@@ -26,6 +27,7 @@ from test_browser import SHOTS, running_station, sign_in, take_control, wait_run
 def station(tmp_path_factory: pytest.TempPathFactory, simulator: None) -> Iterator[tuple[Any, str]]:
     def prepare(app: Any) -> None:
         app.state.board_sim = SimOptions(speed=1.0)
+        calibrate_sim_probes(app.state.station.data_dir)  # the board's probes in mm (else stored as counts)
 
     with running_station(
         tmp_path_factory.mktemp("recplan"), "record-plan", ("technician", "supervisor"), prepare=prepare

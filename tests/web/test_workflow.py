@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 from cdp import Browser, Page, require_chromium
 from PIL import Image
+from sim_probes import calibrate_sim_probes
 from tankside.drivers.sim_board import SimOptions
 from tankside.server.archive_access import open_archive
 from test_browser import SHOTS, running_station, sign_in, take_control
@@ -36,6 +37,7 @@ RUN_TIMEOUT_S = 300
 def station(tmp_path_factory: pytest.TempPathFactory, simulator: None) -> Iterator[tuple[Any, str]]:
     def prepare(app: Any) -> None:
         app.state.board_sim = SimOptions(speed=1.0)
+        calibrate_sim_probes(app.state.station.data_dir)  # the board's probes in mm (else stored as counts)
 
     with running_station(
         tmp_path_factory.mktemp("workflow"), "workflow", ("technician", "supervisor"), viser=True, prepare=prepare
