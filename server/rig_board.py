@@ -228,11 +228,10 @@ class Board:
         wm = self.open()[0] if wavemaker else None
         link = self.link
         pid = link.sim.pid if wm is not None and link is not None and link.sim is not None else None
-        probes = None
-        if wm is not None and link is not None:
+        streaming = link if wm is not None else None  # a run without the board's job keeps off its link
 
-            def probes(water: Any, data_dir: Path) -> Any:
-                return board_probe_source(link, water, data_dir)
+        def probes(water: Any, data_dir: Path) -> Any:
+            return board_probe_source(streaming, water, data_dir)
 
         return RunDevices(
             wavemaker=wm,
@@ -347,12 +346,13 @@ class Board:
 def board_probe_source(link: Any, water: Any, data_dir: Path) -> Any:
     """A recording's probes from this board's stream (:class:`~tankside.sessions.recording.board_probes.BoardProbes`):
     counts in mm by the station's current probe calibrations under ``data_dir``, the simulator's probes in the run's
-    simulated ``water`` (simulation only), the host-side model on the same water when the board cannot stream."""
+    simulated ``water`` (simulation only), the host-side model on the same water when the board cannot stream or
+    ``link`` is None (a run that does not use the board: no plan), which the run then says."""
     from tankside.sessions.recording.board_probes import BoardProbes, channel_calibrations
     from tankside.sessions.recording.sim_rig import PROBE_POSITIONS_MM, SimProbes
 
     return BoardProbes(
-        ProbeStreamer(link),
+        None if link is None or link.info is None else ProbeStreamer(link),
         calibrations=channel_calibrations(data_dir, len(PROBE_POSITIONS_MM)),
         water=water,
         positions_mm=PROBE_POSITIONS_MM,

@@ -175,7 +175,7 @@ int main(int argc, char** argv) {
           seen = now;
           have = true;
         }
-        usleep(20000);
+        usleep(5000);
       }
     }).detach();
   }

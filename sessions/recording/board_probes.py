@@ -45,6 +45,7 @@ from tankside.sessions.recording.sim_rig import PROBE_POSITIONS_MM
 
 WATER_DT_S = 1e-3  # the simulated water's table step (linear interpolation between)
 WATER_MARGIN_S = 2.0  # the table covers the run and this much on either side
+ANCHOR_POLLS = 5  # STATUS round trips for the board clock's anchor (the quickest counts)
 
 
 def current_calibration(data_dir: Path, probe: str | None = None) -> tuple[pc.ProbeCalibration, Path] | None:
@@ -124,12 +125,25 @@ class BoardProbes:
     def start(self, t0: float, duration_s: float, rate_hz: float) -> dict[str, Any]:
         self._t0, self._duration = float(t0), float(duration_s)
         self._host_dt = 1.0 / float(rate_hz)
-        why = "no board in this run" if self.streamer is None else ""
+        why = (
+            "no board in this run (a recording without a wavemaker plan does not use the board)"
+            if self.streamer is None
+            else ""
+        )
         if self.streamer is not None:
-            try:
-                self._anchor = self.streamer.clock()
+            try:  # the water first (the first sample must see it), then the stream, then the clock's anchor
+                began = time.monotonic()
                 water = self._give_water()
-                self._start_stream(max(1, round(rate_hz)))
+                watered = time.monotonic()
+                first_us = self._start_stream(max(1, round(rate_hz)))
+                streaming = time.monotonic()
+                self._anchor = self.streamer.clock(ANCHOR_POLLS)
+                steps = {
+                    "began_s": round(began - self._t0, 4),
+                    "water_ms": round((watered - began) * 1e3, 1),
+                    "stream_on_ms": round((streaming - watered) * 1e3, 1),
+                    "clock_ms": round((time.monotonic() - streaming) * 1e3, 1),
+                }
             except Exception as exc:  # a board without probe streaming, a refusal, a link gone: the host model
                 why = f"the board could not stream its probes: {type(exc).__name__}: {exc}"
                 self._clear_water()
@@ -141,6 +155,8 @@ class BoardProbes:
                     "positions_mm": [list(self.positions_mm[c]) for c in self.channels],
                     "clock": self._anchor.as_dict(),
                     "clock_uncertainty_ms": round(self._anchor.rtt_s * 500, 3),
+                    "first_sample_s": round(float(self._anchor.mono_at(first_us)) - self._t0, 6),
+                    "start_timing": steps,
                     "calibration": {
                         n: self._calibration_info(c) for n, c in zip(self.names, self.channels, strict=True)
                     },
@@ -165,15 +181,16 @@ class BoardProbes:
             self.info["reason"] = why + "; no host model either: no probe samples"
         return self.info
 
-    def _start_stream(self, rate_hz: int) -> None:
-        """Every probe channel; channel 0 alone on a board with fewer inputs (it refuses the mask)."""
+    def _start_stream(self, rate_hz: int) -> int:
+        """Every probe channel; channel 0 alone on a board with fewer inputs (it refuses the mask).  Returns the
+        first sample's board µs."""
         try:
-            self.streamer.start(rate_hz=rate_hz, channels=self.channels)
+            return int(self.streamer.start(rate_hz=rate_hz, channels=self.channels)[0])
         except Exception:
             if len(self.channels) == 1:
                 raise
             self.channels = [0]
-            self.streamer.start(rate_hz=rate_hz, channels=self.channels)
+            return int(self.streamer.start(rate_hz=rate_hz, channels=self.channels)[0])
 
     def read(self, timeout_s: float = 0.2) -> list[dict[str, Any]]:
         if self.done:
