@@ -1,9 +1,15 @@
-"""Streaming a step schedule to the board: preload the start of it, START, keep the queue topped up, END.
+"""Streaming a step schedule to the board: fill the queue, START, keep the queue topped up, END.
 
 :func:`stream_segments` is the one implementation of the board's flow control.  It runs next to the serial
 port: inside the board-link process for the station (:mod:`.link_process`, where nothing else competes for its
 interpreter), or in the caller's thread on a plain :class:`~.serial_link.SerialLink` (CLI, tests).  It returns
 once END has been sent; the caller then waits for the board's RUN_DONE or FAULT event.
+
+Every START, on the caller's tick or not, comes with the board's queue as full as the plan allows (a START on a
+tick: as full as the time before the tick allows, at least :data:`PRELOAD_S`); afterwards an APPEND goes out only
+once the queue has room for a whole one, so the link carries about what the motion uses.  (A START after half a
+second of motion, followed by APPENDs back to back until the queue was full, kept the Mega 2560's UART busy
+through the plan's fastest part: steps 5 ms late at 50 kHz under simavr, tests/firmware/test_streamed_plans.py.)
 
 While it streams it reads STATUS every ``poll_s`` (sooner when less than four polls of motion are left) and
 records the least motion left in the board's queue (board seconds between the board's clock and the end of
@@ -23,7 +29,7 @@ from tankside.pipeline.wavemaker.step_segments import PLAIN, Segment, segment_ti
 from . import protocol as p
 from .errors import BoardFault, CommandRefused, DeviceStopped
 
-PRELOAD_S = 0.5  # board seconds of motion queued before START (the queue fills to capacity while it plays)
+PRELOAD_S = 0.5  # board seconds of motion queued before START at the least (a START on a tick that comes early)
 FILL_MARGIN_S = 0.05  # a START on the caller's tick: the wait before it fills the queue until this close to it
 
 
@@ -95,18 +101,22 @@ def stream_segments(
     queue_capacity: int,
     *,
     poll_s: float = 0.05,
-    preload_s: float = PRELOAD_S,
+    preload_s: float | None = None,
     progress: Callable[[int, int], None] | None = None,
     on_start: Callable[[int, float], None] | None = None,
     ends_us: Sequence[int] | None = None,
     start_at: float | None = None,
+    clock: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], None] = time.sleep,
 ) -> StreamReport:
-    """Preload ``segments``, START, append the rest as the queue frees, END (see module docstring).
+    """Fill the board's queue with ``segments``, START, append the rest as the queue frees, END (module docstring).
 
-    ``start_at`` (``time.monotonic()`` seconds) sends START on that tick once the preload is queued, so the
-    motion starts on time even when arming and preloading took a while; the wait before it keeps filling the
-    queue (up to :data:`FILL_MARGIN_S` before the tick), so a recording's motion starts with the queue full rather
-    than with APPENDs back to back behind a fast start (which delayed steps on the Mega 2560).
+    ``start_at`` (``clock()`` seconds, ``time.monotonic()`` by default) sends START on that tick once
+    :data:`PRELOAD_S` of motion is queued, so the motion starts on time even when arming and filling took a while;
+    the wait before it goes on filling the queue (up to :data:`FILL_MARGIN_S` before the tick).  Without it START
+    comes once the queue is full (or holds the whole plan).  ``preload_s`` (board seconds) queues only that much
+    before START instead of filling the queue, the rest following while it plays; with ``start_at`` the
+    wait still fills.  ``clock`` and ``sleep`` are the host's time (a simulated board's, in tests).
     Raises :class:`BoardFault` when the board faults while segments are still being sent (e-stop, watchdog,
     underrun), :class:`DeviceStopped` when a STOP ended the run meanwhile, :class:`CommandRefused` for a
     refused APPEND that no fault explains."""
@@ -121,7 +131,7 @@ def stream_segments(
             sent < total
             and free >= min(chunk, total - sent)
             and (sent == 0 or ends[sent - 1] < until_us)
-            and time.monotonic() < deadline
+            and clock() < deadline
         ):
             part = list(segments[sent : sent + chunk])
             try:
@@ -137,25 +147,27 @@ def stream_segments(
         if progress is not None:
             progress(sent, total)
 
-    append_some(preload_s * 1e6)  # enough to start on; the rest follows while it plays
+    append_some((PRELOAD_S if preload_s is None else preload_s) * 1e6)  # enough to start on, whatever the time
     if start_at is not None:  # time to spare before the tick: fill the queue meanwhile
         append_some(deadline=start_at - FILL_MARGIN_S)
+    elif preload_s is None:  # no tick to keep: START with the queue full
+        append_some()
     if sent == total:
         link.request(p.Cmd.END)
     queued_us = float(ends[sent - 1]) if sent else 0.0
     if start_at is not None:  # START on the caller's tick (time.monotonic(): one clock for every process)
-        while (wait := start_at - time.monotonic()) > 0:
-            time.sleep(min(wait, 0.05))
+        while (wait := start_at - clock()) > 0:
+            sleep(min(wait, 0.05))
             if wait > 0.1:
                 link.request(p.Cmd.HEARTBEAT)  # armed and waiting: nothing moves, the link stays warm
     start_us = int(struct.unpack("<Q", link.request(p.Cmd.START))[0])
     if on_start is not None:
-        on_start(start_us, time.monotonic())  # board µs of START, and when it was answered (one clock)
+        on_start(start_us, clock())  # board µs of START, and when it was answered (one clock)
     min_left_us = float("inf")
     filled = False
     nap = 0.001  # the first look comes at once; then as the queue level allows
     while sent < total:
-        time.sleep(nap)
+        sleep(nap)
         st = link.status()
         polls += 1
         if st.fault != p.Fault.NONE:

@@ -10,9 +10,9 @@ RAM_BYTES     ?= 8192
 # decoded in place and streamed out with no frame-sized buffers.  768 B keeps 2.5x that (the step ring of the
 # fast step path came out of the old 1024 B reserve).
 STACK_RESERVE ?= 768
-# 420 segments of 13 B (5460 B): 2.03 s of the rig's fastest plan (6 Hz at 100 mm/s, ~208 segments/s); 440 until
-# the step ring grew to 256 entries (512 B).
-QUEUE_CAPACITY ?= 420
+# 418 segments of 13 B (5434 B): 2.0 s of the rig's fastest plan (6 Hz at 100 mm/s, ~208 segments/s); 440 until
+# the step ring grew to 256 entries (512 B), 420 until the camera trigger kept its edge times by addition (28 B).
+QUEUE_CAPACITY ?= 418
 CXX      := avr-g++
 OBJCOPY  := avr-objcopy
 SIZE     := avr-size

@@ -55,11 +55,18 @@ void AvrHal::leds(uint32_t mask) {
   PORTL = uint8_t(mask >> 8);  // bits 16.. have no LED on this board
 }
 
-void AvrHal::trigger_output(bool level, uint64_t) {
-  // The edge was normally scheduled on OC1B and switched by the timer at its exact tick; this
-  // takes the pin back at the same level (or sets it late if the edge could not be scheduled).
+void AvrHal::trigger_output(bool level, uint64_t at_us) {
+  // An edge handed to OC1B (trigger_next) was switched by the timer at its exact tick, and the compare
+  // interrupt holds the pin (clock.cpp): only its level is noted.  One that could not be handed over is set now
+  // (late).
   trigger_level_ = level;
-  set_trigger_pin(level);
+  if (!edge_handed(at_us)) set_trigger_pin(level);
+}
+
+void AvrHal::trigger_next(bool level, uint64_t at_us, uint64_t then_us) {
+  if (edge_handed(at_us) || !schedule_edge(at_us, level, then_us)) return;
+  edge_us_ = at_us;
+  then_us_ = then_us;
 }
 
 void AvrHal::write(const uint8_t* data, size_t n) { uart_write(data, n); }

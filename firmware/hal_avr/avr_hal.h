@@ -17,6 +17,9 @@ class AvrHal : public rig::Hal {
   int32_t probe_adc(uint64_t now_us) override;
   void leds(uint32_t mask) override;
   void trigger_output(bool level, uint64_t now_us) override;
+  void trigger_next(bool level, uint64_t at_us, uint64_t then_us) override;  // onto OC1B now (once per edge)
+  bool edge_handed(uint64_t at_us) const { return at_us == edge_us_ || at_us == then_us_; }
+  void forget_edge() { edge_us_ = then_us_ = ~uint64_t(0); }  // the train stopped: none handed over
   void write(const uint8_t* data, size_t n) override;
   rig::StepRing* step_ring() override;
   void start_steps() override;
@@ -30,6 +33,7 @@ class AvrHal : public rig::Hal {
 
  private:
   bool trigger_level_ = false;
+  uint64_t edge_us_ = ~uint64_t(0), then_us_ = ~uint64_t(0);  // the trigger edges handed to OC1B last
 
 };
 

@@ -15,7 +15,33 @@ constexpr uint16_t kMarginTicks = 16;      // 8 µs: an edge closer than this is
 // (The 32.8 ms late steps first blamed on this were lost overflows under simavr: see clear_flags().)
 constexpr uint16_t kWakeMarginTicks = 64;
 constexpr uint16_t kMaxAheadTicks = 28000;  // 14 ms: longest sleep between controller visits
-bool g_edge_armed = false;
+volatile bool g_edge_armed = false;  // an edge is on OC1B and has not come yet (the compare interrupt clears it)
+volatile bool g_then_armed = false;  // the compare interrupt puts g_then_tick on OC1B next (schedule_edge)
+volatile uint16_t g_then_tick = 0;
+
+// A trigger edge has just been switched by the compare hardware (the OC1B interrupt, interrupts off): the next one
+// goes on the compare when the main loop handed both over (schedule_edge's then_us), else the pin is held at its
+// new level by PORTB6 and the compare disconnected until the main loop hands over the next edge.  (simavr 1.6
+// matches a half-written 16-bit OCR1B at once, hence the compare off while it is written; the chip writes it whole.
+// simavr 1.6 also applies the PWM rule at a Timer1 overflow in every mode: "set on match" clears the pin there.
+// Held by PORTB6 between edges, the pin is safe from it, except in the µs between an edge and this interrupt:
+// a 2 µs dip seen once in 680 edges under simavr; upstream simavr limits the rule to PWM modes, as the chip does.)
+inline __attribute__((always_inline)) void edge_out() {
+  if (int16_t(uint16_t(TCNT1 - OCR1B)) < 0) return;  // not reached: simavr's match on a half-written OCR1B below
+  // PORTB6 takes the level the edge set, so the pin keeps it when the compare is disconnected.
+  const bool high = (TCCR1A & _BV(COM1B0)) != 0;
+  if (high) PORTB |= _BV(kTriggerBit);
+  else PORTB &= uint8_t(~_BV(kTriggerBit));
+  TCCR1A &= uint8_t(~(_BV(COM1B1) | _BV(COM1B0)));
+  if (g_then_armed) {  // the pulse's other edge follows on the same compare: the opposite action
+    OCR1B = g_then_tick;
+    TCCR1A |= uint8_t(_BV(COM1B1) | (high ? 0 : _BV(COM1B0)));
+    g_then_armed = false;
+    return;
+  }
+  TIMSK1 &= uint8_t(~_BV(OCIE1B));
+  g_edge_armed = false;
+}
 
 // Clears the Timer1 compare flag(s) `flags` (interrupts off).  A pending overflow is counted here and its
 // flag cleared along with them (on the chip that is what the overflow interrupt would have done), because
@@ -29,6 +55,12 @@ void clear_flags(uint8_t flags) {
   if (TIFR1 & _BV(TOV1)) {
     g_overflows = g_overflows + 1;
     flags |= _BV(TOV1);
+  }
+  // The same for a trigger edge just out whose interrupt has not run yet (interrupts are off here): its work is
+  // done now (under simavr the write would drop it, and the pulse's other edge would never be put on the timer).
+  if (!(flags & _BV(OCF1B)) && (TIFR1 & _BV(OCF1B)) && (TIMSK1 & _BV(OCIE1B))) {
+    edge_out();
+    flags |= _BV(OCF1B);
   }
   TIFR1 = flags;
 }
@@ -51,6 +83,11 @@ void clock_init() {
 }
 
 ISR(TIMER1_OVF_vect) { g_overflows = g_overflows + 1; }
+
+// Interrupts on for the register saves (the step interrupt, Timer4, must not wait behind this one), off for the work.
+ISR(TIMER1_COMPB_vect, ISR_NOBLOCK) {
+  ATOMIC_BLOCK(ATOMIC_FORCEON) { edge_out(); }
+}
 
 // The 64-bit value is put together from 16-bit words: avr-gcc calls a library loop for 64-bit shifts.
 uint64_t now_ticks() {
@@ -111,10 +148,12 @@ void disarm_wakeup() {
   ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { TIMSK1 &= uint8_t(~_BV(OCIE1A)); }
 }
 
-bool schedule_edge(uint64_t t_us, bool level) {
+bool schedule_edge(uint64_t t_us, bool level, uint64_t then_us) {
   const uint64_t at = t_us * kTimer1TicksPerUs;
   const uint64_t now = now_ticks();
   if (!(at > now + kMarginTicks + 32 && at - now < 0xF000u)) return false;  // 16 µs for the lines below
+  const uint64_t then = then_us * kTimer1TicksPerUs;
+  const bool chain = then_us != ~uint64_t(0) && then > at + 4 * kMarginTicks && then - at < 0xF000u;
   while (TCNT1 >= 0xFFF0u) {
   }
   ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
@@ -122,6 +161,9 @@ bool schedule_edge(uint64_t t_us, bool level) {
     clear_flags(_BV(OCF1B));
     // COM1B1:0 = 10 clear / 11 set OC1B on compare match B.
     TCCR1A = uint8_t((TCCR1A & ~(_BV(COM1B1) | _BV(COM1B0))) | _BV(COM1B1) | (level ? _BV(COM1B0) : 0));
+    TIMSK1 |= _BV(OCIE1B);  // the compare interrupt below takes the pin back once the edge is out
+    g_then_tick = uint16_t(then);
+    g_then_armed = chain;
     g_edge_armed = true;
   }
   return true;
@@ -138,6 +180,8 @@ void set_trigger_pin(bool level) {
     if (level) PORTB |= _BV(kTriggerBit);
     else PORTB &= uint8_t(~_BV(kTriggerBit));
     TCCR1A &= uint8_t(~(_BV(COM1B1) | _BV(COM1B0)));  // pin follows PORTB6 again
+    TIMSK1 &= uint8_t(~_BV(OCIE1B));
+    g_then_armed = false;
     g_edge_armed = false;
   }
 }

@@ -18,8 +18,9 @@ void disarm_wakeup();
 
 // Camera trigger on OC1B: schedule_edge() lets the timer hardware switch the pin to `level` at
 // t_us when that lies within the timer's window (returns false otherwise); set_trigger_pin()
-// sets the level by software and takes the pin back from the timer.
-bool schedule_edge(uint64_t t_us, bool level);
+// sets the level by software and takes the pin back from the timer.  then_us (the opposite edge after it, or
+// ~0): the compare interrupt puts it on the timer as soon as the first is out, when it is within 30 ms.
+bool schedule_edge(uint64_t t_us, bool level, uint64_t then_us);
 void set_trigger_pin(bool level);
 bool edge_pending();  // a scheduled edge has not happened yet
 

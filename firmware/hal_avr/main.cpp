@@ -24,7 +24,6 @@ namespace {
 board::AvrHal g_hal;
 rig::Controller g_ctl(g_hal);
 volatile bool g_busy = false, g_pending = false;
-uint64_t g_edge_us = rig::Trigger::kNever;  // trigger edge currently handed to OC1B
 
 // Outputs that follow the controller's state after every visit: the driver's ENABLE and the next
 // camera-trigger edge, handed to the timer so the pin switches at its exact tick.
@@ -32,14 +31,17 @@ void sync_outputs() {
   board::AvrHal::motor_enable(g_ctl.armed() && !g_hal.estop_input());
   const rig::Trigger& tr = g_ctl.trigger();
   if (!tr.running()) {
-    if (board::edge_pending() || g_hal.trigger_level()) {
+    if (board::edge_pending() || g_hal.trigger_level() || (PINB & _BV(board::kTriggerBit))) {
       board::set_trigger_pin(false);
     }
-    g_edge_us = rig::Trigger::kNever;
+    g_hal.forget_edge();
     return;
   }
+  // Normally handed over already, as soon as the controller knew it (Hal::trigger_next); else now.
   const uint64_t te = tr.next_due();
-  if (te != g_edge_us && board::schedule_edge(te, !g_hal.trigger_level())) g_edge_us = te;
+  if (g_hal.edge_handed(te)) return;
+  const bool rise = !g_hal.trigger_level();
+  g_hal.trigger_next(rise, te, rise ? tr.next_fall() : rig::Trigger::kNever);
 }
 
 void work() {
@@ -73,8 +75,12 @@ void work() {
   }
 }
 
-// While an APPEND's segments are checked (ms on this core), the step ring is kept fed.
-void feed_steps(void*) { g_ctl.produce_steps(board::now_us()); }
+// While an APPEND's segments are checked (ms on this core), the step ring is kept fed and the next trigger edge
+// handed to the timer (a pulse's fall is due 2 ms after its rise at 100 fps).
+void feed_steps(void*) {
+  g_ctl.produce_steps(board::now_us());
+  sync_outputs();
+}
 
 // Runs the controller from any context (see the file comment).
 void pump() {

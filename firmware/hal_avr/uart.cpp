@@ -18,8 +18,10 @@ static_assert((kTxSize & (kTxSize - 1)) == 0, "TX size must be a power of two");
 }  // namespace
 
 void uart_init() {
-  UBRR0 = kUbrr;
+  // U2X0 before the divisor: the baud rate follows both on the chip, but simavr computes it when UBRR0 is
+  // written (written first, it modelled 58 823 baud: every frame took twice its time on the simulated wire).
   UCSR0A = _BV(U2X0);
+  UBRR0 = kUbrr;
   UCSR0C = _BV(UCSZ01) | _BV(UCSZ00);             // 8N1
   UCSR0B = _BV(RXEN0) | _BV(TXEN0) | _BV(RXCIE0);  // UDRIE0 only while there is data to send
 }

@@ -36,8 +36,7 @@ void Controller::raise_fault(uint8_t code, uint64_t now_us) {
   send_event(kEvtFault, p, sizeof(p));
 }
 
-void Controller::on_byte(uint8_t b, uint64_t now_us) {
-  if (!reader_.feed(b)) return;
+void Controller::on_frame(uint64_t now_us) {
   if (reader_.error() != FrameError::None) {  // rejected and counted, never executed
     ++bad_frames_;
     uint8_t p[5];
@@ -77,7 +76,10 @@ void Controller::service(uint64_t now_us) {
   stream_.service(now_us, hal_, *this);
   trig_.service(now_us, hal_);
   for (int guard = 0; guard < 4; ++guard) {  // a calibration dwell can start a jog and vice versa
-    ex_.service(now_us);
+    // Later rounds through the board's hook where it has one: on its clock, with the camera trigger serviced too
+    // (at the Mega's 50 kHz peaks a round refills the step ring for ~2 ms; four rounds on the entry time kept a
+    // trigger edge that fell due meanwhile waiting 8 ms, and the next one missed its tick).
+    if (guard == 0 || !ex_.call_check_hook()) ex_.service(now_us);
     const ExecEvent e = ex_.take_event();
     if (e == ExecEvent::Fault) {
       raise_fault(ex_.last_fault(), now_us);
@@ -97,6 +99,10 @@ void Controller::service(uint64_t now_us) {
     cal_.service(now_us, ex_, hal_, *this);
     if (ex_.next_due() > now_us || ex_.ring_full()) break;  // nothing due, or a full step ring
   }
+  service_leds(now_us);
+}
+
+void Controller::service_leds(uint64_t now_us) {
   if (led_ms_bits_ + led_s_bits_ > 0 && now_us >= next_led_us_) {
     // Every millisecond: count on from the last update (no 64-bit division on an 8-bit core, where four of
     // them cost about 150 µs and delayed steps); divide only to resynchronise after a long pause.
@@ -295,7 +301,10 @@ void Controller::dispatch(const Frame& f, uint64_t now_us) {
       if (busy) { respond(f, kBusy); return; }
       const uint64_t t0 = now_us + ex_.start_lead_us();  // the run's time base: steps and trigger from t0
       const Result r = ex_.start(t0);
-      if (r == kOk && trig_.enable() == Trigger::kWithStart && !trig_.running()) trig_.start(t0);
+      if (r == kOk && trig_.enable() == Trigger::kWithStart && !trig_.running()) {
+        trig_.start(t0);
+        hal_.trigger_next(true, t0, trig_.next_fall());  // onto the board's timer before the ring's first fill
+      }
       if (r == kOk) ex_.service(now_us);  // a board's step ring gets its first steps now
       put_u64(out, t0);
       respond(f, r, out, 8);

@@ -23,7 +23,11 @@ class Controller : public EventSink {
   explicit Controller(Hal& hal, uint32_t time_scale_milli = 1000)
       : hal_(hal), ex_(hal), time_scale_milli_(time_scale_milli) {}
 
-  void on_byte(uint8_t b, uint64_t now_us);
+  // A byte inside a frame is only stored (inline: a call per byte is most of its cost on an 8-bit core); the
+  // frame is decoded and acted on at its delimiter (on_frame).
+  void on_byte(uint8_t b, uint64_t now_us) {
+    if (reader_.feed(b)) on_frame(now_us);
+  }
   void on_bytes(const uint8_t* d, size_t n, uint64_t now_us) {
     for (size_t i = 0; i < n; ++i) on_byte(d[i], now_us);
   }
@@ -37,7 +41,13 @@ class Controller : public EventSink {
   // Boards with timed step output: fn(ctx) runs between the segments of an APPEND being checked and
   // should call produce_steps() with the board time (Executor::set_check_hook).
   void set_check_hook(void (*fn)(void*), void* ctx) { ex_.set_check_hook(fn, ctx); }
-  void produce_steps(uint64_t now_us) { ex_.service(now_us); }
+  // The step ring fed, the camera trigger's next edge worked out (the board hands it to its timer after) and the
+  // LED clock brought up to date.
+  void produce_steps(uint64_t now_us) {
+    ex_.service(now_us);
+    trig_.service(now_us, hal_);
+    service_leds(now_us);
+  }
   // The fastest step rate this board keeps up with (Hz): read-only BOARD_MAX_STEP_RATE_HZ, the cap on
   // MAX_STEP_RATE_HZ (lowered to it now).  Called once by the board port before any command.
   void set_board_step_ceiling(uint32_t hz);
@@ -50,6 +60,8 @@ class Controller : public EventSink {
   bool watchdog_active() const { return ex_.moving() || cal_.active(); }
 
  private:
+  void on_frame(uint64_t now_us);
+  void service_leds(uint64_t now_us);
   void dispatch(const Frame& f, uint64_t now_us);
   void respond(const Frame& f, uint8_t result, const uint8_t* data = nullptr, size_t n = 0);
   void raise_fault(uint8_t code, uint64_t now_us);

@@ -106,6 +106,11 @@ class Executor {
     check_hook_ = fn;
     check_ctx_ = ctx;
   }
+  // The board's hook, when it set one (it calls service() on its own clock): the controller's further rounds.
+  bool call_check_hook() {
+    if (check_hook_) check_hook_(check_ctx_);
+    return check_hook_ != nullptr;
+  }
 
   Mode mode() const { return mode_; }
   bool moving() const { return mode_ != Mode::Idle; }

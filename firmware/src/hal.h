@@ -22,6 +22,15 @@ class Hal {
   virtual int32_t probe_adc_channel(uint8_t ch, uint64_t now_us) { return ch == 0 ? probe_adc(now_us) : 0; }
   virtual void leds(uint32_t mask) = 0;               // LED binary clock outputs, bit i = LED i
   virtual void trigger_output(bool level, uint64_t now_us) = 0;  // camera trigger line
+  // The camera trigger's next edge (level at at_us) and, when known, the one after it (the opposite level at
+  // then_us; ~0 when not), told as soon as they are known: a board with output-compare hardware hands them to its
+  // timer at once, so they come at their exact ticks however long the loop is away meanwhile (the default:
+  // nothing; the board switches the line in trigger_output when an edge is due).
+  virtual void trigger_next(bool level, uint64_t at_us, uint64_t then_us) {
+    (void)level;
+    (void)at_us;
+    (void)then_us;
+  }
   virtual void write(const uint8_t* data, size_t n) = 0;         // serial out
 
   // Timed step output (the Mega's fast step path): a board whose timer interrupt plays steps from a StepRing

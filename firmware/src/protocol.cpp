@@ -176,41 +176,42 @@ size_t encode_frame(uint8_t type, uint8_t seq, const uint8_t* payload, size_t le
   return write_frame(to_buffer, &b, type, seq, payload, len);
 }
 
-void FrameReader::emit(uint8_t x) {
-  if (o_ >= sizeof(buf_)) {
-    cobs_bad_ = true;
-    return;
-  }
-  buf_[o_] = x;
-  if (o_ >= 2) crc_ = crc16_ccitt(buf_ + o_ - 2, 1, crc_);
-  ++o_;
-}
-
-bool FrameReader::feed(uint8_t b) {
-  if (b != 0) {
-    if (n_ >= sizeof(buf_)) {
-      overflow_ = true;
-      return false;
-    }
-    ++n_;
-    if (rem_ == 0) {  // a code byte: the block before it ended with a zero unless it was a full one (0xFF)
-      if (n_ > 1 && code_ != 0xFF) emit(0);
-      code_ = b;
-      rem_ = uint8_t(b - 1);
-    } else {
-      emit(b);
-      --rem_;
-    }
-    return false;
-  }
+bool FrameReader::finish() {
   if (n_ == 0 && !overflow_) return false;  // empty block between delimiters: ignored
-  if (overflow_) err_ = FrameError::TooLong;
-  else if (rem_ != 0 || cobs_bad_) err_ = FrameError::Cobs;  // a block cut short
-  else err_ = parse_decoded(buf_, o_, frame_, crc_);
-  n_ = o_ = 0;
-  rem_ = code_ = 0;
-  crc_ = 0xFFFF;
-  overflow_ = cobs_bad_ = false;
+  if (overflow_) {
+    err_ = FrameError::TooLong;
+  } else {
+    // COBS in place (the output never overtakes the input), the CRC over the decoded bytes but the last two.
+    size_t i = 0, o = 0;
+    bool cut = false;
+    while (i < n_) {
+      const uint8_t code = buf_[i++];
+      if (size_t(code - 1) > n_ - i) {  // the block runs past the delimiter
+        cut = true;
+        break;
+      }
+      for (uint8_t k = 1; k < code; ++k) buf_[o++] = buf_[i++];
+      if (code != 0xFF && i < n_) buf_[o++] = 0;
+    }
+    if (cut) {
+      err_ = FrameError::Cobs;
+    } else if (o < 5) {
+      err_ = FrameError::TooShort;
+    } else {
+      uint16_t crc = 0xFFFF;
+      const uint8_t* d = buf_;
+      for (size_t k = o - 2; k; --k) {  // crc16_ccitt, inlined
+        crc = uint16_t((crc >> 8) | (crc << 8));
+        crc = uint16_t(crc ^ *d++);
+        crc = uint16_t(crc ^ ((crc & 0xFF) >> 4));
+        crc = uint16_t(crc ^ (crc << 12));
+        crc = uint16_t(crc ^ ((crc & 0xFF) << 5));
+      }
+      err_ = parse_decoded(buf_, o, frame_, crc);
+    }
+  }
+  n_ = 0;
+  overflow_ = false;
   return true;
 }
 

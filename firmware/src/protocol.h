@@ -58,17 +58,23 @@ size_t encode_frame(uint8_t type, uint8_t seq, const uint8_t* payload, size_t le
 // buffer until the next feed().
 class FrameReader {
  public:
-  bool feed(uint8_t b);
+  // Takes one wire byte; true when it ended a frame (then frame() or error() tells what came).  A byte inside a
+  // frame is only stored: COBS decoding and the CRC run once, over the whole frame, at its delimiter (done per
+  // byte they cost ~150 CPU cycles a byte on the Mega, a fifth of its time while an APPEND streamed in at 50 kHz).
+  bool feed(uint8_t b) {
+    if (b == 0) return finish();
+    if (n_ < sizeof(buf_)) buf_[n_++] = b;
+    else overflow_ = true;
+    return false;
+  }
   const Frame& frame() const { return frame_; }
   FrameError error() const { return err_; }
 
  private:
-  void emit(uint8_t x);
+  bool finish();     // the delimiter: decode buf_ in place, check, reset
   uint8_t buf_[kMaxEncoded] = {};
-  size_t n_ = 0, o_ = 0;  // encoded bytes taken, decoded bytes written
-  uint8_t rem_ = 0, code_ = 0;  // data bytes left in the current COBS block, its code byte
-  uint16_t crc_ = 0xFFFF;       // over the decoded bytes but the last two (the CRC field)
-  bool overflow_ = false, cobs_bad_ = false;
+  size_t n_ = 0;     // encoded bytes taken (decoded in place at the delimiter: never longer)
+  bool overflow_ = false;
   Frame frame_;  // a view of buf_
   FrameError err_ = FrameError::None;
 };

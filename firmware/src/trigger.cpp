@@ -78,6 +78,8 @@ Result Trigger::configure(uint32_t clk_hz, uint32_t fps_millihz, uint32_t width_
   if (enable != kOff) {
     const Result r = compute_trigger(clk_hz, fps_millihz, width_us, t);
     if (r != kOk) return r;
+    // Edge times are kept in 32-bit µs per period (start()): a frame at least every 71 minutes.
+    if ((uint64_t(t.psc) + 1u) * (uint64_t(t.arr) + 1u) * 1000000u / clk_hz > 0xFFFFFFFFu) return kBadValue;
   }
   timing_ = t;
   clk_hz_ = clk_hz;
@@ -86,11 +88,14 @@ Result Trigger::configure(uint32_t clk_hz, uint32_t fps_millihz, uint32_t width_
   return kOk;
 }
 
-uint64_t Trigger::edge_time(uint64_t n, bool falling) const {
-  const uint64_t p1 = uint64_t(timing_.psc) + 1u;
-  uint64_t clk = n * p1 * (uint64_t(timing_.arr) + 1u);
-  if (falling) clk += uint64_t(timing_.width_ticks) * p1;
-  return t0_ + clk * 1000000u / clk_hz_;
+void Trigger::next_pulse() {
+  ++pulses_;
+  rise_us_ += period_q_;
+  rem_ += period_r_;
+  if (rem_ >= clk_hz_) {
+    rem_ -= clk_hz_;
+    ++rise_us_;
+  }
 }
 
 void Trigger::start(uint64_t now_us) {
@@ -100,6 +105,15 @@ void Trigger::start(uint64_t now_us) {
   pulses_ = 0;
   t0_ = now_us;
   next_edge_ = now_us;
+  const uint64_t p1 = uint64_t(timing_.psc) + 1u;
+  const uint64_t period = p1 * (uint64_t(timing_.arr) + 1u) * 1000000u;
+  const uint64_t width = uint64_t(timing_.width_ticks) * p1 * 1000000u;
+  period_q_ = uint32_t(period / clk_hz_);
+  period_r_ = uint32_t(period % clk_hz_);
+  width_q_ = uint32_t(width / clk_hz_);
+  width_r_ = uint32_t(width % clk_hz_);
+  rise_us_ = 0;
+  rem_ = 0;
 }
 
 void Trigger::stop(Hal& hal) {
@@ -113,14 +127,17 @@ void Trigger::service(uint64_t now_us, Hal& hal) {
     if (!high_) {
       hal.trigger_output(true, next_edge_);
       high_ = true;
-      next_edge_ = edge_time(pulses_, true);
+      next_edge_ = edge_time(true);
     } else {
       hal.trigger_output(false, next_edge_);
       high_ = false;
-      ++pulses_;
+      next_pulse();
       if (max_pulses_ && pulses_ >= max_pulses_) running_ = false;
-      else next_edge_ = edge_time(pulses_, false);
+      else next_edge_ = edge_time(false);
     }
+    // After a fall the next rise and the fall after it are handed over together: the main loop then has a whole
+    // period, not only the pulse width, to come back (a ring refill at 50 kHz keeps it away for ms).
+    if (running_) hal.trigger_next(!high_, next_edge_, high_ ? kNever : edge_time(true));
   }
 }
 

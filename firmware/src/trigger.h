@@ -33,12 +33,22 @@ class Trigger {
   bool running() const { return running_; }
   void service(uint64_t now_us, Hal& hal);
   uint64_t next_due() const { return running_ ? next_edge_ : kNever; }
+  uint64_t next_fall() const { return running_ ? edge_time(true) : kNever; }  // this pulse's or the next's
   uint32_t pulses() const { return pulses_; }
   uint64_t start_us() const { return t0_; }
 
  private:
-  uint64_t edge_time(uint64_t n, bool falling) const;
+  // Pulse pulses_'s rise or fall: t0 + floor((n·P + W) · 10^6 / clk) µs (P the period, W the width in timer
+  // clocks), kept by adding one period at a time (a 64-bit multiply and divide per edge took ~200 µs on the
+  // Mega, 4 % of its time at 100 fps).
+  uint64_t edge_time(bool falling) const {
+    return t0_ + rise_us_ + (falling ? width_q_ + (rem_ + width_r_ >= clk_hz_ ? 1u : 0u) : 0u);
+  }
+  void next_pulse();
   TriggerTiming timing_;
+  uint64_t rise_us_ = 0;                          // pulse n's rise from t0
+  uint32_t period_q_ = 0, width_q_ = 0;           // P·10^6 / clk, W·10^6 / clk, floor (configure: < 2^32)
+  uint32_t period_r_ = 0, width_r_ = 0, rem_ = 0;  // their remainders (< clk), n·P·10^6 mod clk
   uint32_t clk_hz_ = 16000000, max_pulses_ = 0;
   uint8_t enable_ = kOff;
   bool running_ = false, high_ = false;

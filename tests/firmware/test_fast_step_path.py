@@ -119,7 +119,7 @@ def test_bench_reports_the_mega_figures(images: tuple) -> None:
     assert report.max_step_rate_hz == pytest.approx(1e6 / 18) and report.worst_late_us <= fb.LATE_LIMIT_US
     assert report.rates[0].worst_late_us <= fb.LATE_LIMIT_US  # 50 kHz
     assert report.rates[-1].worst_late_us > fb.LATE_LIMIT_US  # 58.8 kHz: the ramp does find a limit
-    assert report.queue_capacity_segments == 420 and report.queue_seconds_at_max_rate >= 2.0
+    assert report.queue_capacity_segments == 418 and report.queue_seconds_at_max_rate >= 2.0
     assert report.flash_bytes and 4096 < report.flash_bytes < 253_952
     assert report.ram_bytes and report.ram_bytes + 768 <= 8192
     assert CYCLES_PER_US == 16 and Evt.FAULT and Result.OK == 0

@@ -88,7 +88,7 @@ def test_pc_simulator_queue_holds_ten_seconds(name: str) -> None:
 @pytest.mark.parametrize("name", ["fastest", "thesis", "jonswap"])
 def test_mega_queue_holds_two_seconds(name: str) -> None:
     """Issue 12's target on the Mega 2560, at the rig's fastest plan too: 6 Hz needs ~208 segments a second
-    (17 a stroke, most near the turning points), so 2 s takes 416; the port holds 420 (13 B each) since frames
+    (17 a stroke, most near the turning points), so 2 s takes 416; the port holds 418 (13 B each) since frames
     are decoded in place, streamed out without frame buffers and the TX ring is 256 B (firmware/hal_avr)."""
     _, mega, _ = _report(name)
     assert mega >= 2.0

@@ -9,11 +9,13 @@
  *   stack             print "stack_free BYTES" (untouched stack paint above .bss, needs BSS_END)
  *   peek ADDR N       print "peek CYCLE HEX": N bytes of data space from ADDR (hex, as avr-nm gives it)
  *   trace N           run N instructions, printing "pc CYCLE PC SREG TIFR1" before each (avr-addr2line -e)
+ *   watch_leds        from now on print "led CYCLE MASK" after every write to PORTC or PORTL (the LED clock)
  * Output lines (times in CPU cycles at 16 MHz):
  *   frame CYCLE HEX   one wire frame from UART0 (up to and including its 0x00 delimiter)
  *   step CYCLE DIR    rising edge on STEP (PA0) with the DIR (PA1) level
  *   enable CYCLE L    ENABLE (PA2) level change (0 = driver enabled)
  *   trig CYCLE L      camera trigger (PB6 / OC1B) level change
+ *   led CYCLE MASK    after a PORTC / PORTL write, once watch_leds is given (PORTL << 8 | PORTC)
  *   done CYCLE        after each run
  * The CPU's sleep is skipped (no wall-clock waiting): the run is as fast as the host allows. */
 #include <stdint.h>
@@ -87,17 +89,30 @@ static void reapply_driven(void) {
       if (driven[p][b]) avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('A' + p), b), driven[p][b] == 1);
 }
 
+static int leds_on;
+static unsigned led_c, led_l;  /* the value each PORT write carries (the data space may lag the notification) */
+static void on_led_write(struct avr_irq_t* irq, uint32_t value, void* param) {
+  (void)irq;
+  if (*(const char*)param == 'C') led_c = value & 0xFFu;
+  else led_l = value & 0xFFu;
+  if (leds_on) printf("led %llu %u\n", (unsigned long long)avr->cycle, led_c | (led_l << 8));
+}
+
 static void watch(char port, int bit, const char* name) {
   avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(port), bit), on_pin, (void*)name);
 }
 
+static void feed_uart(void) {  /* the next queued byte, at the wire's pace */
+  if (in_head != in_tail && !xoff && avr->cycle >= next_in) {
+    avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT), in_q[in_tail]);
+    in_tail = (in_tail + 1) & (sizeof(in_q) - 1);
+    next_in = avr->cycle + CYCLES_PER_BYTE;
+  }
+}
+
 static void run_until(avr_cycle_count_t target) {
   while (avr->cycle < target) {
-    if (in_head != in_tail && !xoff && avr->cycle >= next_in) {
-      avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT), in_q[in_tail]);
-      in_tail = (in_tail + 1) & (sizeof(in_q) - 1);
-      next_in = avr->cycle + CYCLES_PER_BYTE;
-    }
+    feed_uart();
     const int state = avr_run(avr);
     if (reapply) reapply_driven();
     if (state == cpu_Done || state == cpu_Crashed) {
@@ -146,6 +161,8 @@ int main(int argc, char** argv) {
   watch('B', 6, "trig");
   /* Board wiring at rest: e-stop NC contact closed (PE4 low), limit switch open (PE5 high). */
   avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('E'), IOPORT_IRQ_REG_PORT), on_port_write, NULL);
+  avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('C'), IOPORT_IRQ_REG_PORT), on_led_write, (void*)"C");
+  avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('L'), IOPORT_IRQ_REG_PORT), on_led_write, (void*)"L");
   drive('E', 4, 0);
   drive('E', 5, 1);
 
@@ -180,6 +197,8 @@ int main(int argc, char** argv) {
     } else if (!strcmp(cmd, "leds")) {
       const unsigned mask = avr->data[0x28] | (avr->data[0x10B] << 8);  /* PORTC, PORTL */
       printf("leds %llu %u\n", (unsigned long long)(avr->cycle / (F_CPU / 1000000u)), mask);
+    } else if (!strcmp(cmd, "watch_leds")) {
+      leds_on = 1;
     } else if (!strcmp(cmd, "stack")) {
       unsigned long a = bss_end & 0xFFFF;
       const unsigned long top = avr->ramend;
@@ -190,6 +209,7 @@ int main(int argc, char** argv) {
       sscanf(line + 5, "%lu", &n);
       for (unsigned long i = 0; i < n; ++i) {
         printf("pc %llu %x %02x %02x\n", (unsigned long long)avr->cycle, avr->pc, avr->data[0x5F], avr->data[0x36]);
+        feed_uart();
         avr_run(avr);
       }
     } else if (!strcmp(cmd, "peek")) {  /* peek ADDR_HEX N: print "peek CYCLE HEX" of N data-space bytes */
