@@ -21,8 +21,9 @@ from tankside.pipeline.stereo.reconstruction import ReconstructionConfig
 from tankside.sessions.errors import RecordingError
 from tankside.sessions.reconstruct.run_products import recon_to_json
 
-#: how many nice steps below the station the products' process runs (``nice`` +10: a tenth of a busy core's share).
-PRODUCTS_NICE = 10
+#: how many nice steps below the station the products' process runs: +5, a third of the CPU share of each busy
+#: thread of the station's when the CPUs are saturated (CFS weights 335 against 1024), all of a core left idle.
+PRODUCTS_NICE = 5
 
 
 def _child() -> None:
