@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from cdp import Browser, require_chromium
+from browser_driver import Browser, require_chromium
 from live_server import LiveServer, free_port
 from tankside.server.app import create_app
 from tankside.server.config import parse_config

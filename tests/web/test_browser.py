@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from cdp import Browser, Page
+from browser_driver import Browser, Page
 from live_server import LiveServer, free_port
 from tankside.drivers.base import DeviceState
 from tankside.server.app import create_app
@@ -90,7 +90,7 @@ def take_control(page: Page, name: str = "technician") -> None:
 
 
 def sign_in(page: Page, base: str, name: str) -> None:
-    page.s.call("Network.clearBrowserCookies")  # pages share one profile: start signed out
+    page.browser.clear_cookies()  # pages share one cookie jar: start signed out
     page.goto(base + "/")
     page.wait_for("location.pathname === '/login' && !!document.getElementById('login-form')", what="login page")
     page.wait_for("document.cookie.includes('tankside_csrf=')", what="pre-session CSRF cookie")

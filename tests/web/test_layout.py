@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from cdp import Browser, Page
+from browser_driver import Browser, Page
 from test_browser import PAGES, SHOTS, running_station, sign_in, take_control
 
 SIZES = ((1366, 900), (1024, 700))
@@ -34,7 +34,7 @@ def signed_in(browser: Browser, tmp_path_factory: pytest.TempPathFactory) -> Ite
 
 
 def size(page: Page, w: int, h: int) -> None:
-    page.s.call("Emulation.setDeviceMetricsOverride", width=w, height=h, deviceScaleFactor=1, mobile=False)
+    page.viewport(w, h)
 
 
 def show(page: Page, name: str) -> None:
@@ -157,8 +157,7 @@ def test_favicon(signed_in: tuple[Any, str, Page]) -> None:
 
 
 def esc(page: Page) -> None:
-    for kind in ("keyDown", "keyUp"):
-        page.s.call("Input.dispatchKeyEvent", type=kind, key="Escape", code="Escape", windowsVirtualKeyCode=27)
+    page.pw.keyboard.press("Escape")
 
 
 def test_estop_shortcut_is_esc_twice(signed_in: tuple[Any, str, Page]) -> None:

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from cdp import Browser, require_chromium
+from browser_driver import Browser, require_chromium
 from live_server import LiveServer, free_port
 from tankside.server.app import create_app
 from tankside.server.config import parse_config

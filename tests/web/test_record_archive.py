@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from cdp import Browser, Page
+from browser_driver import Browser, Page
 from test_browser import SHOTS, running_station, sign_in, take_control, wait_run_finished
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sessions"))

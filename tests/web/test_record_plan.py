@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from cdp import Browser, Page, require_chromium
+from browser_driver import Browser, Page, require_chromium
 from sim_probes import calibrate_sim_probes
 from tankside.drivers.sim_board import SimOptions
 from tankside.server.archive_access import open_archive

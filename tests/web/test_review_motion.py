@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from cdp import Browser, Page
+from browser_driver import Browser, Page
 from test_browser import SHOTS, running_station, sign_in, take_control, wait_run_finished
 
 
@@ -53,15 +53,14 @@ def _record(page: Page, scene: str, mode: str, duration: str, fps: str) -> int:
 
 
 def _click_pixel(page: Page, camera: int, u: float, v: float) -> None:
-    """A real mouse click (CDP Input events) on image pixel (u, v) of one camera's view."""
+    """A real mouse click (the browser's mouse events) on image pixel (u, v) of one camera's view."""
     pos = page.eval(
         f"(() => {{ const s = document.getElementById('mc-svg-{camera}');"
         " s.scrollIntoView({block: 'center'}); const r = s.getBoundingClientRect(), vb = s.viewBox.baseVal;"
         f" return [r.left + ({u} + 0.5) * r.width / vb.width,"
         f" r.top + ({v} + 0.5) * r.height / vb.height] }})()"
     )
-    for kind in ("mousePressed", "mouseReleased"):
-        page.s.call("Input.dispatchMouseEvent", type=kind, x=pos[0], y=pos[1], button="left", clickCount=1)
+    page.pw.mouse.click(pos[0], pos[1])
 
 
 def test_click_pairs_track_decay_power(browser: Browser, station: tuple[Any, str]) -> None:
@@ -144,10 +143,10 @@ def test_click_pairs_track_decay_power(browser: Browser, station: tuple[Any, str
     page.eval("document.getElementById('mc-window').value = '0.5:5'")
     page.click("#mc-power-run")
     page.wait_for("document.getElementById('mc-power-result').textContent.includes('full scale')")
-    page.s.call("Emulation.setDeviceMetricsOverride", width=1366, height=2000, deviceScaleFactor=1, mobile=False)
+    page.viewport(1366, 2000)
     page.eval("document.getElementById('rv-motion').scrollIntoView({block: 'start'})")
     page.screenshot(SHOTS / "review-motion.png")
-    page.s.call("Emulation.clearDeviceMetricsOverride")
+    page.viewport()  # the window's size again
 
     wave = _record(page, "", "dots", "1", "25")  # an ordinary water-surface run: no motion-capture panel
     page.eval(f"document.getElementById('rv-run').value = '{wave}'; location.hash = '#review'")
@@ -186,7 +185,7 @@ def _record_and_track(page: Page, scene: str, duration: str, fps: str) -> int:
 
 def test_compare_with_a_qtm_6d_export(browser: Browser, station: tuple[Any, str], tmp_path: Path) -> None:
     """Upload a QTM 6D export of the float's true pitch (QTM's clock 0.137 s ahead, its zero level) through the file
-    input (CDP DOM.setFileInputFiles): both traces and S − Q plotted, the lag and the release-angle offset recovered."""
+    input (set_input_files): both traces and S − Q plotted, the lag and the release-angle offset recovered."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sessions"))
     from qtm_files import write_qtm_6d
     from tankside.pipeline.flume.body import PitchingBody
@@ -211,8 +210,7 @@ def test_compare_with_a_qtm_6d_export(browser: Browser, station: tuple[Any, str]
     page.click("#rv-open")
     page.wait_for("!document.getElementById('mc-results').hidden", timeout=30, what="tracks shown")
     assert page.eval("document.getElementById('mc-cmp-q').value") == "pitch"  # 4 markers: the body pitch
-    obj = page.s.call("Runtime.evaluate", expression="document.getElementById('mc-ref-file')")["result"]["objectId"]
-    page.s.call("DOM.setFileInputFiles", files=[str(ref)], objectId=obj)
+    page.pw.set_input_files("#mc-ref-file", str(ref))
     assert page.eval("document.getElementById('mc-ref-file').files[0].name") == "float_6D.tsv"
 
     page.eval("document.getElementById('mc-cmp-q').value = 'distance'")  # a 6D file holds no marker distance
@@ -254,10 +252,10 @@ def test_compare_with_a_qtm_6d_export(browser: Browser, station: tuple[Any, str]
     assert lag == pytest.approx(-lead, abs=0.004)
     assert offset == pytest.approx(-body.pitch0_deg, abs=0.05)
     assert rmse < 0.05 and "mean % difference" in text
-    page.s.call("Emulation.setDeviceMetricsOverride", width=1366, height=1400, deviceScaleFactor=1, mobile=False)
+    page.viewport(1366, 1400)
     page.eval("document.getElementById('mc-compare').scrollIntoView({block: 'start'})")
     page.screenshot(SHOTS / "review-compare.png")
-    page.s.call("Emulation.clearDeviceMetricsOverride")
+    page.viewport()  # the window's size again
 
 
 def test_rao_panel(browser: Browser, station: tuple[Any, str]) -> None:

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from cdp import Browser, Page
+from browser_driver import Browser, Page
 from surface_runs import X0_MM, X1_MM, wave_eta, wave_surface_run
 from tankside.server.archive_access import open_archive
 from tankside.sessions.archive import run_files as rf
@@ -34,7 +34,7 @@ def opened(browser: Browser, tmp_path_factory: pytest.TempPathFactory) -> Iterat
         bare = wave_surface_run(a, frames=4)
         (a.run_dir(bare) / rf.SURFACE).unlink()  # listed as a surface run, but its file is gone
         page = browser.new_page()
-        page.s.call("Emulation.setDeviceMetricsOverride", width=1366, height=900, deviceScaleFactor=1, mobile=False)
+        page.viewport(1366, 900)
         sign_in(page, base, "supervisor")
         page.eval("location.hash = '#review'")
         open_run(page, run.id)

@@ -17,7 +17,7 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from cdp import Browser, Page, require_chromium
+from browser_driver import Browser, Page, require_chromium
 from live_server import LiveServer, free_port
 from tankside.drivers.base import DeviceState
 from tankside.drivers.sim_board import SimOptions
@@ -251,9 +251,8 @@ def test_probes_never_idle_beside_enabled_buttons(browser: Browser, page: Page, 
     page.wait_for("document.getElementById('pr-state').textContent.startsWith('fitted')", what="fit")
     # a second tab opening the Probes page while the fit waits: every frame of its loading is sampled
     other = browser.new_page()
-    other.s.call(
-        "Page.addScriptToEvaluateOnNewDocument",
-        source="""
+    other.pw.add_init_script(
+        script="""
         window.__snaps = [];
         const snap = () => { const g = (id) => document.getElementById(id);
           if (g('pr-state') && g('pr-accept')) window.__snaps.push({ state: g('pr-state').textContent,
@@ -264,8 +263,8 @@ def test_probes_never_idle_beside_enabled_buttons(browser: Browser, page: Page, 
     other.goto(base + "/#probes")
     other.wait_for("document.getElementById('pr-state').textContent.startsWith('fitted')", what="fit in the new tab")
     snaps = other.eval("window.__snaps")
-    other.s.call("Page.close")
-    page.s.call("Page.bringToFront")
+    other.close()
+    page.pw.bring_to_front()
     lies = [s for s in snaps if s["state"] in ("idle", "") and (s["accept"] or s["redo"] or s["stop"])]
     assert snaps and not lies, f"{len(lies)} of {len(snaps)} frames showed 'idle' with buttons enabled: {lies[:1]}"
     states = sorted({s["state"] for s in snaps})
@@ -315,6 +314,13 @@ def test_probe_routine_shows_rail_position_and_time_left(page: Page, station: tu
         for i in range(20)
     ]
     page.click("#nav a[href='#probes']")
+    # the page asks for the routine's state on every (re)connect (the link test just above dropped it); an answer
+    # that reaches the page after the event published below would be drawn over it: wait for that answer first
+    now = str(_state(get_board(_R(app)))["state"])
+    page.wait_for(
+        f"document.getElementById('pr-state').textContent.startsWith({json.dumps(now)})",
+        what=f"the Probes page showing the station's state ({now}) before the routine starts",
+    )
     publish_job(
         app.state.station,
         _state(get_board(_R(app))),

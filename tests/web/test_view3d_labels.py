@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from cdp import Browser, Page
+from browser_driver import Browser, Page
 from PIL import Image
 from test_browser import SHOTS, running_station, sign_in
 from view3d_labels import label_handles, wait_for_labels
@@ -35,7 +35,7 @@ def opened(browser: Browser, tmp_path_factory: pytest.TempPathFactory) -> Iterat
         x, y = np.meshgrid(np.linspace(x0, x1, 40), np.linspace(y0, y1, 20))
         view.update_surface(x, y, np.sin(x / 25.0))  # a surface in the measured region too
         page = browser.new_page()
-        page.s.call("Emulation.setDeviceMetricsOverride", width=1366, height=900, deviceScaleFactor=1, mobile=False)
+        page.viewport(1366, 900)
         sign_in(page, base, "technician")
         page.click("#nav a[href='#view3d']")
         end = time.monotonic() + 60

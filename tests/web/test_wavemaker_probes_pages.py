@@ -12,7 +12,7 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from cdp import Browser, Page, require_chromium
+from browser_driver import Browser, Page, require_chromium
 from live_server import LiveServer, free_port
 from tankside.drivers.base import DeviceState
 from tankside.drivers.sim_board import SimOptions

@@ -19,7 +19,7 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from cdp import Browser, Page, require_chromium
+from browser_driver import Browser, Page, require_chromium
 from tankside.drivers.sim_board import SimOptions
 from test_browser import SHOTS, running_station, sign_in, take_control
 from test_record_plan import arm_regular, set_value, text
@@ -40,7 +40,7 @@ def station(tmp_path_factory: pytest.TempPathFactory, simulator: None) -> Iterat
 def page(station: tuple[Any, str]) -> Iterator[Page]:
     b = Browser.launch(require_chromium())
     pg = b.new_page()
-    pg.s.call("Emulation.setDeviceMetricsOverride", width=1366, height=900, deviceScaleFactor=1, mobile=False)
+    pg.viewport(1366, 900)
     sign_in(pg, station[1], "technician")
     take_control(pg)
     yield pg

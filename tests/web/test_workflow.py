@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from cdp import Browser, Page, require_chromium
+from browser_driver import Browser, Page, require_chromium
 from PIL import Image
 from sim_probes import calibrate_sim_probes
 from tankside.drivers.sim_board import SimOptions
@@ -49,7 +49,7 @@ def station(tmp_path_factory: pytest.TempPathFactory, simulator: None) -> Iterat
 def page(station: tuple[Any, str]) -> Iterator[Page]:
     b = Browser.launch(require_chromium())
     pg = b.new_page()
-    pg.s.call("Emulation.setDeviceMetricsOverride", width=1366, height=900, deviceScaleFactor=1, mobile=False)
+    pg.viewport(1366, 900)
     sign_in(pg, station[1], "technician")
     take_control(pg)
     yield pg
@@ -67,17 +67,19 @@ def goto(page: Page, key: str) -> None:
 
 
 def drag(page: Page, selector: str, dx: float, dy: float) -> None:
-    """A real pointer drag (mouse events through CDP) from the middle of ``selector`` by (dx, dy) px."""
+    """A real pointer drag (the browser's mouse events) from the middle of ``selector`` by (dx, dy) px."""
     page.eval(f"document.querySelector({json.dumps(selector)}).scrollIntoView({{block: 'center'}})")
     box = page.eval(
         f"(r => [r.left + r.width / 2, r.top + r.height / 2])"
         f"(document.querySelector({json.dumps(selector)}).getBoundingClientRect())"
     )
     x, y = box
-    page.s.call("Input.dispatchMouseEvent", type="mousePressed", x=x, y=y, button="left", clickCount=1)
+    mouse = page.pw.mouse
+    mouse.move(x, y)
+    mouse.down()
     for k in range(1, 6):
-        page.s.call("Input.dispatchMouseEvent", type="mouseMoved", x=x + dx * k / 5, y=y + dy * k / 5, button="left")
-    page.s.call("Input.dispatchMouseEvent", type="mouseReleased", x=x + dx, y=y + dy, button="left", clickCount=1)
+        mouse.move(x + dx * k / 5, y + dy * k / 5)
+    mouse.up()
 
 
 def fields(page: Page, **values: str) -> None:
