@@ -94,3 +94,26 @@ def run_json(run_dir: Path, timeout_s: float = 30.0) -> dict[str, Any]:
             return json.loads(p.read_text())
         time.sleep(0.05)
     raise AssertionError(f"{run_dir}/run.json never appeared")
+
+
+def calibrate_sim_probes(data: Path) -> None:
+    """The simulator's probe line (200 counts/mm, 32768 counts at level 0) as the current calibration of the board's
+    three probe inputs: a recording on the simulated board then stores its probes in mm (uncalibrated: counts)."""
+    from tankside.pipeline.probes import calibration as pc
+
+    levels = [-4.0, 0.0, 4.0]
+    for name in ("probe0", "probe1", "probe2"):
+        cal = pc.ProbeCalibration(
+            probe=name,
+            gain=200.0,
+            offset=32768.0,
+            r2=1.0,
+            points=3,
+            level_mm=levels,
+            reading=[32768.0 + 200.0 * v for v in levels],
+            residual_mm=[0.0] * 3,
+            passes=["up"] * 3,
+            hysteresis_mm=0.0,
+            residual_rms_mm=0.0,
+        )
+        pc.store(cal, data)

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
-from rec_helpers import record_cmd, run_cli, write_plan
+from rec_helpers import calibrate_sim_probes, record_cmd, run_cli, write_plan
 from tankside.sessions.archive.index import Archive
 from tankside.sessions.archive.journal import Journal
 from tankside.sessions.archive.rawstore import RawReader
@@ -21,6 +21,7 @@ def plan(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_record_raw_two_seconds(tmp_path: Path, plan: Path) -> None:
+    calibrate_sim_probes(tmp_path)  # the board streams the probes; uncalibrated they would be stored as counts
     p = subprocess.run(record_cmd(tmp_path, plan, 2.0), capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     rec = json.loads(p.stdout)
@@ -44,6 +45,8 @@ def test_record_raw_two_seconds(tmp_path: Path, plan: Path) -> None:
     ds.close()
     probes = np.loadtxt(d / "probes.csv", delimiter=",", skiprows=1)
     assert probes.shape[1] == 4 and 1.95 < probes[-1, 0] < 2.0
+    source = next(r["detail"] for r in Journal.read(d / "journal.jsonl") if r.get("name") == "probe_source")
+    assert source["source"] == "board" and source["simulated"], source  # `record` streams them from the board
     meta = json.loads((d / "run.json").read_text())
     assert meta["camera_settings"]["cam0"]["trigger"] == "hardware"
 
