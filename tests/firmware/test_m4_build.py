@@ -168,6 +168,27 @@ def test_the_link_opens_it_on_a_pty_too(size_report: str) -> None:
             link.close()
 
 
+def test_the_probe_stream_runs_on_board_time(size_report: str) -> None:
+    """PROBE_STREAM (the GenICam issue's probe sampling on board time) on the Cortex-M4 build through the driver's
+    probe_stream: 0.3 s at 100 Hz, every sample 10 ms of board time after the last, from the time base the board
+    answered, no frame lost; the stream stops when asked.  The MPS2 has no ADC: the port reads mid-scale (2048) on
+    its one channel (m4_hal.cpp), which the counts show."""
+    with q.QemuBoard() as board:
+        link = SerialLink(board.port, timeout_s=30)
+        try:
+            link.open()
+            times, counts = link.probe_stream(0.3, rate_hz=100, timeout_s=60)
+            assert len(times) == 30 and counts.shape == (30, 1)
+            assert all(round((b - a) * 1e6) == 10_000 for a, b in itertools.pairwise(times))
+            assert set(counts[:, 0].tolist()) == {2048}
+            with pytest.raises(CommandRefused) as refused:  # a channel the board does not have
+                link.probe_stream(0.1, rate_hz=100, channels=(1,), timeout_s=60)
+            assert refused.value.result == Result.BAD_VALUE
+            assert link.status().fault == Fault.NONE
+        finally:
+            link.close()
+
+
 def _board_ceiling() -> int:
     text = (FIRMWARE / "hal_m4" / "board.h").read_text()
     return int(re.search(r"kMaxStepRateHz = (\d+);", text).group(1))  # type: ignore[union-attr]
