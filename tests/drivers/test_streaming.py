@@ -21,7 +21,8 @@ class Recorder:
     """The link as stream_segments uses it, with every command it sends noted in order (START included)."""
 
     def __init__(self, link: SerialLink) -> None:
-        self.link, self.sent = link, []
+        self.link = link
+        self.sent: list[int] = []
 
     def request(self, cmd: int, payload: bytes = b"", **kw: Any) -> bytes:
         self.sent.append(cmd)
