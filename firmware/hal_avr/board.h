@@ -29,7 +29,8 @@ constexpr uint8_t kStepHighUs = 3;   // step pulse width (DM542 needs 2.5 µs, D
 // The fastest schedule this port plays with every step within 10 µs of its planned time, measured under
 // simavr (drivers/firmware_bench.py, `tankside firmware bench --board mega2560`): plain segments 55.6 kHz with
 // heartbeats and an APPEND checked mid-run (worst 5.3 µs; 58.8 kHz falls behind); ramp segments of the rig's
-// fastest plan (6 Hz at 2.65 mm = 100 mm/s, 50 kHz peaks) streamed in APPENDs during the run: worst 5.9 µs.
+// fastest plan (6 Hz at 2.65 mm = 100 mm/s, 50 kHz peaks) streamed by the host's own flow control (the queue full
+// at START, APPENDs as it frees, heartbeats, a 100 fps trigger; tests/firmware/test_streamed_plans.py): worst 6.3 µs.
 // The 256-entry step ring (src/step_ring.h: 5 ms at 50 kHz) rides out the main loop's longest visits (an
 // APPEND checked, a HEARTBEAT answered), which drained the former 128 entries (2.5 ms) at 50 kHz.  The ceiling
 // holds for every case: 50 kHz, the rig's 100 mm/s at 500 steps/mm (the first port managed 15 kHz, the
