@@ -539,10 +539,8 @@ def _estop(c: httpx.Client, body: dict[str, Any], pages: _Pages | None, data: Pa
     if status != 202:
         return {"refused": status, "detail": answer}
     run_id = answer["run_id"]
-    end = time.monotonic() + 60
-    while time.monotonic() < end and c.get("/api/wavemaker/state").json().get("board", {}).get("connected") is not True:
-        time.sleep(0.05)
-    time.sleep(2.5)  # pre-roll 0.5 s, then 2 s of waves
+    started = _motor_started(c, data, run_id, 120)  # under load the pre-roll can start seconds after the request
+    time.sleep(2.0)  # 2 s of waves
     t0 = time.perf_counter()
     e_status, e_answer = pages.estop() if pages else _post(c, "/api/estop", {})
     answered_ms = (time.perf_counter() - t0) * 1000
@@ -561,7 +559,23 @@ def _estop(c: httpx.Client, body: dict[str, Any], pages: _Pages | None, data: Pa
         "executed_steps": motor.get("executed_steps"),
         "planned_steps": motor.get("planned"),
         "new_recording_while_stopped": again.status_code,
+        "motor_started_after_request_s": started,
     }
+
+
+def _motor_started(c: httpx.Client, data: Path, run_id: int, timeout_s: float) -> float | None:
+    """Seconds until run ``run_id``'s journal has its ``motor_start`` (the board's START), None if not in time."""
+    from tankside.sessions.archive.journal import Journal
+
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        d = c.get(f"/api/runs/{run_id}").json().get("directory")
+        path = data / d / rf.JOURNAL if d else None
+        if path is not None and path.exists():
+            if any(r.get("k") == "event" and r.get("name") == "motor_start" for r in Journal.read(path)):
+                return round(time.monotonic() - t0, 2)
+        time.sleep(0.1)
+    return None
 
 
 def main_json(s: SoakSettings) -> str:
