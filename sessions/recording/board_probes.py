@@ -43,7 +43,7 @@ from tankside.pipeline.flume.surfaces import Surface
 from tankside.pipeline.probes import calibration as pc
 from tankside.sessions.recording.sim_rig import PROBE_POSITIONS_MM
 
-WATER_DT_S = 1e-3  # the simulated water's table step (linear interpolation between)
+WATER_DT_S = 2e-3  # the simulated water's table step (linear interpolation between: < 0.001 mm off at 5 Hz)
 WATER_MARGIN_S = 2.0  # the table covers the run and this much on either side
 ANCHOR_POLLS = 5  # STATUS round trips for the board clock's anchor (the quickest counts)
 
