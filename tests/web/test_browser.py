@@ -77,6 +77,17 @@ def wait_run_finished(page: Page) -> str:
     )
 
 
+def wait_products(page: Page, run_id: int, timeout: float = 240) -> None:
+    """Until the station has made run ``run_id``'s products (surface, series, maps): a run's end is told when it
+    is written, before its products are made (in a child process, seconds to minutes on a loaded machine), and
+    Review shows what is made when it opens the run."""
+    page.wait_for(
+        f"tankside.api('GET', '/api/record').then((r) => r.ok && !r.data.products_pending.includes({run_id}))",
+        timeout=timeout,
+        what=f"run {run_id}'s products made",
+    )
+
+
 def take_control(page: Page, name: str = "technician") -> None:
     """Take control through the page's own API client, then wait for the header to show it.
 

@@ -12,7 +12,7 @@ from typing import Any
 
 import pytest
 from browser_driver import Browser, Page
-from test_browser import SHOTS, running_station, sign_in, take_control, wait_run_finished
+from test_browser import SHOTS, running_station, sign_in, take_control, wait_products, wait_run_finished
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sessions"))
 from rec_helpers import write_plan
@@ -79,6 +79,7 @@ def test_record_find_review_comment(browser: Browser, station: tuple[Any, str]) 
     page.wait_for("document.querySelectorAll('#runs-table tbody tr').length === 1")
     page.screenshot(SHOTS / "archive.png")
     run_id = int(page.eval("document.querySelector('#runs-table tbody tr').dataset.run"))
+    wait_products(page, run_id)
     page.click("#runs-table tbody tr")
     page.wait_for(TRACES, what="η + 3 probe traces in a uPlot chart")
     labels = page.eval(

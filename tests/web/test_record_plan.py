@@ -20,7 +20,7 @@ from browser_driver import Browser, Page, require_chromium
 from sim_probes import calibrate_sim_probes
 from tankside.drivers.sim_board import SimOptions
 from tankside.server.archive_access import open_archive
-from test_browser import SHOTS, running_station, sign_in, take_control, wait_run_finished
+from test_browser import SHOTS, running_station, sign_in, take_control, wait_products, wait_run_finished
 
 
 @pytest.fixture(scope="module")
@@ -164,6 +164,7 @@ def test_absolute_plan_path_typed_and_a_run_stopped_early(page: Page, station: t
 
 
 def test_review_clears_when_a_run_does_not_exist(page: Page) -> None:
+    wait_products(page, 1)  # the run the first test recorded
     page.click("#nav a[href='#review']")
     page.eval("document.getElementById('rv-run').value = '1'; performance.clearResourceTimings()")
     page.click("#rv-open")

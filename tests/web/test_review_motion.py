@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 from browser_driver import Browser, Page
-from test_browser import SHOTS, running_station, sign_in, take_control, wait_run_finished
+from test_browser import SHOTS, running_station, sign_in, take_control, wait_products, wait_run_finished
 
 
 @pytest.fixture(scope="module")
@@ -49,6 +49,7 @@ def _record(page: Page, scene: str, mode: str, duration: str, fps: str) -> int:
     assert started.isdigit(), started
     done = wait_run_finished(page)
     assert "complete" in done, done
+    wait_products(page, int(started))
     return int(started)
 
 

@@ -24,7 +24,7 @@ from PIL import Image
 from sim_probes import calibrate_sim_probes
 from tankside.drivers.sim_board import SimOptions
 from tankside.server.archive_access import open_archive
-from test_browser import SHOTS, running_station, sign_in, take_control
+from test_browser import SHOTS, running_station, sign_in, take_control, wait_products
 from test_record_plan import set_value, text
 from view3d_labels import wait_for_labels
 
@@ -127,6 +127,7 @@ def record(page: Page, how: str = "#rec-start", allow_abort: bool = False) -> in
         what="run finished",
     )
     assert "complete" in done or (allow_abort and "aborted" in done), done
+    wait_products(page, int(started))
     return int(started)
 
 
