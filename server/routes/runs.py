@@ -389,7 +389,7 @@ def add_comment(
 
 @router.get("/runs/{run_id}/export/{fmt}")
 def export_run(run_id: int, fmt: str, _: Principal = Depends(current_user), a: Archive = Depends(get_archive)) -> Any:
-    from tankside.sessions.archive.export import FORMATS, export
+    from tankside.sessions.archive.export import FORMATS, export_cached
 
     if fmt not in FORMATS:
         raise HTTPException(404, f"export format {fmt!r} is not one of {', '.join(FORMATS)}")
@@ -398,7 +398,7 @@ def export_run(run_id: int, fmt: str, _: Principal = Depends(current_user), a: A
     out = a.run_dir(r) / "exports" / f"run{run_id}.{ext}"
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
-        export(a, run_id, fmt, out)
+        export_cached(a, run_id, fmt, out)  # made once per version of the run, then served as a file
     except SessionsError as exc:
         raise HTTPException(422, str(exc)) from None
     return FileResponse(out, filename=out.name)

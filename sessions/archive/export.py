@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import json
 import os
+import threading
+from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +28,7 @@ from tankside.sessions.archive.index import Archive, run_record
 from tankside.sessions.archive.journal import probe_table, unique_tmp
 from tankside.sessions.archive.rawstore import RawReader
 from tankside.sessions.errors import ArchiveError, OutputError
+from tankside.sessions.products.map_cache import map_key
 from tankside.sessions.products.nc_lock import NC_LOCK
 
 FORMATS = ("netcdf", "csv", "png", "rrd")
@@ -35,8 +38,36 @@ def _tmp(out: Path) -> Path:
     return unique_tmp(out)
 
 
+SERIES_CACHE_RUNS = 8  # runs whose series stay in memory (a 60 s, 100 fps run at 27×50: ~65 MB of z)
+_series: OrderedDict[tuple[str, str], dict[str, Any]] = OrderedDict()
+_series_lock = threading.Lock()
+
+
 def load_series(run_dir: Path) -> dict[str, Any]:
-    """Frame times s, centre and mean elevation mm, measured counts, probes (names, t s, mm)."""
+    """Frame times s, centre and mean elevation mm, measured counts, probes (names, t s, mm).
+
+    Read once per version of the run's files (surface and journal: name, size, mtime) and then served from
+    memory, arrays read-only: 20 clients reading a 60 s run's series and exports during a recording each parsed
+    the whole journal and surface per request, and the station stopped answering within 30 s (soak)."""
+    d = Path(run_dir)
+    key = (str(d.resolve()), map_key("series", [d / rf.SURFACE, d / rf.JOURNAL]))
+    with _series_lock:
+        hit = _series.get(key)
+        if hit is not None:
+            _series.move_to_end(key)
+            return hit
+    out = _load_series(d)
+    for v in out.values():
+        if isinstance(v, np.ndarray):
+            v.setflags(write=False)
+    with _series_lock:
+        _series[key] = out
+        while len(_series) > SERIES_CACHE_RUNS:
+            _series.popitem(last=False)
+    return out
+
+
+def _load_series(run_dir: Path) -> dict[str, Any]:
     import xarray as xr
 
     out: dict[str, Any] = {}
@@ -52,6 +83,36 @@ def load_series(run_dir: Path) -> dict[str, Any]:
         out["n_measured"] = np.isfinite(z).reshape(len(z), -1).sum(axis=1)
     names, table = probe_table(run_dir)
     out["probe_names"], out["probe_t"], out["probe_mm"] = names, table[:, 0], table[:, 1:]
+    return out
+
+
+_export_locks: dict[str, threading.Lock] = {}
+_export_locks_lock = threading.Lock()
+
+
+def export_cached(archive: Archive, run_id: int, fmt: str, out: str | Path) -> Path:
+    """:func:`export` to ``out`` unless ``out`` already holds this export of the run's current files and record
+    (its key kept beside it in ``OUT.key``); concurrent requests for one file wait for one writer."""
+    out = Path(out)
+    run = archive.get_run(run_id)
+    d = archive.run_dir(run)
+    session = next((n for r, n in archive.runs() if r.id == run_id), "")
+    sources = [d / rf.SURFACE, d / rf.JOURNAL, d / rf.RUN_JSON, d / rf.PROBES]
+    key = map_key(fmt + json.dumps(run_record(run, session), sort_keys=True, default=str), sources)
+    keyfile = out.with_name(out.name + ".key")
+    with _export_locks_lock:
+        lock = _export_locks.setdefault(str(out.resolve()), threading.Lock())
+    with lock:
+        try:
+            if out.exists() and keyfile.read_text() == key:
+                return out
+        except OSError:
+            pass
+        keyfile.unlink(missing_ok=True)
+        export(archive, run_id, fmt, out)
+        tmp = _tmp(keyfile)
+        tmp.write_text(key)
+        os.replace(tmp, keyfile)
     return out
 
 

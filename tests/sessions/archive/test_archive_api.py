@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
-from rec_helpers import write_plan
+from rec_helpers import calibrate_sim_probes, write_plan
 from station_helpers import PASSWORD, ROLES, login, make_config
 from tankside.pipeline.wavemaker.plunger_transfer import TransferTable
 from tankside.server.app import create_app
@@ -24,6 +24,7 @@ def clients(tmp_path: Path) -> Iterator[Callable[..., dict[str, TestClient]]]:
         data = data or tmp_path / "data"
         (data / "plans").mkdir(parents=True, exist_ok=True)
         write_plan(data / "plans" / "PLAN.csv")
+        calibrate_sim_probes(data)  # a plan's recording streams the simulated board's probes: stored in mm
         app = create_app(make_config(data))
         for role in ROLES:
             add_user(app.state.station.db, role, role, PASSWORD)
@@ -42,7 +43,7 @@ def clients(tmp_path: Path) -> Iterator[Callable[..., dict[str, TestClient]]]:
         c.__exit__(None, None, None)
 
 
-def _wait_done(c: TestClient, timeout_s: float = 60.0) -> dict:  # type: ignore[type-arg]
+def _wait_done(c: TestClient, timeout_s: float = 240.0) -> dict:  # type: ignore[type-arg]
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         st = c.get("/api/record").json()

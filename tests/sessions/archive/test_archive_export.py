@@ -120,3 +120,51 @@ def test_concurrent_exports_of_one_run_use_distinct_temporary_names(recorded: tu
     with xr.open_dataset(out) as ds:
         assert ds["z"].shape == (120, 9, 14)
     assert not [p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")]  # no temporary left behind
+
+
+def test_an_export_is_made_once_per_version_of_the_run(recorded: tuple[Path, int], tmp_path: Path) -> None:
+    """Twenty readers exporting one run during a recording each wrote the whole file again (a soak's station
+    stopped answering): the export is made once, then served as it is until the run's files or record change."""
+    import threading
+
+    from tankside.sessions.archive import export as ex
+
+    data, rid = recorded
+    a = Archive(data)
+    out = tmp_path / "cached.nc"
+    made: list[Path] = []
+    real = ex.export
+
+    def counting(*args: object, **kw: object) -> Path:
+        made.append(Path(str(args[3])))
+        return real(*args, **kw)  # type: ignore[arg-type]
+
+    ex.export = counting  # type: ignore[assignment]
+    try:
+        threads = [threading.Thread(target=ex.export_cached, args=(a, rid, "netcdf", out)) for _ in range(5)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        assert len(made) == 1 and out.exists()
+        first = out.stat().st_mtime_ns
+        assert ex.export_cached(a, rid, "netcdf", out) == out and len(made) == 1 and out.stat().st_mtime_ns == first
+        a.update_run(rid, reason="re-checked by the operator")  # the record is in the file's attributes
+        ex.export_cached(a, rid, "netcdf", out)
+        assert len(made) == 2
+    finally:
+        ex.export = real  # type: ignore[assignment]
+        a.close()
+
+
+def test_series_are_read_once_per_version_and_read_only(recorded: tuple[Path, int]) -> None:
+    from tankside.sessions.archive.export import load_series
+
+    data, rid = recorded
+    a = Archive(data)
+    d = a.run_dir(a.get_run(rid))
+    a.close()
+    s1, s2 = load_series(d), load_series(d)
+    assert s1 is s2 and s1["z"].shape == (120, 9, 14)
+    with pytest.raises(ValueError, match="read-only"):
+        s1["eta_centre"][0] = 0.0
