@@ -11,6 +11,7 @@ import tempfile
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: live_server
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from browser_driver import Browser, require_chromium
 from live_server import LiveServer, free_port
