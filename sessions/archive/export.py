@@ -41,6 +41,7 @@ def _tmp(out: Path) -> Path:
 SERIES_CACHE_RUNS = 8  # runs whose series stay in memory (a 60 s, 100 fps run at 27×50: ~65 MB of z)
 _series: OrderedDict[tuple[str, str], dict[str, Any]] = OrderedDict()
 _series_lock = threading.Lock()
+_series_making: dict[tuple[str, str], threading.Lock] = {}
 
 
 def load_series(run_dir: Path) -> dict[str, Any]:
@@ -56,14 +57,21 @@ def load_series(run_dir: Path) -> dict[str, Any]:
         if hit is not None:
             _series.move_to_end(key)
             return hit
-    out = _load_series(d)
-    for v in out.values():
-        if isinstance(v, np.ndarray):
-            v.setflags(write=False)
-    with _series_lock:
-        _series[key] = out
-        while len(_series) > SERIES_CACHE_RUNS:
-            _series.popitem(last=False)
+        one = _series_making.setdefault(key, threading.Lock())
+    with one:  # one reader reads a version; the others wait for it (twenty at once each read it: timeouts)
+        with _series_lock:
+            hit = _series.get(key)
+        if hit is not None:
+            return hit
+        out = _load_series(d)
+        for v in out.values():
+            if isinstance(v, np.ndarray):
+                v.setflags(write=False)
+        with _series_lock:
+            _series[key] = out
+            _series_making.pop(key, None)
+            while len(_series) > SERIES_CACHE_RUNS:
+                _series.popitem(last=False)
     return out
 
 
