@@ -122,8 +122,14 @@ def test_play_runs_to_the_end_and_pause_holds(opened: tuple[Any, Page, int, int]
     page.eval("(s => { s.value = '0'; s.dispatchEvent(new Event('input')); })(document.getElementById('rv-time'))")
     page.click("#rv-play-button")
     assert page.eval("document.getElementById('rv-play-button').textContent") == "Pause"
-    page.wait_for("Number(document.getElementById('rv-surface-map').dataset.frame) >= 8", timeout=20, what="playing")
-    page.click("#rv-play-button")  # pause
+    # paused in the same turn as it is seen playing past frame 8: a separate click could come after the last
+    # frame (2 s of play), when the button says Play again and restarts from 0 (seen at load average 20)
+    page.wait_for(
+        "(b => Number(document.getElementById('rv-surface-map').dataset.frame) >= 8 && b.textContent === 'Pause'"
+        " && (b.click(), true))(document.getElementById('rv-play-button'))",
+        timeout=20,
+        what="playing, then paused",
+    )
     held = frame(page)
     time.sleep(1.0)
     assert frame(page) == held and page.eval("document.getElementById('rv-play-button').textContent") == "Play"
