@@ -82,8 +82,8 @@ def enter(page: Page, **fields: object) -> None:
 def arm_and_start(page: Page, steps_over: int = 500) -> None:
     page.wait_for("document.getElementById('wm-check').textContent === \"Within the rig's limits\"", what="plan ok")
     page.wait_for("!document.getElementById('wm-arm').disabled", what="arm enabled")
-    page.click("#wm-arm")
-    page.wait_for("!document.getElementById('wm-start').disabled", what="start enabled")
+    page.click("#wm-arm")  # the board's plan upload: over 15 s at load average 20 (as test_workflow's arm_regular)
+    page.wait_for("!document.getElementById('wm-start').disabled", timeout=60, what="start enabled")
     page.click("#wm-start")
     page.wait_for(
         f"(m => m && +m[1] > {steps_over})(document.getElementById('wm-state').textContent.match(/running: (\\d+)/))",
