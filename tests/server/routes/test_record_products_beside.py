@@ -88,7 +88,7 @@ def test_the_products_process_runs_below_the_station_and_names_its_failure(tmp_p
     (tmp_path / "run.json").write_text('{"grid": [9, 14], "settings": {"fps": 20.0, "mode": "raw"}}')
     from tankside.pipeline.stereo.reconstruction import ReconstructionConfig
 
-    with pytest.raises(RecordingError, match="exit status 2: .*no complete frames"):
+    with pytest.raises(RecordingError, match=r"exit status 2: .*no complete frames"):
         products_process.products_in_child(tmp_path, ReconstructionConfig(rows=9, cols=14))
 
 
