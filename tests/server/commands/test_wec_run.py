@@ -204,10 +204,11 @@ def test_body_run_refusals(tmp_path: Path) -> None:
 
 def test_rao_of_a_recorded_regular_wave_run(tmp_path: Path) -> None:
     """A 1.4 Hz, 1.0 mm plan; the float pitches 2.0°/mm of wave (2000 deg/m) after a one-period ramp."""
-    from rec_helpers import write_plan
+    from rec_helpers import calibrate_sim_probes, write_plan
     from tankside.sessions.recording.sim_rig import SimRigSpec
 
     data = tmp_path / "data"
+    calibrate_sim_probes(data)  # a plan's recording streams the simulated board's probes: in mm once calibrated
     plan = write_plan(tmp_path / "PLAN.csv", freq_hz=1.4, amp_mm=1.0, cycles=8)
     res = _cli(
         "record",
