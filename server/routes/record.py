@@ -241,7 +241,10 @@ def start_record(
             devices.wavemaker.settle()
             consumed_by_recording(st, board)  # the Wavemaker page is told at once that its arming was used up
 
+    told: list[Any] = []  # the end as last published
+
     def ended(row: Any) -> None:  # the end as the recorder counted it, told before its products are made
+        told.append(row)
         st.publish(
             {
                 "type": "run",
@@ -269,7 +272,7 @@ def start_record(
                 on_recorder=recorder,
                 on_ended=ended,
             )
-            if row.reason and "reconstruction after the run failed" in row.reason:  # the products' own failure
+            if told and told[-1].reason != row.reason:  # the products added to the reason (their own failure)
                 ended(row)
         except Exception as exc:  # record_run has marked the run aborted with the reason
             if rs["run_id"] == run_id:

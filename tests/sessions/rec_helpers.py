@@ -96,24 +96,28 @@ def run_json(run_dir: Path, timeout_s: float = 30.0) -> dict[str, Any]:
     raise AssertionError(f"{run_dir}/run.json never appeared")
 
 
-def calibrate_sim_probes(data: Path) -> None:
-    """The simulator's probe line (200 counts/mm, 32768 counts at level 0) as the current calibration of the board's
-    three probe inputs: a recording on the simulated board then stores its probes in mm (uncalibrated: counts)."""
+def calibrate_sim_probes(data: Path, probes: tuple[str, ...] = ("probe0", "probe1", "probe2")) -> None:
+    """The simulator's probe line (SimOptions' gain and offset: 200 counts/mm, 32768 counts at level 0), what the
+    Probes page's routine fits on it, as the current calibration of ``probes`` (the board's three inputs by
+    default): a recording on the simulated board then stores its probes in mm (uncalibrated: counts)."""
+    from tankside.drivers.sim_board import SimOptions
     from tankside.pipeline.probes import calibration as pc
 
+    sim = SimOptions()
     levels = [-4.0, 0.0, 4.0]
-    for name in ("probe0", "probe1", "probe2"):
+    for name in probes:
         cal = pc.ProbeCalibration(
             probe=name,
-            gain=200.0,
-            offset=32768.0,
+            gain=sim.probe_gain,
+            offset=sim.probe_offset,
             r2=1.0,
-            points=3,
+            points=len(levels),
             level_mm=levels,
-            reading=[32768.0 + 200.0 * v for v in levels],
-            residual_mm=[0.0] * 3,
-            passes=["up"] * 3,
+            reading=[sim.probe_offset + sim.probe_gain * v for v in levels],
+            residual_mm=[0.0] * len(levels),
+            passes=["up"] * len(levels),
             hysteresis_mm=0.0,
             residual_rms_mm=0.0,
+            meta={"accepted_by": "test fixture"},
         )
         pc.store(cal, data)

@@ -15,8 +15,7 @@ from browser_driver import Browser, Page
 from test_browser import SHOTS, running_station, sign_in, take_control, wait_products, wait_run_finished
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sessions"))
-from rec_helpers import write_plan
-from sim_probes import calibrate_sim_probes
+from rec_helpers import calibrate_sim_probes, write_plan
 
 TRACES = (
     "(() => { const u = tankside.plotChart(document.getElementById('rv-plot')); return !!u &&"

@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 from browser_driver import Browser, Page, require_chromium
-from sim_probes import calibrate_sim_probes
+from rec_helpers import calibrate_sim_probes
 from tankside.drivers.sim_board import SimOptions
 from tankside.server.archive_access import open_archive
 from test_browser import SHOTS, running_station, sign_in, take_control, wait_products, wait_run_finished

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from browser_driver import Browser, Page, require_chromium
 from PIL import Image
-from sim_probes import calibrate_sim_probes
+from rec_helpers import calibrate_sim_probes
 from tankside.drivers.sim_board import SimOptions
 from tankside.server.archive_access import open_archive
 from test_browser import SHOTS, running_station, sign_in, take_control, wait_products

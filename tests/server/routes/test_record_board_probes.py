@@ -23,9 +23,9 @@ from typing import Any
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+from rec_helpers import calibrate_sim_probes
 from station_helpers import journal_of, plan_station, wait_until
 from tankside.drivers import protocol as p
-from tankside.pipeline.probes import calibration as pc
 from tankside.pipeline.wavemaker import step_schedule as ss
 from tankside.pipeline.wavemaker import waveforms as wf
 from tankside.pipeline.wavemaker.rig import WavemakerRig
@@ -43,30 +43,6 @@ def station(tmp_path: Path) -> Iterator[tuple[TestClient, ss.StepPlan, Path]]:
     plan = ss.plan(wf.regular(FREQ_HZ, 1.5, 16, ramp_cycles=1), WavemakerRig.from_toml(None))
     for c in plan_station(tmp_path / "data", plan):
         yield c, plan, tmp_path / "data"
-
-
-def _calibrate(data: Path, probes: tuple[str, ...] = ("probe0", "probe1", "probe2")) -> None:
-    """The station's current calibrations of the board's probe channels: the simulator's own line (as the Probes
-    page's routine fits it on the simulator)."""
-    levels = [-4.0, 0.0, 4.0]
-    for name in probes:
-        pc.store(
-            pc.ProbeCalibration(
-                probe=name,
-                gain=200.0,
-                offset=32768.0,
-                r2=1.0,
-                points=3,
-                level_mm=levels,
-                reading=[32768.0 + 200.0 * v for v in levels],
-                residual_mm=[0.0, 0.0, 0.0],
-                passes=["up", "up", "up"],
-                hysteresis_mm=0.0,
-                residual_rms_mm=0.0,
-                meta={"accepted_by": "technician"},
-            ),
-            data,
-        )
 
 
 def _record(c: TestClient, data: Path, **body: Any) -> tuple[int, Path]:
@@ -109,14 +85,14 @@ def test_a_station_recording_stores_the_boards_probe_stream_of_the_simulated_wat
     assert counts.shape[1] == 3 and len(t) >= 100 * (1.5 - 1.0) and np.all(counts > 30000), (counts.shape, counts[:3])
 
     # one calibration under another name: the Probes page's routine reads input 0, so channel 0 alone is in mm
-    _calibrate(data, ("wp1",))
+    calibrate_sim_probes(data, ("wp1",))
     run_id, run_dir = _record(c, data, duration_s=1.0)
     wait_until(lambda: not c.get("/api/record").json()["running"], 120, "second run end")
     src = _event(journal_of(run_dir), "probe_source")["detail"]
     assert src["units"] == {"probe0": "mm", "probe1": "counts", "probe2": "counts"}, src["units"]
     assert src["calibration"]["probe0"]["probe"] == "wp1", src["calibration"]
 
-    _calibrate(data)
+    calibrate_sim_probes(data)
     duration = 4.0
     run_id, run_dir = _record(c, data, duration_s=duration)
     wait_until(lambda: not c.get("/api/record").json()["running"], 120, "run end")
@@ -166,7 +142,7 @@ def test_a_station_recording_stores_the_boards_probe_stream_of_the_simulated_wat
 
 def test_an_estop_keeps_the_probe_samples_so_far_and_ends_the_stream(station) -> None:  # type: ignore[no-untyped-def]
     c, _plan, data = station
-    _calibrate(data)
+    calibrate_sim_probes(data)
     run_id, run_dir = _record(c, data, duration_s=10.0)
     wait_until(lambda: any(e.get("name") == "motor_start" for e in journal_of(run_dir)), 60, "motor start")
     wait_until(lambda: len(_samples(journal_of(run_dir), "probe")[0]) >= 100, 30, "a second of probe samples")
