@@ -17,7 +17,11 @@ free-running frame per camera (sizes, compression), ``start_trigger(t0)`` starts
 pulse train on the recorder's tick (``frames`` pulses; a wavemaker readied for the run keeps its queue), and
 ``frame(i)`` returns the pair of trigger ``i + 1`` (:class:`~tankside.drivers.cameras.triggered.TriggeredPair`), or
 ``None`` with ``last_missing`` naming the camera that lost it (incomplete: lost packets; dropped: never came).
-A camera silent for ``NEXT_FRAME_S`` raises :class:`~.sim_rig.CameraLost`.  :func:`genicam_source` builds it
+A camera silent for ``NEXT_FRAME_S`` raises :class:`~.sim_rig.CameraLost`.
+:meth:`~TriggeredCameraSource.trigger_one_board_s` gives trigger 1's board time from the first good pair (its frames'
+time stamp: the edge's board time on the trigger cable), for the run's probes to share the frames' clock
+(:mod:`tankside.sessions.recording.board_probes`).
+:func:`genicam_source` builds it
 for :class:`~tankside.sessions.recording.runner.RunDevices`: on the station's own cameras (lent by its previews)
 or, for the CLI, on cameras it opens.
 """
@@ -25,6 +29,7 @@ or, for the CLI, on cameras it opens.
 from __future__ import annotations
 
 import contextlib
+import threading
 import time
 from collections.abc import Callable
 from typing import Any
@@ -167,8 +172,12 @@ class TriggeredCameraSource:
         self.train_hz = 0.0
         self.last_missing: dict[str, str] = {}
         self.last_board_s: float | None = None  # board time of the last pair's trigger (its frames' timestamp)
+        self.first_board_s: float | None = None  # trigger 1's board time (from the first good pair)
+        self.first_from = 0  # the trigger whose pair gave it
+        self.first_why = ""  # why it will not come (the trigger refused, a camera lost, closed)
         self.cache_info: dict[str, Any] = {"kind": "hardware-trigger"}
         self._train = False
+        self._first = threading.Event()  # set once ``first_board_s`` is known or will not be
 
     def apply_preset(self, preset: dict[str, Any]) -> None:
         """Keep the session's presets (exposure, gain, pixel format) for :meth:`arm`; a focus ring the lens cannot
@@ -254,6 +263,7 @@ class TriggeredCameraSource:
                 self.link, self.fps, width_us=self.pulse_width_us, max_pulses=self.frames, stop_first=False
             )
         except DriverError as exc:
+            self._give_up_first(f"the board's trigger was refused: {exc}")
             raise RecordingError(f"board trigger at {self.fps:g} Hz refused: {exc}") from None
         self._train = True
 
@@ -264,18 +274,39 @@ class TriggeredCameraSource:
         try:
             o = self.pair.get(i + 1, self.FIRST_FRAME_S if i == 0 else self.NEXT_FRAME_S)
         except CameraStopped as exc:
+            self._give_up_first(f"a camera stopped before trigger {i + 1}'s pair: {exc}")
             raise CameraLost(str(exc)) from None
         if o.frames is None:
             self.last_missing = o.missing
             return None
         self.last_board_s = o.frames[0].timestamp_s
+        if self.first_board_s is None and self.train_hz > 0:  # frame i's trigger is i periods after trigger 1
+            self.first_board_s = self.last_board_s - i / self.train_hz
+            self.first_from = i + 1
+            self._first.set()
         return [f.image for f in o.frames]
+
+    def trigger_one_board_s(self, timeout_s: float) -> tuple[float | None, str]:
+        """Trigger 1's board time (s), from the first good pair's time stamp (the trigger edge's board time; frame
+        ``i`` is at it + ``i`` / :attr:`train_hz`), waiting up to ``timeout_s`` for that pair; ``(None, why)`` when
+        it has not come (or will not: the trigger refused, a camera lost, the source closed).  On real GenICam
+        cameras the stamp is the camera's own clock unless they are synchronised to the board: the caller checks
+        it against the board's clock."""
+        if not self._first.wait(max(0.0, timeout_s)):
+            return None, f"no good pair within {timeout_s:.2f} s"
+        return self.first_board_s, self.first_why
+
+    def _give_up_first(self, why: str) -> None:
+        if not self._first.is_set():
+            self.first_why = why
+            self._first.set()
 
     def stats(self) -> dict[str, Any]:
         """Per camera: delivered, incomplete, dropped (the driver), pairs lost by reason, the newest trigger seen."""
         return self.pair.stats() if self.pair is not None else {}
 
     def close(self) -> None:
+        self._give_up_first("the cameras were closed before a good pair came")
         if self._train:  # a train cut short (an aborted run) still pulses: STOP (the recorder has halted the
             with contextlib.suppress(DriverError):  # wavemaker already); a finished one stopped itself
                 if int(self.link.status().trigger_pulses) < self.frames:

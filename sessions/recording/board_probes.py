@@ -11,10 +11,21 @@ A probe source is what :class:`~.sequence.Recorder` takes as ``probes`` when it 
 * ``stop() -> list[dict]`` — the board stops streaming; the last records; ``summary()`` the counts.
 
 :class:`BoardProbes` streams them from the board (:class:`tankside.drivers.probe_stream.ProbeStreamer`, handed in
-by the station: ``sessions`` builds no device).  Times: each sample's board µs → station ``time.monotonic()`` by
-the board's clock anchor (the STATUS round trip with the least delay, taken before the run: good to ± half of it,
-stored) → run seconds since ``t0``, the clock the frames are on; consecutive samples are exactly one board
-period apart (``board_us`` and ``period_us`` are journaled with every record).  Channel c is probe ``probe{c}``
+by the station: ``sessions`` builds no device).  Times (``time_base`` in what ``start`` returns):
+
+* a **board-triggered** run (GenICam cameras on the board's trigger line, :meth:`BoardProbes.follow_trigger`):
+  ``t = (board µs − trigger 1's board µs) / 10⁶`` — the frames' own clock, frame ``i`` being trigger ``i + 1`` at
+  trigger 1's board time + ``i`` / rate; both are board times in whole µs, so a sample and the frame at the same
+  board time agree to the board clock's 1 µs tick (``clock: trigger``).  Trigger 1's board time is the first
+  good pair's time stamp (the edge's board time), awaited up to ``TRIGGER_WAIT_S`` after the run's tick;
+* otherwise (the cameras paced by the host; no pair in time; a time stamp that is not on the board's clock):
+  each sample's board µs → station ``time.monotonic()`` by the board's clock anchor (the STATUS round trip with
+  the least delay, taken before the run: good to ± half of it, stored) → run seconds since ``t0``, the tick the
+  frames are paced by (``clock: status``).  In a board-triggered run this clock is off the frames' by the
+  trigger's start latency (the TRIGGER command's path, 1–4 ms measured), which ``status_offset_ms`` reports.
+
+Consecutive samples are exactly one board period apart (``board_us`` and ``period_us`` are journaled with every
+record, so any reader can re-time them).  Channel c is probe ``probe{c}``
 at ``positions_mm[c]`` (the simulated rig's three probes; a board with one input streams channel 0 alone).
 Counts become mm with the station's current probe calibration of that channel (:func:`channel_calibrations`;
 ``pipeline/probes``); a channel without one is stored in ``probe_counts`` records with ``counts`` (raw ADC counts)
@@ -46,6 +57,9 @@ from tankside.sessions.recording.sim_rig import PROBE_POSITIONS_MM
 WATER_DT_S = 2e-3  # the simulated water's table step (linear interpolation between: < 0.001 mm off at 5 Hz)
 WATER_MARGIN_S = 2.0  # the table covers the run and this much on either side
 ANCHOR_POLLS = 5  # STATUS round trips for the board clock's anchor (the quickest counts)
+TRIGGER_WAIT_S = 1.5  # after the run's tick, the longest wait for trigger 1's board time (its first good pair)
+BOARD_TICK_US = 1  # board time is counted in whole µs (PROTOCOL.md): the trigger clock's resolution
+TRIGGER_LATE_S = 1.0  # trigger 1 the STATUS anchor puts this late after the run's tick (or before it): no board time
 
 
 def current_calibration(data_dir: Path, probe: str | None = None) -> tuple[pc.ProbeCalibration, Path] | None:
@@ -112,6 +126,9 @@ class BoardProbes:
         self._t0 = 0.0
         self._duration = 0.0
         self._anchor: Any = None
+        self._trigger: Any = None  # a board-triggered camera source (``trigger_one_board_s``), see follow_trigger
+        self._trigger_us: int | None = None  # trigger 1's board µs: the samples' time base when known
+        self.time_base: dict[str, Any] = {}
         self._host_n = 0
         self._host_dt = 0.01
 
@@ -120,6 +137,11 @@ class BoardProbes:
         if self.source == "host" and self.fallback is not None:
             return list(self.fallback.names)
         return [f"probe{c}" for c in self.channels]
+
+    def follow_trigger(self, cameras: Any) -> None:
+        """Put the samples on the frames' clock of a board-triggered run: ``cameras`` (the run's camera source)
+        answers ``trigger_one_board_s(timeout_s) -> (board s | None, why)``, trigger 1's board time."""
+        self._trigger = cameras
 
     # --- the recorder's interface ----------------------------------------------------------------------------
     def start(self, t0: float, duration_s: float, rate_hz: float) -> dict[str, Any]:
@@ -138,11 +160,14 @@ class BoardProbes:
                 first_us = self._start_stream(max(1, round(rate_hz)))
                 streaming = time.monotonic()
                 self._anchor = self.streamer.clock(ANCHOR_POLLS)
+                anchored = time.monotonic()
+                self.time_base = self._time_base()
                 steps = {
                     "began_s": round(began - self._t0, 4),
                     "water_ms": round((watered - began) * 1e3, 1),
                     "stream_on_ms": round((streaming - watered) * 1e3, 1),
-                    "clock_ms": round((time.monotonic() - streaming) * 1e3, 1),
+                    "clock_ms": round((anchored - streaming) * 1e3, 1),
+                    "trigger_wait_ms": round((time.monotonic() - anchored) * 1e3, 1),
                 }
             except Exception as exc:  # a board without probe streaming, a refusal, a link gone: the host model
                 why = f"the board could not stream its probes: {type(exc).__name__}: {exc}"
@@ -154,8 +179,9 @@ class BoardProbes:
                     "names": self.names,
                     "positions_mm": [list(self.positions_mm[c]) for c in self.channels],
                     "clock": self._anchor.as_dict(),
-                    "clock_uncertainty_ms": round(self._anchor.rtt_s * 500, 3),
-                    "first_sample_s": round(float(self._anchor.mono_at(first_us)) - self._t0, 6),
+                    "time_base": self.time_base,
+                    "clock_uncertainty_ms": self.time_base["uncertainty_ms"],
+                    "first_sample_s": round(float(self._run_s(np.asarray([first_us]))[0]), 6),
                     "start_timing": steps,
                     "calibration": {
                         n: self._calibration_info(c) for n, c in zip(self.names, self.channels, strict=True)
@@ -213,6 +239,7 @@ class BoardProbes:
         out: dict[str, Any] = {"source": self.source, "kept": self.kept}
         if self.source == "board":
             out.update(
+                clock=self.time_base.get("clock"),
                 streamed=int(self.streamer.samples),
                 lost=int(self.streamer.lost_samples),
                 before_frame0=self.early,
@@ -221,10 +248,54 @@ class BoardProbes:
         return out
 
     # --- the board's samples ----------------------------------------------------------------------------------
+    def _time_base(self) -> dict[str, Any]:
+        """Which clock the samples' run seconds come from (module docstring): trigger 1's board time when this run
+        is board-triggered and its time stamp is on the board's clock, else the STATUS anchor."""
+        status = {
+            "clock": "status",
+            "uncertainty_ms": round(self._anchor.rtt_s * 500, 3),
+            "rule": "t = station time.monotonic() of the sample (board µs through the STATUS anchor) − the run's tick",
+        }
+        if self._trigger is None:
+            return status
+        try:
+            board_s, why = self._trigger.trigger_one_board_s(self._t0 + TRIGGER_WAIT_S - time.monotonic())
+        except Exception as exc:  # the camera source's own failure: the stream goes on, on the STATUS anchor
+            board_s, why = None, f"{type(exc).__name__}: {exc}"
+        if board_s is None:
+            return {**status, "not_trigger": f"trigger 1's board time did not come: {why}"}
+        us = round(float(board_s) * 1e6)
+        offset_s = float(self._anchor.mono_at(us)) - self._t0  # where the STATUS anchor puts trigger 1: its latency
+        if not -(self._anchor.rtt_s + 2e-3) <= offset_s <= TRIGGER_LATE_S + TRIGGER_WAIT_S:
+            return {
+                **status,
+                "not_trigger": (
+                    f"trigger 1's time stamp {board_s:.6f} s is not on the board's clock: the STATUS anchor puts it "
+                    f"{offset_s:+.3f} s from the run's tick (cameras stamping frames with their own clock)"
+                ),
+            }
+        self._trigger_us = us
+        return {
+            "clock": "trigger",
+            "uncertainty_ms": BOARD_TICK_US / 1e3,
+            "rule": "t = (board µs of the sample − trigger 1's board µs) / 1e6: frame i is at t = i / trigger rate",
+            "trigger1_board_us": us,
+            "trigger1_from_pair": int(getattr(self._trigger, "first_from", 1) or 1),
+            "trigger_rate_hz": float(getattr(self._trigger, "train_hz", 0.0) or 0.0),
+            "status_offset_ms": round(offset_s * 1e3, 3),
+            "status_uncertainty_ms": status["uncertainty_ms"],
+        }
+
+    def _run_s(self, board_us: np.ndarray) -> np.ndarray:
+        """Run seconds of board times (µs) on the run's time base."""
+        if self._trigger_us is not None:
+            return (np.asarray(board_us, dtype=np.int64) - self._trigger_us) / 1e6
+        return np.asarray(self._anchor.mono_at(board_us) - self._t0, dtype=np.float64)
+
     def _records(self, block: Any) -> list[dict[str, Any]]:
         """A block's samples of the run (0 ≤ t < duration) as journal records: ``probe`` (mm) for the calibrated
         channels, ``probe_counts`` for the others."""
-        t = self._anchor.mono_at(block.board_us) - self._t0
+        t = self._run_s(block.board_us)
         keep = (t >= 0) & (t < self._duration)
         self.early += int(np.count_nonzero(t < 0))
         late = int(np.count_nonzero(t >= self._duration))

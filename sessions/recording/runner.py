@@ -226,6 +226,9 @@ def _record(
     try:
         recon = ReconstructionConfig(rows=spec.rows, cols=spec.cols)
         source.apply_preset(sess.camera_presets or {})
+        probes = SimProbes(spec.surface()) if dev.probes is None else dev.probes(spec.surface(), archive.data_dir)
+        if callable(getattr(probes, "follow_trigger", None)) and callable(getattr(source, "trigger_one_board_s", None)):
+            probes.follow_trigger(source)  # board-triggered cameras: the probes on the frames' clock (board_probes.py)
         rec = Recorder(
             archive,
             run_id,
@@ -235,7 +238,7 @@ def _record(
             req.settings,
             wavemaker=wm if plan else None,
             plan=plan,
-            probes=SimProbes(spec.surface()) if dev.probes is None else dev.probes(spec.surface(), archive.data_dir),
+            probes=probes,
             on_progress=on_progress,
             on_surface=on_surface,
             finalize=(dev.products or _products_after) if body is None else None,
