@@ -340,9 +340,12 @@ void Controller::dispatch(const Frame& f, uint64_t now_us) {
       respond(f, r, out, 12);
       return;
     }
-    case kCalStart: {
-      if (!need(0)) return;
+    case kCalStart: {  // [u8 probe channel: the input the routine samples, 0 when absent] -> u8 points
+      if (f.len > 1) { respond(f, kBadLength); return; }
       if (!armed_) { respond(f, kNotArmed); return; }
+      const uint8_t ch = f.len == 1 ? p[0] : 0;
+      if (ch >= hal_.probe_channels()) { respond(f, kBadValue); return; }
+      if (!busy) cal_.channel = ch;
       const Result r = busy ? kBusy : cal_.start(now_us, ex_);
       out[0] = uint8_t(cal_.points());
       respond(f, r, out, 1);

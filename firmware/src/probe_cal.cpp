@@ -72,7 +72,7 @@ void ProbeCal::service(uint64_t now_us, Executor& ex, Hal& hal, EventSink& sink)
   while (phase_ == Phase::Dwell && next_due() <= now_us) {
     const uint64_t t = next_due();
     if (sample_ < n_samples_) {
-      put_u32(batch_ + 4 * batch_n_++, uint32_t(hal.probe_adc(t)));
+      put_u32(batch_ + 4 * batch_n_++, uint32_t(channel == 0 ? hal.probe_adc(t) : hal.probe_adc_channel(channel, t)));
       ++sample_;
       if (batch_n_ == kBatch) flush(sink);
       continue;

@@ -25,6 +25,7 @@ class ProbeCal {
 
   int32_t step_um = 4000, n_up = 13, n_down = 26, n_up2 = 13;
   int32_t move_ms = 2000, dwell_ms = 4000, sample_hz = 50, steps_per_mm = 500;
+  uint8_t channel = 0;  // the probe input sampled (CAL_START's channel; 0: probe_adc, the routine's own input)
 
   Result start(uint64_t now_us, Executor& ex);
   void on_move_done(uint64_t t_us, Executor& ex);

@@ -431,6 +431,36 @@ static void test_probe_calibration() {
   CHECK_EQ(g.cmd(kCalStart)[0], kTravelLimit);
 }
 
+// CAL_START with a channel samples that probe input (a multi-probe rig calibrates each on the rail); a channel
+// the board lacks is refused before anything moves, and so is a longer payload.
+static void test_probe_calibration_channel() {
+  RigHarness h;
+  h.hal.n_probe_channels = 2;
+  h.hal.adc_time = true;  // channel ch reads (t / 100 + 1000 ch) mod 65536: a sample tells its channel
+  arm(h);
+  CHECK_EQ(h.cmd(kSetConfig, RigHarness::cfg(kCfgTravelMaxSteps, 30000))[0], kOk);
+  CHECK_EQ(h.cmd(kSetConfig, RigHarness::cfg(kCfgTravelMinSteps, -30000))[0], kOk);
+  CHECK_EQ(h.cmd(kSetConfig, RigHarness::cfg(kCfgWatchdogMs, 0))[0], kOk);
+  CHECK_EQ(h.cmd(kCalStart, {2})[0], kBadValue);  // channels 0..1 only
+  CHECK_EQ(h.cmd(kCalStart, {1, 0})[0], kBadLength);
+  CHECK(h.hal.steps.empty());
+  const uint64_t t0 = h.now;
+  auto r = h.cmd(kCalStart, {1});
+  CHECK_EQ(r[0], kOk);
+  CHECK_EQ(r[1], 53);
+  h.run_until(h.now + 20000000ull);  // the first dwell: 200 samples at t0 + (2k + 1) * 10 ms
+  int first = 0;
+  for (auto& f : h.frames()) {
+    if (f.type != kEvtCalSamples || f.payload[0] != 0) continue;
+    const uint16_t k0 = get_u16(f.payload + 5);
+    for (uint8_t i = 0; i < f.payload[7]; ++i, ++first) {
+      const uint64_t t = t0 + (uint64_t(k0 + i) * 2u + 1u) * 10000u;
+      CHECK_EQ(get_i32(f.payload + 8 + 4 * i), int32_t((t / 100u + 1000u) & 0xFFFFu));
+    }
+  }
+  CHECK_EQ(first, 200);
+}
+
 static void test_probe_stream_schedule() {
   RigHarness h;
   h.hal.n_probe_channels = 2;
@@ -843,6 +873,7 @@ int main(int argc, char** argv) {
   test_trigger_search_matches_brute_force();
   test_led_clock();
   test_probe_calibration();
+  test_probe_calibration_channel();
   test_queue_flow_control_and_wrap();
   test_append_length_and_segment_rules();
   test_ramp_step_times();
