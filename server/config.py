@@ -12,6 +12,9 @@ Sections (all optional; the defaults describe the simulated rig that ``make run`
                 packet_size (GigE Vision bytes, default the camera's)   (camera i = calibration i)
     [serial]    port ("sim" or a device path such as /dev/ttyACM0), baud, sim_trigger_out (the simulated
                 board's trigger line to simulated cameras: ["HOST:PORT", …] from `tankside sim gige`)
+    [sim]       width_px, height_px, grid_rows, grid_cols: what the station's simulated cameras record (the
+                virtual flume's image size and projected grid; default 320×240 px, 9×14 dots, light enough
+                for a laptop running the pages; a GenICam rig records with [[cameras]] and [grid] instead)
     [wavemaker] the fields of pipeline.wavemaker_rig.WavemakerRig: lead_mm_per_rev, microstepping,
                 max_speed_mm_s, max_frequency_hz, max_accel_mm_s2, travel_min_mm, travel_max_mm, …
 
@@ -119,6 +122,15 @@ class GridConfig(_Section):
     spacing_mm: float = Field(default=10.0, gt=0)
 
 
+class SimConfig(_Section):
+    """[sim]: the virtual flume the station's simulated cameras record (sessions/recording/sim_rig.py's defaults)."""
+
+    width_px: int = Field(default=320, ge=16, le=8192)
+    height_px: int = Field(default=240, ge=16, le=8192)
+    grid_rows: int = Field(default=9, ge=2, le=2000)
+    grid_cols: int = Field(default=14, ge=2, le=2000)
+
+
 class CameraConfig(_Section):
     name: str = Field(pattern=r"^[A-Za-z][A-Za-z0-9_-]{0,31}$")
     driver: Literal["sim", "aravis"] = "sim"
@@ -185,6 +197,7 @@ class RigConfig(_Section):
     grid: GridConfig = Field(default_factory=GridConfig)
     cameras: list[CameraConfig] = Field(default_factory=_default_cameras, min_length=1, max_length=8)
     serial: SerialConfig = Field(default_factory=SerialConfig)
+    sim: SimConfig = Field(default_factory=SimConfig)
     wavemaker: WavemakerConfig = Field(default_factory=WavemakerConfig)  # type: ignore[valid-type]
     calibration: str | None = None  # stereo calibration file; None or "": the simulated geometry
     source: str | None = None  # the file it came from (informative)

@@ -6,6 +6,11 @@ HTTP API the way the pages drive it, while ``busy`` processes spin on the CPUs, 
 finished run, and (``browser``) headless Chromium keeps the Record page and the 3D view open.  It reports
 every run's outcome, board faults (UNDERRUN, WATCHDOG), 5xx answers, whether the station stayed alive, the
 least motion left in the board's queue in any run (``worst_queue_s``, board seconds) and the e-stop time.
+Each run also reports the CPU its acquisition took (``station_cores``: the station's process, every thread —
+recorder, live reconstruction, live views, events, HTTP — over the run's wall time; ``device_cores``: its child
+processes by name, the simulated board and cameras, which stand in for hardware).  ``mode``, ``width`` ×
+``height`` and ``grid`` set the station's simulated cameras (the rig file's ``[sim]``), e.g. the thesis'
+2048×1536 at 125 fps in dots mode; ``plan="none"`` records ``still_s`` seconds of still water with no plan.
 
 Everything stays on 127.0.0.1; every loop is bounded by the runs asked for and stops by itself.
 """
@@ -54,6 +59,11 @@ class SoakSettings:
     estop: bool = True
     sim_speed: float = 1.0
     prerender: bool = True  # the simulated cameras render before each run: the soak measures the station, not them
+    mode: str = "raw"  # raw | dots (centroids + every 10th frame)
+    width: int = 320  # the simulated cameras' image, px (the rig file's [sim])
+    height: int = 240
+    grid: str = "9x14"  # the simulated projected grid, ROWSxCOLS
+    still_s: float = 60.0  # plan "none": seconds of still water a run records
     keep: Path | None = None  # keep the data directory here (default: a temporary one, removed)
 
 
@@ -101,7 +111,7 @@ def write_plan(data: Path, kind: str) -> tuple[str, float]:
         "jonswap": WaveRequest(type="jonswap", hs_mm=4.0, tp_s=0.8, duration_s=60.0, seed=1),
     }
     if kind not in reqs:
-        raise ValueError(f"plan {kind!r}: regular or jonswap")
+        raise ValueError(f"plan {kind!r}: regular, jonswap or none")
     try:
         plan = plan_request(reqs[kind], WavemakerRig.from_toml(None), data).plan
     except Refused as exc:
@@ -114,11 +124,12 @@ def write_plan(data: Path, kind: str) -> tuple[str, float]:
 class Station:
     """``tankside serve`` on a free port of 127.0.0.1 with its own data directory."""
 
-    def __init__(self, data: Path, sim_speed: float) -> None:
+    def __init__(self, data: Path, sim_speed: float, sim: dict[str, int] | None = None) -> None:
         self.data, self.port = data, _free_port()
         self.base = f"http://127.0.0.1:{self.port}"
         cfg = data / "rig.toml"
-        cfg.write_text(f'[station]\ndata_dir = "{data}"\n')
+        extra = "".join(f"{k} = {v}\n" for k, v in (sim or {}).items())
+        cfg.write_text(f'[station]\ndata_dir = "{data}"\n' + (f"[sim]\n{extra}" if extra else ""))
         subprocess.run(
             [
                 *_tankside(),
@@ -308,6 +319,35 @@ class _Pages:
             self._pw.stop()
 
 
+def _cpu_s(pid: int) -> dict[int, tuple[str, float]]:
+    """CPU seconds (user + system, every thread) of ``pid`` and its descendants, by pid: (name, seconds)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    out: dict[int, tuple[str, float]] = {}
+    todo = [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            stat = Path(f"/proc/{p}/stat").read_text()
+            kids = [int(k) for t in Path(f"/proc/{p}/task").iterdir() for k in (t / "children").read_text().split()]
+        except (OSError, ValueError):
+            continue  # ended meanwhile
+        name, rest = stat[stat.index("(") + 1 : stat.rindex(")")], stat[stat.rindex(")") + 2 :].split()
+        out[p] = (name, (int(rest[11]) + int(rest[12])) / tick)  # utime, stime (fields 14, 15)
+        todo.extend(kids)
+    return out
+
+
+def _cores(pid: int, before: dict[int, tuple[str, float]], wall_s: float) -> dict[str, Any]:
+    """Cores used since ``before`` (:func:`_cpu_s`): the station's own process, and its children by name."""
+    now = _cpu_s(pid)
+    devices: dict[str, float] = {}
+    for p, (name, cpu) in now.items():
+        if p != pid:
+            devices[name] = devices.get(name, 0.0) + (cpu - before.get(p, (name, 0.0))[1]) / wall_s
+    own = (now.get(pid, ("", 0.0))[1] - before.get(pid, ("", 0.0))[1]) / wall_s
+    return {"station_cores": round(own, 3), "device_cores": {k: round(v, 3) for k, v in devices.items()}}
+
+
 def _wait_run(c: httpx.Client, timeout_s: float, products: bool = False) -> dict[str, Any]:
     """The current run once it has ended (its acquisition over: the next recording may start while its products
     are made in their own process), or once its products are made too (``products``)."""
@@ -352,8 +392,17 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
         raise ValueError(f"drive {s.drive!r}: api or browser")
     data = Path(tempfile.mkdtemp(prefix="tankside-soak-")) if s.keep is None else s.keep
     data.mkdir(parents=True, exist_ok=True)
-    plan_path, plan_s = write_plan(data, s.plan)
-    station = Station(data, s.sim_speed)  # up first: the load starts once it answers
+    if s.plan == "none" and s.estop:
+        raise ValueError("plan none moves nothing, so there is no motion to e-stop: run it with estop off")
+    if s.mode not in ("raw", "dots"):
+        raise ValueError(f"mode {s.mode!r}: raw or dots")
+    try:
+        rows, cols = (int(v) for v in s.grid.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"grid {s.grid!r}: ROWSxCOLS such as 27x50") from None
+    plan_path, plan_s = write_plan(data, s.plan) if s.plan != "none" else (None, s.still_s)
+    sim = {"width_px": s.width, "height_px": s.height, "grid_rows": rows, "grid_cols": cols}
+    station = Station(data, s.sim_speed, sim)  # up first: the load starts once it answers
     busy = [subprocess.Popen([sys.executable, "-c", BUSY], preexec_fn=die_with_parent) for _ in range(s.busy)]
     tally, stop, notes = _Tally(), threading.Event(), []  # type: ignore[var-annotated]
     threads: list[threading.Thread] = []
@@ -384,10 +433,11 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
         body = {
             "session": "soak",
             "plan_path": plan_path,
-            "duration_s": round(plan_s + 3.0, 3),
+            "duration_s": round(plan_s + 3.0, 3) if plan_path else plan_s,
             "fps": s.fps,
             "preroll_s": 0.5,
             "prerender": s.prerender,
+            "mode": s.mode,
         }
         for i in range(s.runs):
             status, answer = pages.record(body) if pages else _post(c, "/api/record", body)
@@ -395,10 +445,14 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
             if status != 202:
                 outcomes.append({"run": None, "state": f"refused {status}", "reason": json.dumps(answer)})
                 continue
+            cpu0, t_cpu = _cpu_s(station.proc.pid), time.monotonic()
             # until its acquisition is over: its products are made in their own process beside the next run (in
             # the station's process they took 9 min for a 60 s run at 100 fps with two busy CPUs and a browser); the
             # readers read the first run, so that one is waited for until its products are made too
-            run = _wait_run(c, plan_s + 1800, products=i == 0 and bool(s.readers))
+            run = _wait_run(c, plan_s + 1800)
+            cpu = _cores(station.proc.pid, cpu0, time.monotonic() - t_cpu)
+            if i == 0 and s.readers:
+                run = _wait_run(c, 1800, products=True)
             motor = _motor(data, run)
             outcomes.append(
                 {
@@ -411,6 +465,7 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
                     "planned_steps": motor.get("planned"),
                     "min_queue_s": motor.get("min_queue_s"),
                     "tx_gap_max_ms": motor.get("tx_gap_max_ms"),
+                    **cpu,
                 }
             )
             faults.update(_faults(run["reason"] or ""))
@@ -462,6 +517,7 @@ def run_soak(s: SoakSettings) -> dict[str, Any]:
         "http_5xx_examples": tally.errors,
         "station_alive": alive,
         "worst_queue_s": min(queues) if queues else None,
+        "station_cores_max": max((o["station_cores"] for o in outcomes if "station_cores" in o), default=None),
         "worst_tx_gap_ms": max(
             (o["tx_gap_max_ms"] for o in outcomes if o.get("tx_gap_max_ms") is not None), default=None
         ),

@@ -73,7 +73,14 @@ def bench_reconstruct(
 @bench_app.command("soak")
 def bench_soak(
     runs: int = typer.Option(20, "--runs", min=0, help="Wave recordings started one after another."),
-    plan: str = typer.Option("regular", "--plan", help="regular (2 Hz, 3 mm, 16 cycles) | jonswap (60 s)."),
+    plan: str = typer.Option(
+        "regular", "--plan", help="regular (2 Hz, 3 mm, 16 cycles) | jonswap (60 s) | none (still water, --still-s)."
+    ),
+    still_s: float = typer.Option(60.0, "--still-s", min=0.1, max=3600, help="--plan none: seconds a run records."),
+    mode: str = typer.Option("raw", "--mode", help="raw (every frame) | dots (centroids + every 10th frame)."),
+    width: int = typer.Option(320, "--width", min=16, max=8192, help="Simulated cameras' width, px (rig [sim])."),
+    height: int = typer.Option(240, "--height", min=16, max=8192, help="Simulated cameras' height, px."),
+    grid: str = typer.Option("9x14", "--grid", help="Simulated projected grid ROWSxCOLS, e.g. 27x50."),
     fps: float = typer.Option(100.0, "--fps", min=1, max=1000, help="Recording frame rate, Hz."),
     probe_routines: int = typer.Option(
         0, "--probe-routines", min=0, help="53-point probe calibrations after the runs."
@@ -106,9 +113,10 @@ def bench_soak(
 ) -> None:
     """A real station under load, driven through its API: run outcomes, board faults, 5xx, queue level, e-stop."""
     from ..soak import SoakSettings, run_soak
+    from .common import fail
 
-    r = run_soak(
-        SoakSettings(
+    try:
+        settings = SoakSettings(
             runs=runs,
             plan=plan,
             fps=fps,
@@ -121,8 +129,15 @@ def bench_soak(
             estop=estop,
             keep=keep,
             prerender=prerender,
+            mode=mode,
+            width=width,
+            height=height,
+            grid=grid,
+            still_s=still_s,
         )
-    )
+        r = run_soak(settings)
+    except ValueError as exc:  # settings the soak cannot run: named, nothing started
+        raise fail(str(exc)) from None
     if as_json:
         typer.echo(json.dumps(r))
         return

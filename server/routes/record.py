@@ -160,8 +160,11 @@ def start_record(
         spec = SimRigSpec(
             width=cam0.width_px, height=cam0.height_px, rows=st.config.grid.rows, cols=st.config.grid.cols
         )
-    else:
-        spec = SimRigSpec(body=body.body)
+    else:  # the station's simulated cameras: the rig file's [sim]
+        sim = st.config.sim
+        spec = SimRigSpec(
+            width=sim.width_px, height=sim.height_px, rows=sim.grid_rows, cols=sim.grid_cols, body=body.body
+        )
     duration_s = _duration(body, a, plan, session_name)
     settings = RecordSettings(duration_s=duration_s, fps=body.fps, preroll_s=body.preroll_s, mode=body.mode)
     settings.check()  # a SessionsError answers 422 with its message (server/error_handlers.py)
@@ -416,8 +419,9 @@ class LiveFigures:
         self._lock = threading.Lock()
         self._samples: deque[tuple[float, list[float]]] = deque(maxlen=20_000)
         self._names: list[str] = []
-        self._surface: dict[str, Any] | None = None
+        self._surface: dict[str, Any] | None = None  # figures of the newest surface, drawn in take()
         self._surfaces = 0
+        self._z: Any = None  # the newest surface (rows, cols, 3) mm not drawn yet
 
     def tap(self, recorder: Any) -> None:
         """Keep a copy of every probe sample the recorder takes (it still journals them itself)."""
@@ -454,25 +458,31 @@ class LiveFigures:
         recorder.probes = Tap()
 
     def surface(self, xyz: Any) -> None:
+        """Keep the newest surface (every reconstructed frame, up to 125 a second); its figures are drawn in
+        :meth:`take`, once a progress event (4 a second): drawn per frame they cost more CPU than the
+        reconstruction at 2048×1536, 27 × 50 dots."""
+        with self._lock:
+            self._surfaces += 1
+            self._z = xyz
+
+    def _figures(self, xyz: Any, count: int) -> dict[str, Any] | None:
         z = np.asarray(xyz)[..., 2]
         ok = np.isfinite(z)
         if not ok.any():
-            return
+            return None
         zs = z[ok]
         r, c = z.shape[0] // 2, z.shape[1] // 2
         centre = float(z[r, c]) if z.ndim == 2 and np.isfinite(z[r, c]) else None
-        with self._lock:
-            self._surfaces += 1
-            self._surface = {
-                "eta_min_mm": round(float(zs.min()), 3),
-                "eta_max_mm": round(float(zs.max()), 3),
-                "eta_rms_mm": round(float(np.sqrt(np.mean(zs**2))), 3),
-                "eta_centre_mm": None if centre is None else round(centre, 3),
-                "measured_points": int(ok.sum()),
-                "points": int(z.size),
-                "surfaces": self._surfaces,
-                "eta_grid_mm": self.grid(z),
-            }
+        return {
+            "eta_min_mm": round(float(zs.min()), 3),
+            "eta_max_mm": round(float(zs.max()), 3),
+            "eta_rms_mm": round(float(np.sqrt(np.mean(zs**2))), 3),
+            "eta_centre_mm": None if centre is None else round(centre, 3),
+            "measured_points": int(ok.sum()),
+            "points": int(z.size),
+            "surfaces": count,
+            "eta_grid_mm": self.grid(z),
+        }
 
     GRID_MAX = (30, 60)  # the live map's rows × cols at most (a 27 × 50 grid goes whole)
 
@@ -493,7 +503,10 @@ class LiveFigures:
         with self._lock:
             samples = list(self._samples)
             self._samples.clear()
-            surf = self._surface
+            z, count, self._z = self._z, self._surfaces, None
+        if z is not None:  # a newer surface since the last event: its figures (else the last ones again)
+            self._surface = self._figures(z, count) or self._surface
+        surf = self._surface
         step = max(1, math.ceil(len(samples) / self.PROBE_POINTS))
         samples = samples[::step]
         left = max(0, int(ev.get("frames_planned", 0)) - int(ev.get("frames_recorded", 0))) / self.fps

@@ -5,8 +5,11 @@
 * :class:`Journal`: the append-only record of a run (``journal.jsonl``).  One line per record,
   ``CRC32(hex) SP JSON``; a record is written only after the data it describes (a frame's Zarr chunks, a
   batch of probe samples) is on disk, so after ``kill -9`` every journaled frame is readable.  Lines are
-  flushed to the OS on every write (enough for a killed process) and fsynced at most every ``fsync_s``
-  seconds and on close (for a power cut).  A torn last line fails its CRC and is ignored on reading.
+  flushed to the OS on every write (enough for a killed process) and fsynced about every ``fsync_s``
+  seconds and on close (for a power cut).  The periodic fsync runs on its own thread, outside the writers'
+  lock: on ext4 it also waits for the data of every file written since the last commit (a dots run writes
+  ~50 MB/s of frames), which took 0.9 s here and, under the lock, stalled every writer and overflowed the
+  camera ring.  A torn last line fails its CRC and is ignored on reading.
 * :func:`complete_frames` / :func:`probe_table`: what a run directory's journal says was stored (the frames
   every reader of a run uses, the probe samples).
 
@@ -93,6 +96,7 @@ class Journal:
         self._lock = threading.Lock()
         self.fsync_s = fsync_s
         self._synced = time.monotonic()
+        self._syncer: threading.Thread | None = None  # the periodic fsync in flight, if any
 
     def write(self, kind: str, **data: Any) -> None:
         rec = {"k": kind, "at": dt.datetime.now(dt.UTC).replace(tzinfo=None).isoformat(), **data}
@@ -101,12 +105,22 @@ class Journal:
             self._fh.write(line)
             self._fh.flush()
             now = time.monotonic()
-            if now - self._synced >= self.fsync_s:
-                os.fsync(self._fh.fileno())
+            if now - self._synced >= self.fsync_s and (self._syncer is None or not self._syncer.is_alive()):
                 self._synced = now
+                self._syncer = threading.Thread(target=self._sync, args=(self._fh.fileno(),), daemon=True)
+                self._syncer.start()
+
+    @staticmethod
+    def _sync(fd: int) -> None:
+        try:
+            os.fsync(fd)
+        except OSError:  # closed meanwhile (close() syncs itself) or the disk failed: the next write says so
+            pass
 
     def close(self) -> None:
         with self._lock:
+            if self._syncer is not None:
+                self._syncer.join()  # before the descriptor goes: it must not be reused under the syncer
             if not self._fh.closed:
                 self._fh.flush()
                 os.fsync(self._fh.fileno())

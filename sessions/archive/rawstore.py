@@ -136,6 +136,7 @@ class RawWriter:
         # 3 MB frame; this is the same bytes → blosc pipeline the arrays declare, readable by zarr).
         self._dtype = np.dtype(layout.dtype)
         self._enc = _numcodec(codec, self._dtype.itemsize)
+        self._dirs: set[Path] = set()  # folders of the store made (or found) by this writer
         self._zstd = _numcodec("zstd1", 4)
         if layout.grid is not None:
             r, c = layout.grid
@@ -167,10 +168,21 @@ class RawWriter:
             self._put(f"raw/cam{k}/c/{slot}/0/0", self._enc.encode(np.ascontiguousarray(img)))
         return sum(int(i.nbytes) for i in images)
 
+    def _mkdirs(self, folder: Path) -> None:
+        """Make ``folder`` and the parents this writer has not made yet: one mkdir a new level (each frame's chunk
+        is a folder of its own), instead of pathlib's failed tries from the leaf up (a fifth of the dots store)."""
+        missing = []
+        while folder not in self._dirs and folder != self.path:
+            missing.append(folder)
+            folder = folder.parent
+        for f in reversed(missing):
+            f.mkdir(exist_ok=True)
+            self._dirs.add(f)
+
     def _put(self, key: str, data: bytes) -> None:
         """Write one encoded chunk straight into the store (temporary name, then rename: never torn)."""
         target = self.path / key
-        target.parent.mkdir(parents=True, exist_ok=True)
+        self._mkdirs(target.parent)
         tmp = target.with_name(f".{target.name}.tmp")
         with open(tmp, "wb") as fh:
             fh.write(data)

@@ -52,6 +52,8 @@ from tankside.sessions.recording.settings import LIMITS_FILE, RecordSettings, me
 
 log = logging.getLogger(__name__)
 
+LIVE_READY_S = 30.0  # dots mode: the longest the trigger waits for the live reconstruction's first frame
+
 
 class Recorder:
     """Record one planned run of ``archive`` (see module docstring)."""
@@ -181,15 +183,21 @@ class Recorder:
             threading.Thread(target=self._writer, args=(ring, live, store), daemon=True)
             for _ in range(max(1, s.writers))
         ]
-        threads.append(threading.Thread(target=self._live, args=(live, store), daemon=True))
+        ready = threading.Event()
+        threads.append(threading.Thread(target=self._live, args=(live, store, first, ready), daemon=True))
         self._live_thread = threads[-1]
+        self._live_thread.start()
+        # dots mode reconstructs every frame: its first (kernels loaded, the grid found in a whole frame: 0.6 s
+        # of CPU at 2048×1536) is done on the pre-roll's first frame before the tick, not 1.4 s of frames into
+        # the run, where the ring (85 frames at that size) overflowed
+        ready.wait(LIVE_READY_S)
         self._t0 = time.monotonic() + (0.5 if triggered else 0.2)  # cameras start acquiring before the tick
         self._jw("start", t0_monotonic=self._t0, fps=s.fps, frames=s.frames, preroll_s=s.preroll_s)
         aux = [threading.Thread(target=self._probes, daemon=True)]
         if self.wavemaker is not None and self.plan is not None:
             self._motion = threading.Thread(target=self._wavemaker, daemon=True)
             aux.append(self._motion)
-        for t in threads + aux:
+        for t in threads[:-1] + aux:
             t.start()
         last = 0.0
         try:
@@ -322,14 +330,24 @@ class Recorder:
                 if consumer is None or not consumer.is_alive():
                     return
 
-    def _live(self, live: queue.Queue[Any], store: RawWriter) -> None:
+    def _live(
+        self, live: queue.Queue[Any], store: RawWriter, warm: list[np.ndarray], ready: threading.Event
+    ) -> None:
         try:
-            rec = Reconstructor(self.rig, self.recon)
-        except Exception as exc:  # no live view; in dots mode no record either
-            self._jw("event", name="live_reconstruction_failed", t=0.0, detail=f"{type(exc).__name__}: {exc}")
-            if self.s.mode == "dots":
-                self._fail(f"reconstruction could not start: {type(exc).__name__}: {exc}")
-            return
+            try:
+                rec = Reconstructor(self.rig, self.recon)
+            except Exception as exc:  # no live view; in dots mode no record either
+                self._jw("event", name="live_reconstruction_failed", t=0.0, detail=f"{type(exc).__name__}: {exc}")
+                if self.s.mode == "dots":
+                    self._fail(f"reconstruction could not start: {type(exc).__name__}: {exc}")
+                return
+            if self.s.mode == "dots" and self.live:
+                try:  # its grid model is then found; frame 0 is tracked from it (or found again if lost)
+                    rec.process(warm)
+                except Exception as exc:  # frame 0 tries again, and says why if it fails too
+                    log.info("run %s: reconstruction warm-up on the first frame failed: %s", self.run_id, exc)
+        finally:
+            ready.set()
         z_last = None
         try:
             next_at = 0.0

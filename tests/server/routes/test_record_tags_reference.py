@@ -56,3 +56,8 @@ def test_live_figures_carry_a_small_grid_for_the_map() -> None:
     live.surface(np.stack([big, big, big], axis=-1))
     grid = live.take({})["surface"]["eta_grid_mm"]
     assert len(grid) <= 30 and len(grid[0]) <= 60
+    for v in (1.0, 2.0, 3.0):  # surfaces come at the frame rate; a progress event shows the newest of them
+        live.surface(np.full((27, 50, 3), v))
+    surf = live.take({})["surface"]
+    assert surf["eta_max_mm"] == 3.0 and surf["surfaces"] == 5
+    assert live.take({})["surface"] == surf  # no newer one: the same figures again
