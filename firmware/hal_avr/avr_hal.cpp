@@ -50,10 +50,8 @@ int32_t AvrHal::probe_adc(uint64_t) {
   return int32_t(ADC);
 }
 
-void AvrHal::leds(uint32_t mask) {
-  PORTC = uint8_t(mask);
-  PORTL = uint8_t(mask >> 8);  // bits 16.. have no LED on this board
-}
+void AvrHal::leds(uint32_t mask) { show_leds(mask); }
+void AvrHal::hold_led_timer(bool hold) { board::hold_led_timer(hold); }
 
 void AvrHal::trigger_output(bool level, uint64_t at_us) {
   // An edge handed to OC1B (trigger_next) was switched by the timer at its exact tick, and the compare

@@ -1,6 +1,7 @@
 // rig::Hal on the Arduino Mega 2560: timed step output (stepper.h), dir/enable outputs, limit and e-stop inputs, the probe
 // ADC, the LED binary clock ports, the camera trigger line (OC1B) and UART0.
 #pragma once
+#include <avr/io.h>
 #include <stdint.h>
 
 #include "../src/hal.h"
@@ -16,6 +17,13 @@ class AvrHal : public rig::Hal {
   bool estop_input() override;
   int32_t probe_adc(uint64_t now_us) override;
   void leds(uint32_t mask) override;
+  bool leds_on_timer() const override { return true; }  // Timer5's millisecond interrupt (main.cpp)
+  void hold_led_timer(bool hold) override;
+  // The LED ports: bits 0..7 PORTC, 8..15 PORTL (bits 16.. have no LED on this board).
+  static void show_leds(uint32_t mask) {
+    PORTC = uint8_t(mask);
+    PORTL = uint8_t(mask >> 8);
+  }
   void trigger_output(bool level, uint64_t now_us) override;
   void trigger_next(bool level, uint64_t at_us, uint64_t then_us) override;  // onto OC1B now (once per edge)
   bool edge_handed(uint64_t at_us) const { return at_us == edge_us_ || at_us == then_us_; }

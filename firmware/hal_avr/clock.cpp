@@ -33,6 +33,11 @@ inline __attribute__((always_inline)) void edge_out() {
   if (high) PORTB |= _BV(kTriggerBit);
   else PORTB &= uint8_t(~_BV(kTriggerBit));
   TCCR1A &= uint8_t(~(_BV(COM1B1) | _BV(COM1B0)));
+  // Once more, now that the pin follows PORTB6 (on the chip a no-op): under simavr an overflow between the edge and
+  // the line above flipped the pin (the PWM rule), and simavr drives a pin again only when its PORT bit is written.
+  // Seen when the overflow came in the very cycle of the first write: a 2 ms pulse cut to 2.6 µs.
+  if (high) PORTB |= _BV(kTriggerBit);
+  else PORTB &= uint8_t(~_BV(kTriggerBit));
   if (g_then_armed) {  // the pulse's other edge follows on the same compare: the opposite action
     OCR1B = g_then_tick;
     TCCR1A |= uint8_t(_BV(COM1B1) | (high ? 0 : _BV(COM1B0)));
@@ -67,22 +72,32 @@ void clear_flags(uint8_t flags) {
 }  // namespace
 
 void clock_init() {
-  // Timer1 (board clock) and Timer4 (step timer, stepper.h) count the same 2 MHz ticks from the same instant:
-  // the prescaler is held in reset (TSM) while both are set up, then both start together.
+  // Timer1 (board clock), Timer4 (step timer, stepper.h) and Timer5 (LED clock) count the same 2 MHz ticks from the
+  // same instant: the prescaler is held in reset (TSM) while they are set up, then all start together.
   GTCCR = _BV(TSM) | _BV(PSRSYNC);
   TCCR1A = 0;                 // normal mode, OC1A/OC1B disconnected (TCCR4A: stepper_init, normal mode)
   TCCR1B = _BV(CS11);         // clk/8
   TCCR4B = _BV(CS41);
+  // Timer5 in CTC mode (TOP = OCR5A): it counts board ticks modulo 1 ms, so its compare flag is set as TCNT5 goes
+  // from TOP to 0, at the start of every millisecond of board time; OC5A-C stay disconnected (PORTL is LEDs).
+  TCCR5A = 0;
+  OCR5A = uint16_t(1000u * kTimer1TicksPerUs - 1u);
+  TCCR5B = _BV(WGM52) | _BV(CS51);
   TCNT1 = 0;
   TCNT4 = 0;
+  TCNT5 = 0;
   GTCCR = 0;
   TIFR1 = _BV(TOV1) | _BV(OCF1A) | _BV(OCF1B);
   TIMSK1 = _BV(TOIE1);
+  TIFR5 = _BV(OCF5A);
+  TIMSK5 = _BV(OCIE5A);  // the LED clock's interrupt (main.cpp)
   DDRB |= _BV(kTriggerBit);
   PORTB &= uint8_t(~_BV(kTriggerBit));
 }
 
-ISR(TIMER1_OVF_vect) { g_overflows = g_overflows + 1; }
+// Interrupts on at once (the step interrupt must not wait behind the 32-bit add): only the main loop reads the count
+// (now_ticks, clear_flags), and it cannot run before this handler is done.
+ISR(TIMER1_OVF_vect, ISR_NOBLOCK) { g_overflows = g_overflows + 1; }
 
 // Interrupts on for the register saves (the step interrupt, Timer4, must not wait behind this one), off for the work.
 ISR(TIMER1_COMPB_vect, ISR_NOBLOCK) {
@@ -173,6 +188,12 @@ bool edge_pending() {
   bool p;
   ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { p = g_edge_armed && !(TIFR1 & _BV(OCF1B)); }
   return p;
+}
+
+void hold_led_timer(bool hold) {
+  // Only the main loop changes TIMSK5 (interrupt handlers never do): no read-modify-write race.
+  if (hold) TIMSK5 &= uint8_t(~_BV(OCIE5A));
+  else TIMSK5 |= _BV(OCIE5A);  // a millisecond begun meanwhile left its flag set: its interrupt follows at once
 }
 
 void set_trigger_pin(bool level) {

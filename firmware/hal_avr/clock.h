@@ -1,6 +1,7 @@
-// Board time base on Timer1 (16-bit, F_CPU/8 = 2 MHz, with Timer4 in lock-step for the steps: stepper.h): a 64-bit tick count extended by the overflow
-// interrupt, the compare-A wake-up that runs the controller at Controller::next_due(), and the
-// compare-B output that switches the camera trigger pin at an exact tick.
+// Board time base on Timer1 (16-bit, F_CPU/8 = 2 MHz, with Timer4 in lock-step for the steps: stepper.h): a 64-bit
+// tick count extended by the overflow interrupt, the compare-A wake-up that runs the controller at
+// Controller::next_due(), and the compare-B output that switches the camera trigger pin at an exact tick.  Timer5,
+// in lock-step too, interrupts at the start of every millisecond of board time: the LED clock (main.cpp).
 #pragma once
 #include <stdint.h>
 
@@ -23,5 +24,9 @@ void disarm_wakeup();
 bool schedule_edge(uint64_t t_us, bool level, uint64_t then_us);
 void set_trigger_pin(bool level);
 bool edge_pending();  // a scheduled edge has not happened yet
+
+// The LED clock's millisecond interrupt masked (hold) or not: main loop only.  Held, a millisecond that begins
+// meanwhile is switched as soon as it is let go (the flag stays set).
+void hold_led_timer(bool hold);
 
 }  // namespace board

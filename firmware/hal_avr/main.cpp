@@ -2,13 +2,14 @@
 //
 // Steps: the controller hands each step to the step ring up to 12 ms ahead (stepper.h); the Timer4 compare
 // interrupt plays them, the compare match itself raising STEP at the exact tick.
-// Concurrency: the controller is not re-entrant, so exactly one context runs it at a time through
-// pump(): the main loop (received bytes), the Timer1 compare-A interrupt (Controller::next_due():
-// filling the step ring, trigger edges, LED clock, watchdog, calibration samples) or the e-stop pin interrupt.  A
-// context that finds it busy leaves a "pending" mark and the holder runs once more before letting
-// go.  pump() re-enables interrupts inside, so the UART keeps receiving while a frame is handled.
+// Concurrency: the controller runs in the main loop only, through pump(): for received bytes, and when the Timer1
+// compare-A wake-up (armed at Controller::next_due(): filling the step ring, trigger edges, watchdog, calibration
+// samples) or the e-stop pin interrupt has woken it.  Every interrupt handler is short (tens of cycles), so none
+// holds another back for long, and the LED clock's (Timer5, every millisecond of board time) is never late by more
+// than a few µs, however long the controller is busy (at the 50 kHz peaks it refills the step ring for ms on end).
+// pump() runs with interrupts on, so the UART keeps receiving while a frame is handled.
 // The e-stop interrupt cuts the motor current, stops the step interrupt and drops the trigger line in
-// hardware first, before the controller records the fault (and drops the step ring).
+// hardware first; the controller then records the fault (and drops the step ring).
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <avr/sleep.h>
@@ -23,7 +24,10 @@ namespace {
 
 board::AvrHal g_hal;
 rig::Controller g_ctl(g_hal);
-volatile bool g_busy = false, g_pending = false;
+// An interrupt asks the main loop for a pump() (the wake-up compare, the e-stop): a bit of GPIOR0, an I/O register
+// that sbi/cbi set and clear in one instruction (no RAM, no read-modify-write race).
+constexpr uint8_t kWakeBit = 0;
+inline bool wake_asked() { return (GPIOR0 & _BV(kWakeBit)) != 0; }
 
 // Outputs that follow the controller's state after every visit: the driver's ENABLE and the next
 // camera-trigger edge, handed to the timer so the pin switches at its exact tick.
@@ -82,36 +86,34 @@ void feed_steps(void*) {
   sync_outputs();
 }
 
-// Runs the controller from any context (see the file comment).
+// Runs the controller (main loop only; see the file comment).
 void pump() {
-  const uint8_t sreg = SREG;
-  cli();
-  if (g_busy) {
-    g_pending = true;
-    SREG = sreg;
-    return;
-  }
-  g_busy = true;
+  GPIOR0 &= uint8_t(~_BV(kWakeBit));
   board::disarm_wakeup();
-  for (;;) {
-    g_pending = false;
-    sei();
-    work();
-    cli();
-    if (!g_pending) break;
-  }
-  g_busy = false;
-  SREG = sreg;
+  work();
 }
 
 }  // namespace
 
-// Interrupts back on at once: the step interrupt (Timer4) must not wait for this one's register saves.
-ISR(TIMER1_COMPA_vect, ISR_NOBLOCK) { pump(); }
+// The wake-up compare only wakes the main loop, which runs the controller (pump() re-arms or disarms it): one
+// instruction, SREG untouched, so nothing is saved (the step interrupt waits ~10 cycles at most).
+ISR(TIMER1_COMPA_vect, ISR_NAKED) {
+  asm volatile("sbi %[gpior], %[bit] \n\t"
+               "reti" ::[gpior] "I"(_SFR_IO_ADDR(GPIOR0)),
+               [bit] "I"(kWakeBit));
+}
 
 ISR(INT4_vect) {  // e-stop input, any edge
   if (g_hal.estop_input()) board::AvrHal::hard_stop();
-  pump();
+  GPIOR0 |= _BV(kWakeBit);
+}
+
+// LED binary clock: Timer5 at the start of every millisecond of board time (clock.cpp).  The mask worked out a
+// millisecond ago goes to the LEDs first, then the next one is worked out (rig::LedClock::tick, 32-bit adds).
+// Interrupts on at once (ISR_NOBLOCK): the step interrupt waits for the vector jump only.
+ISR(TIMER5_COMPA_vect, ISR_NOBLOCK) {
+  board::AvrHal::show_leds(g_ctl.led_next());
+  g_ctl.led_tick();
 }
 
 // Stack painting for the simulator's high-water check (firmware/hal_avr/simavr): runs after the
@@ -135,16 +137,16 @@ int main() {
   EIMSK |= _BV(INT4);
   set_sleep_mode(SLEEP_MODE_IDLE);
   sei();
-  pump();  // LED clock and wake-ups from t = 0
+  pump();  // wake-ups from t = 0
   for (;;) {
-    if (board::uart_rx_ready()) pump();
     cli();
-    if (!board::uart_rx_ready()) {
+    if (!wake_asked() && !board::uart_rx_ready()) {
       sleep_enable();
       sei();
-      sleep_cpu();  // any interrupt wakes; the timer and e-stop interrupts pump() themselves
+      sleep_cpu();  // any interrupt wakes (sei; sleep: none is missed between the test and the sleep)
       sleep_disable();
     }
     sei();
+    if (wake_asked() || board::uart_rx_ready()) pump();
   }
 }

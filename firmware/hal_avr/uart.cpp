@@ -11,10 +11,9 @@ namespace {
 uint8_t g_rx[kRxSize];
 volatile uint8_t g_rx_head = 0, g_rx_tail = 0;  // 256 entries: uint8_t indices wrap by themselves
 uint8_t g_tx[kTxSize];
-volatile uint16_t g_tx_head = 0, g_tx_tail = 0;
+volatile uint8_t g_tx_head = 0, g_tx_tail = 0;  // 256 entries too (byte indices: the UDRE interrupt is short)
 volatile uint16_t g_overruns = 0;
-static_assert(kRxSize == 256, "RX indices are uint8_t");
-static_assert((kTxSize & (kTxSize - 1)) == 0, "TX size must be a power of two");
+static_assert(kRxSize == 256 && kTxSize == 256, "ring indices are uint8_t");
 }  // namespace
 
 void uart_init() {
@@ -38,8 +37,9 @@ ISR(USART0_RX_vect) {
 
 ISR(USART0_UDRE_vect) {
   if (g_tx_head == g_tx_tail) { UCSR0B &= uint8_t(~_BV(UDRIE0)); return; }
-  UDR0 = g_tx[g_tx_tail];
-  g_tx_tail = uint16_t((g_tx_tail + 1) & (kTxSize - 1));
+  const uint8_t t = g_tx_tail;
+  UDR0 = g_tx[t];
+  g_tx_tail = uint8_t(t + 1);
 }
 
 bool uart_rx_ready() { return g_rx_head != g_rx_tail; }
@@ -59,12 +59,12 @@ uint16_t uart_rx_overruns() {
 
 void uart_write(const uint8_t* d, size_t n) {
   for (size_t i = 0; i < n; ++i) {
-    const uint16_t next = uint16_t((g_tx_head + 1) & (kTxSize - 1));
+    const uint8_t next = uint8_t(g_tx_head + 1);
     while (next == g_tx_tail) {  // ring full
       if (SREG & _BV(SREG_I)) continue;  // the UDRE interrupt makes room
       if (UCSR0A & _BV(UDRE0)) {  // interrupts off: move one byte out by hand
         UDR0 = g_tx[g_tx_tail];
-        g_tx_tail = uint16_t((g_tx_tail + 1) & (kTxSize - 1));
+        g_tx_tail = uint8_t(g_tx_tail + 1);
       }
     }
     g_tx[g_tx_head] = d[i];

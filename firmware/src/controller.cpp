@@ -62,7 +62,7 @@ uint64_t Controller::next_due() const {
     const uint64_t wd = last_rx_us_ + watchdog_us_ + 1u;
     if (wd < t) t = wd;
   }
-  if (led_ms_bits_ + led_s_bits_ > 0 && next_led_us_ < t) t = next_led_us_;
+  if (leds_.enabled() && next_led_us_ < t && !hal_.leds_on_timer()) t = next_led_us_;
   return t;
 }
 
@@ -103,27 +103,27 @@ void Controller::service(uint64_t now_us) {
 }
 
 void Controller::service_leds(uint64_t now_us) {
-  if (led_ms_bits_ + led_s_bits_ > 0 && now_us >= next_led_us_) {
-    // Every millisecond: count on from the last update (no 64-bit division on an 8-bit core, where four of
-    // them cost about 150 µs and delayed steps); divide only to resynchronise after a long pause.
-    if (led_synced_ && now_us - next_led_us_ < 8000u) {
-      do {
-        next_led_us_ += 1000u;
-        if (++led_ms_ == 1000u) {
-          led_ms_ = 0;
-          ++led_s_;
-        }
-      } while (next_led_us_ <= now_us);
-    } else {
-      const uint64_t ms_total = now_us / 1000u;
-      led_ms_ = uint32_t(ms_total % 1000u);
-      led_s_ = uint32_t(ms_total / 1000u);
-      next_led_us_ = (ms_total + 1u) * 1000u;
-      led_synced_ = true;
-    }
-    led_state_ = led_mask_of(led_ms_, led_s_, led_ms_bits_, led_s_bits_);
-    hal_.leds(led_state_);
+  if (!leds_.enabled() || now_us < next_led_us_ || hal_.leds_on_timer()) return;
+  // Every millisecond: count on from the last update (no 64-bit division on an 8-bit core, where four of them cost
+  // about 150 µs and delayed steps); divide only to resynchronise after a long pause.
+  if (led_synced_ && now_us - next_led_us_ < 8000u) {
+    do {
+      leds_.tick();
+      next_led_us_ += 1000u;
+    } while (next_led_us_ <= now_us);
+  } else {
+    leds_.set(now_us);
+    next_led_us_ = (now_us / 1000u + 1u) * 1000u;
+    led_synced_ = true;
   }
+  hal_.leds(leds_.mask());
+}
+
+uint32_t Controller::led_mask_now() {
+  hal_.hold_led_timer(true);
+  const uint32_t m = leds_.mask();
+  hal_.hold_led_timer(false);
+  return m;
 }
 
 void Controller::set_board_step_ceiling(uint32_t hz) {
@@ -148,8 +148,8 @@ bool Controller::get_config(uint8_t key, int32_t& v) const {
     case kCfgCalMoveMs: v = cal_.move_ms; return true;
     case kCfgCalDwellMs: v = cal_.dwell_ms; return true;
     case kCfgCalSampleHz: v = cal_.sample_hz; return true;
-    case kCfgLedMsBits: v = led_ms_bits_; return true;
-    case kCfgLedSBits: v = led_s_bits_; return true;
+    case kCfgLedMsBits: v = leds_.ms_bits(); return true;
+    case kCfgLedSBits: v = leds_.s_bits(); return true;
     case kCfgTimerClkHz: v = int32_t(timer_clk_hz_); return true;
     case kCfgBoardMaxStepRateHz: v = int32_t(ex_.board_max_step_rate_hz); return true;
     default: return false;
@@ -183,14 +183,14 @@ uint8_t Controller::set_config(uint8_t key, int32_t v) {
     case kCfgCalMoveMs: if (!pos) return kBadValue; cal_.move_ms = v; break;
     case kCfgCalDwellMs: if (!pos) return kBadValue; cal_.dwell_ms = v; break;
     case kCfgCalSampleHz: if (!pos || v > 10000) return kBadValue; cal_.sample_hz = v; break;
-    case kCfgLedMsBits: {
-      if (v < 0 || v > 10 || v + led_s_bits_ > 32) return kBadValue;
-      led_ms_bits_ = uint8_t(v);
-      break;
-    }
+    case kCfgLedMsBits:
     case kCfgLedSBits: {
-      if (v < 0 || v + led_ms_bits_ > 32) return kBadValue;
-      led_s_bits_ = uint8_t(v);
+      const bool ms = key == kCfgLedMsBits;
+      if (v < 0 || v > 32 || (ms && v > LedClock::kMaxMsBits) || v + (ms ? leds_.s_bits() : leds_.ms_bits()) > 32)
+        return kBadValue;
+      hal_.hold_led_timer(true);
+      leds_.configure(ms ? uint8_t(v) : leds_.ms_bits(), ms ? leds_.s_bits() : uint8_t(v));
+      hal_.hold_led_timer(false);
       break;
     }
     case kCfgTimerClkHz: if (!pos) return kBadValue; timer_clk_hz_ = uint32_t(v); break;
@@ -239,7 +239,7 @@ void Controller::dispatch(const Frame& f, uint64_t now_us) {
       put_u32(out + 17, trig_.pulses());
       put_u64(out + 21, now_us);
       put_u32(out + 29, bad_frames_);
-      put_u32(out + 33, led_state_);
+      put_u32(out + 33, led_mask_now());
       out[37] = hal_.estop_input();
       out[38] = hal_.limit_switch();
       respond(f, kOk, out, 39);

@@ -7,6 +7,7 @@
 
 #include "executor.h"
 #include "hal.h"
+#include "led_clock.h"
 #include "probe_cal.h"
 #include "probe_stream.h"
 #include "protocol.h"
@@ -42,7 +43,7 @@ class Controller : public EventSink {
   // should call produce_steps() with the board time (Executor::set_check_hook).
   void set_check_hook(void (*fn)(void*), void* ctx) { ex_.set_check_hook(fn, ctx); }
   // The step ring fed, the camera trigger's next edge worked out (the board hands it to its timer after) and the
-  // LED clock brought up to date.
+  // LED clock brought up to date (where the controller switches it).
   void produce_steps(uint64_t now_us) {
     ex_.service(now_us);
     trig_.service(now_us, hal_);
@@ -58,6 +59,11 @@ class Controller : public EventSink {
   uint32_t bad_frames() const { return bad_frames_; }
   uint32_t good_frames() const { return good_frames_; }
   bool watchdog_active() const { return ex_.moving() || cal_.active(); }
+  // A board that keeps the LED clock on its timer (Hal::leds_on_timer): its interrupt at the start of each
+  // millisecond of board time writes led_next() to the LEDs, then calls led_tick() (the LED clock only).
+  uint32_t led_next() const { return leds_.next(); }
+  void led_tick() { leds_.tick(); }
+  uint32_t led_mask_now();  // what the LEDs show (STATUS)
 
  private:
   void on_frame(uint64_t now_us);
@@ -83,11 +89,9 @@ class Controller : public EventSink {
   uint64_t last_rx_us_ = 0;
   uint32_t bad_frames_ = 0, good_frames_ = 0;
   uint8_t evt_seq_ = 0;
-  uint8_t led_ms_bits_ = 10, led_s_bits_ = 6;
-  uint32_t led_state_ = 0;
-  uint64_t next_led_us_ = 0;
-  uint32_t led_ms_ = 0, led_s_ = 0;  // ms within the second and whole seconds at the last LED update
-  bool led_synced_ = false;          // counts valid: later updates count milliseconds instead of dividing
+  LedClock leds_;                    // counts from board time 0 (a timer board's interrupt ticks it from then on)
+  uint64_t next_led_us_ = 0;         // without a timer: when the controller switches the LEDs next
+  bool led_synced_ = false;          // without a timer: leds_ set from board time (later: counted on)
   uint32_t timer_clk_hz_ = 16000000;
 };
 

@@ -21,6 +21,13 @@ class Hal {
   virtual uint8_t probe_channels() { return 1; }
   virtual int32_t probe_adc_channel(uint8_t ch, uint64_t now_us) { return ch == 0 ? probe_adc(now_us) : 0; }
   virtual void leds(uint32_t mask) = 0;               // LED binary clock outputs, bit i = LED i
+  // LED binary clock on a board timer: a board whose interrupt at the start of every millisecond of board time
+  // writes Controller::led_next() to its LEDs and then calls Controller::led_tick() returns true here; the
+  // controller then never calls leds(), and masks that interrupt (hold_led_timer(true) .. (false)) around the
+  // few lines that change or read its LED clock.  The defaults: no such timer, the controller calls leds() when
+  // each millisecond is due.
+  virtual bool leds_on_timer() const { return false; }
+  virtual void hold_led_timer(bool hold) { (void)hold; }
   virtual void trigger_output(bool level, uint64_t now_us) = 0;  // camera trigger line
   // The camera trigger's next edge (level at at_us) and, when known, the one after it (the opposite level at
   // then_us; ~0 when not), told as soon as they are known: a board with output-compare hardware hands them to its

@@ -56,17 +56,4 @@ class Trigger {
   uint32_t pulses_ = 0;
 };
 
-// LED binary clock: bits 0..ms_bits-1 carry the milliseconds within the second (0..999), the next
-// s_bits carry the whole seconds modulo 2^s_bits.
-// led_mask_of() takes the two counts directly (32-bit work only: the controller keeps them by counting ms).
-inline uint32_t led_mask_of(uint32_t ms, uint32_t s, uint8_t ms_bits, uint8_t s_bits) {
-  const uint32_t ms_mask = ms_bits >= 32 ? ~uint32_t(0) : (uint32_t(1) << ms_bits) - 1u;
-  const uint32_t s_mask = s_bits >= 32 ? ~uint32_t(0) : (uint32_t(1) << s_bits) - 1u;
-  return (ms & ms_mask) | (ms_bits >= 32 ? 0u : (s & s_mask) << ms_bits);
-}
-
-inline uint32_t led_mask(uint64_t now_us, uint8_t ms_bits, uint8_t s_bits) {
-  return led_mask_of(uint32_t((now_us / 1000u) % 1000u), uint32_t(now_us / 1000000u), ms_bits, s_bits);
-}
-
 }  // namespace rig

@@ -3,6 +3,7 @@
 #include <sstream>
 #include <string>
 
+#include "../src/led_clock.h"
 #include "../src/trigger.h"
 #include "check.h"
 #include "rig_harness.h"
@@ -394,6 +395,88 @@ static void test_led_clock() {
   h.run_until(70000123);  // a 64 s jump: resynchronised by division, seconds wrap modulo 64
   CHECK_EQ(h.hal.led, led_mask(70000123, 10, 6));
   CHECK_EQ(led_mask_of(5, 3, 32, 6), 5u);
+}
+
+// LedClock counted on a millisecond at a time (as a board's timer interrupt does) equals led_mask() of the board time
+// throughout, for every bit split, and next() is always the following millisecond's mask (what the interrupt writes
+// first thing at that millisecond); a new split mid-count keeps the count.
+static void test_led_clock_ticks() {
+  const uint8_t splits[][2] = {{10, 6}, {7, 9}, {0, 8}, {10, 0}, {4, 28}, {10, 22}, {3, 0}, {0, 0}};
+  for (const auto& sp : splits) {
+    LedClock c;
+    c.configure(sp[0], sp[1]);
+    const uint64_t t0 = 62997000;  // 62.997 s: second and 64 s wraps within the run
+    c.set(t0 + 400);
+    int bad = 0;
+    for (uint64_t k = 0; k < 2500; ++k) {
+      const uint64_t t = t0 + 1000 * k;
+      if (c.mask() != led_mask(t, sp[0], sp[1]) || c.next() != led_mask(t + 1000, sp[0], sp[1])) ++bad;
+      c.tick();
+    }
+    CHECK_EQ(bad, 0);
+  }
+  LedClock c;  // from board time 0, as a timer board's clock starts
+  CHECK_EQ(c.mask(), 0u);
+  CHECK_EQ(c.next(), 1u);
+  for (int k = 0; k < 1999; ++k) c.tick();
+  CHECK_EQ(c.mask(), led_mask(1999000, 10, 6));
+  c.configure(7, 9);
+  CHECK_EQ(c.mask(), led_mask(1999000, 7, 9));
+  CHECK_EQ(c.next(), led_mask(2000000, 7, 9));
+  c.tick();
+  CHECK_EQ(c.mask(), led_mask(2000000, 7, 9));
+}
+
+// A board whose timer keeps the LED clock (Hal::leds_on_timer): the controller never switches the LEDs nor wakes for
+// them, changes and reads its clock only with that interrupt held, and what the interrupt writes (led_next, then
+// led_tick) is board time's mask at each millisecond.
+struct TimerLedHal : StubHal {
+  int leds_calls = 0, holds = 0, held = 0, max_held = 0;
+  void leds(uint32_t mask) override {
+    StubHal::leds(mask);
+    ++leds_calls;
+  }
+  bool leds_on_timer() const override { return true; }
+  void hold_led_timer(bool hold) override {
+    if (hold) ++holds;
+    held += hold ? 1 : -1;
+    if (held > max_held) max_held = held;
+  }
+};
+
+static void test_led_clock_on_a_board_timer() {
+  TimerLedHal hal;
+  Controller ctl(hal);
+  CHECK_EQ(ctl.next_due(), Controller::kNever);  // idle: nothing to wake for (the LEDs are the timer's)
+  uint64_t shown = 0, now = 0;
+  int bad = 0;
+  for (uint64_t ms = 1; ms <= 3500; ++ms) {  // the interrupt at each millisecond; the controller's loop meanwhile
+    hal.led = ctl.led_next();
+    ctl.led_tick();
+    shown = hal.led;
+    if (shown != led_mask(ms * 1000, 10, 6)) ++bad;
+    now = ms * 1000 + 500;
+    ctl.service(now);
+  }
+  CHECK_EQ(bad, 0);
+  CHECK_EQ(hal.leds_calls, 0);
+  std::vector<uint8_t> p(5);
+  p[0] = kCfgLedMsBits;
+  put_u32(p.data() + 1, 7);
+  uint8_t wire[kMaxEncoded];
+  size_t n = encode_frame(kSetConfig, 1, p.data(), p.size(), wire, sizeof(wire));
+  ctl.on_bytes(wire, n, now);
+  n = encode_frame(kStatus, 2, nullptr, 0, wire, sizeof(wire));
+  ctl.on_bytes(wire, n, now);
+  CHECK(hal.holds >= 2 && hal.held == 0 && hal.max_held == 1);
+  FrameReader r;
+  uint32_t status_leds = 0;
+  for (uint8_t b : hal.tx)
+    if (r.feed(b) && r.error() == FrameError::None && r.frame().type == (kStatus | kResponseBit))
+      status_leds = get_u32(r.frame().payload + 1 + 33);
+  CHECK_EQ(status_leds, led_mask(3500000, 7, 6));  // the millisecond shown, in the new split
+  CHECK_EQ(ctl.led_next(), led_mask(3501000, 7, 6));
+  CHECK_EQ(hal.leds_calls, 0);
 }
 
 static void test_probe_calibration() {
@@ -872,6 +955,8 @@ int main(int argc, char** argv) {
   test_trigger_eq_2_12();
   test_trigger_search_matches_brute_force();
   test_led_clock();
+  test_led_clock_ticks();
+  test_led_clock_on_a_board_timer();
   test_probe_calibration();
   test_probe_calibration_channel();
   test_queue_flow_control_and_wrap();

@@ -236,12 +236,14 @@ def test_camera_trigger_pulses_are_timer_exact(runner: Path) -> None:
     assert Status.unpack(run.response(st, Cmd.STATUS)[1].payload[1:]).trigger_pulses == 5
     # Every edge after the first comes from the Timer1 compare-B hardware at the exact tick.
     # The first rise is set by software once the TRIGGER command has been handled (late).
-    assert [b - a for a, b in itertools.pairwise(rises[1:])] == [period] * 3
     # simavr reports a timer's pin change when the instruction running at that tick ends (AVR instructions take
-    # 1-5 cycles), so the reported width can be a cycle or two off the hardware's exact one: seen 31 999, 32 000
-    # and 32 001 for 32 000 as only the RAM layout (queue capacity) changed; the widths stay all equal.
+    # 1-5 cycles; a sleeping CPU is stepped 2 cycles at a time), so a reported edge can be a cycle or two off the
+    # hardware's exact tick: seen 31 999, 32 000 and 32 001 for a 32 000 width as only the RAM layout changed, and
+    # periods of 160 001 / 159 999 when the LED clock moved to Timer5 (the sleep's phase changed).  No error adds up.
+    periods = [b - a for a, b in itertools.pairwise(rises[1:])]
+    assert all(abs(t - period) <= 4 for t in periods) and abs(rises[4] - rises[1] - 3 * period) <= 4, periods
     widths = [f - r for r, f in zip(rises[1:], falls[1:], strict=True)]
-    assert len(set(widths)) == 1 and abs(widths[0] - width) <= 4, (widths, width)
+    assert all(abs(w - width) <= 4 for w in widths), (widths, width)
     # the first pulse ends on time though it began late (within one 0.5 µs timer tick since the wake-up
     # margin of hal_avr/clock.cpp grew to 32 µs, which changed when the controller hands the edge over)
     assert abs(falls[0] - (rises[1] - period) - width) <= 8

@@ -29,7 +29,9 @@ from tankside.pipeline.wavemaker.rig import WavemakerRig
 from tankside.pipeline.wavemaker.step_segments import expand
 
 QUEUE = 418  # the Mega's segment queue (HELLO's queue_capacity; hal_avr/Makefile)
-LED_LAG_US = 6000  # the LED clock's value at most this old at the 50 kHz peaks (measured 4.4 ms; notes)
+# Each LED clock update comes at most this long after its millisecond of board time began (Timer5's interrupt:
+# measured 13 µs at the 50 kHz peaks; the main loop's software switching it was up to 4.4 ms, 78 % of ms shown).
+LED_LAG_US = 100
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +100,7 @@ def test_the_100_mm_s_plan_streamed_by_the_host_keeps_every_step_trigger_edge_an
     """6 Hz at 2.65 mm for 20 cycles (680 segments, the queue holds 418): START with the queue full, APPENDs as it
     frees during the 50 kHz peaks, HEARTBEAT every 50 ms, watchdog 250 ms, a 100 fps trigger started with the motion:
     every step and direction as planned, none more than 10 µs late, RUN_DONE with the count; trigger periods exact;
-    every LED update shows a millisecond and second of board time begun at most LED_LAG_US before."""
+    the LED clock shows every millisecond of board time, each from at most LED_LAG_US after it began."""
     plan = _fastest_plan(20)
     segs = plan.segments()
     out = _stream(plan, trigger_fps=100, watch_leds=True)
@@ -125,27 +127,29 @@ def test_the_100_mm_s_plan_streamed_by_the_host_keeps_every_step_trigger_edge_an
     assert all(abs(w - 2_000 * CYCLES_PER_US) <= 4 for w in widths), sorted(set(widths))[:5]
 
     # LED clock: the last PORTC/PORTL write of each update; board µs = cycle / 16 - offset, from the first step.
-    # Each shows a millisecond of board time already begun (never one to come), and at most LED_LAG_US old: the
-    # LEDs are switched by the main loop, which at the 50 kHz peaks spends ms on end refilling the step ring (there
-    # it skips milliseconds: 78 % of them shown over the run; every one at rest).
+    # Every millisecond of the run is shown, in order, each from at most LED_LAG_US after it began (never before:
+    # a millisecond to come), so at every moment the LEDs show the current millisecond, or for those µs the one
+    # before.  The LEDs are switched by Timer5's interrupt at each millisecond; the main loop, which at the 50 kHz
+    # peaks spends ms on end refilling the step ring, switched them up to 4.4 ms late and skipped 22 % of them.
     offset_us = out["seen"].steps[0][0] / CYCLES_PER_US - float(out["want"][0])
     writes = out["seen"].leds
     updates = [w for w, nxt in itertools.pairwise(writes) if nxt[0] - w[0] > 100 * CYCLES_PER_US] + writes[-1:]
     during = [(c, m) for c, m in updates if out["seen"].steps[0][0] <= c <= out["seen"].steps[-1][0]]
-    lags = []
+    lags, shown_ms = [], []
     for c, mask in during:
         board_us = c / CYCLES_PER_US - offset_us
-        shown = (mask & 0x3FF) + 1000 * (mask >> 10)  # ms of the board's minute-ish (s mod 64)
-        now_ms = int(board_us // 1000)
         assert (mask & 0x3FF) < 1000, mask
-        lag_ms = (now_ms - shown) % 64_000
-        assert lag_ms * 1000 <= LED_LAG_US, (c, mask, board_us)
-        lags.append(board_us - (now_ms - lag_ms) * 1000)
-    shown_ms = {m for _, m in during}
+        shown = (mask & 0x3FF) + 1000 * (mask >> 10)  # ms of the board's minute-ish (s mod 64)
+        lag_us = (board_us - 1000 * shown) % 64_000_000  # since the millisecond shown began
+        assert lag_us <= LED_LAG_US, (c, mask, board_us, lag_us)
+        lags.append(lag_us)
+        shown_ms.append(shown)
     print(
-        f"LED updates {len(during)}, ms shown {len(shown_ms)} of {plan.duration_us // 1000}, lag max {max(lags):.0f} µs"
+        f"LED updates {len(during)}, ms shown {len(set(shown_ms))} of {plan.duration_us // 1000}, "
+        f"lag max {max(lags):.1f} µs"
     )
-    assert len(shown_ms) >= 0.7 * (plan.duration_us // 1000)  # measured 78 %: ms skipped at the peaks
+    assert all((b - a) % 64_000 == 1 for a, b in itertools.pairwise(shown_ms)), "a millisecond skipped or repeated"
+    assert len(shown_ms) >= plan.duration_us // 1000 - 1
 
 
 def _series_plan(t_s: np.ndarray, x_mm: np.ndarray) -> ss.StepPlan:
