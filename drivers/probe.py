@@ -17,7 +17,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import protocol as p
-from .errors import BoardFault, DriverError
+from .errors import BoardFault, CommandRefused, DriverError
+from .probe_stream import check_probe_channel, probe_channels
 from .serial_link import SerialLink
 
 if TYPE_CHECKING:
@@ -57,8 +58,13 @@ class CalPoint:
 
 
 class ProbeCalibrator:
-    def __init__(self, link: SerialLink | ProcessLink, settings: CalibrationSettings | None = None) -> None:
-        self.link, self.settings = link, settings or CalibrationSettings()
+    """The routine on ``link``'s board; ``channel``: the probe input it samples (CAL_START's channel; 0, the
+    routine's own input, is sent as no channel, so any firmware takes it)."""
+
+    def __init__(
+        self, link: SerialLink | ProcessLink, settings: CalibrationSettings | None = None, channel: int = 0
+    ) -> None:
+        self.link, self.settings, self.channel = link, settings or CalibrationSettings(), int(channel)
 
     def configure(self) -> None:
         s, link = self.settings, self.link
@@ -82,6 +88,8 @@ class ProbeCalibrator:
     def run(self, on_point: Callable[[CalPoint], None] | None = None, timeout_s: float | None = None) -> list[CalPoint]:
         """Run the routine on the board and return its points (raises BoardFault if it stops)."""
         link, s = self.link, self.settings
+        if self.channel:  # a channel the board lacks moves nothing (the error names the board's inputs)
+            check_probe_channel(self.channel, probe_channels(link))
         link.request(p.Cmd.STOP)
         self.configure()
         link.request(p.Cmd.ARM)
@@ -94,7 +102,15 @@ class ProbeCalibrator:
         points: list[CalPoint] = []
         link.start_heartbeat()
         try:
-            n = link.request(p.Cmd.CAL_START)[0]
+            try:
+                n = link.request(p.Cmd.CAL_START, bytes([self.channel]) if self.channel else b"")[0]
+            except CommandRefused as exc:
+                if exc.result != p.Result.BAD_LENGTH:
+                    raise
+                raise DriverError(
+                    f"this board's firmware calibrates probe input 0 only (its CAL_START takes no channel): "
+                    f"update it to calibrate channel {self.channel}"
+                ) from None
             if n != s.points:
                 raise DriverError(f"board plans {n} calibration points, host expects {s.points}")
             while True:

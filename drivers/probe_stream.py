@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import protocol as p
-from .errors import BoardTimeout, DriverError
+from .errors import BoardTimeout, CommandRefused, DriverError
 from .socket_port import UNIX_PREFIX
 
 if TYPE_CHECKING:
@@ -150,6 +150,35 @@ def probe_stream(
     counts = np.concatenate(blocks)[:n_want]
     times = (t0_us + np.arange(n_want, dtype=np.int64) * period_us) / 1e6
     return ProbeSamples(times, counts, 1e6 / period_us, int(period_us), chans)
+
+
+def probe_channels(link: Any) -> int:
+    """How many probe ADC inputs the board behind ``link`` has (1..MAX_CHANNELS): PROBE_STREAM on for channel c
+    alone at 1 Hz and off at once (no sample is due yet), for c = 1, 2, … until the board refuses one (BAD_VALUE).
+    A firmware without probe streaming has input 0 alone.  Only while nothing streams on this link (another
+    stream's events are routed: DriverError); the board's job must not be a recording (its stream would restart)."""
+    events = link.route({p.Evt.PROBE_SAMPLES})  # refused while another stream runs on this link
+    try:
+        n = 1
+        for c in range(1, MAX_CHANNELS):
+            try:
+                link.request(p.Cmd.PROBE_STREAM, struct.pack("<HBB", 1, 1 << c, 1))
+            except CommandRefused as exc:
+                if exc.result in (p.Result.BAD_VALUE, p.Result.UNKNOWN_CMD):
+                    break
+                raise
+            link.request(p.Cmd.PROBE_STREAM, struct.pack("<HBB", 0, 0, 0))
+            n = c + 1
+        return n
+    finally:
+        link.unroute(events)
+
+
+def check_probe_channel(channel: int, channels: int) -> None:
+    """DriverError naming the channel and the board's inputs when ``channel`` is not one of ``channels``."""
+    if not 0 <= int(channel) < int(channels):
+        inputs = "input (channel 0)" if channels == 1 else f"inputs (channels 0..{channels - 1})"
+        raise DriverError(f"probe channel {channel} is not on this board: it has {channels} probe {inputs}")
 
 
 # --- a stream that runs beside other traffic (a recording) ---------------------------------------------------

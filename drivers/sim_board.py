@@ -73,6 +73,7 @@ class SimOptions:
     board_max_step_rate_hz: int = 0  # a board that cannot step faster (0: no ceiling), as the AVR port's 15 kHz
     trigger_out: tuple[str, ...] = field(default_factory=_env_trigger_out)  # "HOST:PORT" of camera trigger inputs
     probe_wave: tuple[float, float] | None = None  # (mm, Hz): a regular wave at the probe (rig_sim --probe-wave)
+    probe_channel_gains: tuple[float, ...] = ()  # counts per mm of probe input 0, 1, … (default probe_gain for all)
     cable: str = field(default_factory=lambda: os.environ.get(CABLE_ENV, "socket"))  # "socket" | "pty"
 
     def argv(self) -> list[str]:
@@ -100,6 +101,8 @@ class SimOptions:
             args += ["--probe-wave", f"{self.probe_wave[0]!r}:{self.probe_wave[1]!r}"]
         for addr in self.trigger_out:
             args += ["--trigger-out", addr]
+        if self.probe_channel_gains:
+            args += ["--probe-channel-gains", ",".join(repr(float(g)) for g in self.probe_channel_gains)]
         return args
 
 

@@ -6,6 +6,7 @@
 //           [--board-max-step-rate HZ]   (a board that cannot step faster: BOARD_MAX_STEP_RATE_HZ)
 //           [--probe-wave MM:HZ]         (a regular wave at the probe: level + MM * sin(2 pi HZ t), board time)
 //           [--probe-channels N]         (probe ADC inputs, 1..4, default 3: the virtual flume's probes)
+//           [--probe-channel-gains G0,G1,...]  (each input's counts per mm; default --probe-gain for all)
 //           [--probe-water PATH]         (SIMULATION ONLY: the water at the probe as a table the host writes, see
 //                                         sim_hal.h; default SOCKET_PATH.water with --socket, none on a pty)
 //           [--trigger-out HOST:PORT]... (the trigger line's rising edges as UDP datagrams: see sim_hal.h)
@@ -81,6 +82,14 @@ int main(int argc, char** argv) {
       const int n = std::atoi(v);
       if (n < 1 || n > 4) return usage("--probe-channels N: 1 to 4 probe ADC inputs");
       hal.n_probes = uint8_t(n);
+    }
+    else if (a == "--probe-channel-gains") {  // G0,G1,…: each input's counts per mm (a real rig's probes differ)
+      std::string rest = v;
+      for (int c = 0; c < 4 && !rest.empty(); ++c) {
+        const size_t comma = rest.find(',');
+        hal.channel_gain[c] = std::atof(rest.substr(0, comma).c_str());
+        rest = comma == std::string::npos ? "" : rest.substr(comma + 1);
+      }
     }
     else if (a == "--board-max-step-rate") board_max_step_rate = std::atol(v);
     else if (a == "--probe-wave") {

@@ -3,7 +3,8 @@
 // water level = -rail position + an optional regular wave at the probe, wave_mm * sin(2 pi wave_hz t) with t
 // the board time: rig_sim --probe-wave MM:HZ; default none, a still tank), LEDs, the trigger line and the serial port
 // (a pty master, or the connected end of rig_sim --socket).
-// The probe ADC has --probe-channels N inputs (default 3, the virtual flume's probes); all read the same model.
+// The probe ADC has --probe-channels N inputs (default 3, the virtual flume's probes); all read the same model, each
+// with its own noise and, with --probe-channel-gains G0,G1,…, its own gain (counts per mm; default --probe-gain).
 // SIMULATION ONLY, the water: rig_sim --probe-water PATH (default SOCKET_PATH.water with --socket) is a table the
 // host writes (drivers/probe_stream.py write_sim_water) of the water level at each probe, mm, on CLOCK_MONOTONIC;
 // while the board time maps into its span (board µs / speed after the simulator's start), channel c reads column c
@@ -125,10 +126,12 @@ struct SimHal : rig::Hal {
   // The probes: n_probes ADC channels (rig_sim --probe-channels, the virtual flume's three probes by default), each
   // with its own noise; channel 0 is the one the calibration routine reads (probe_adc).
   uint8_t n_probes = 3;
+  double channel_gain[4] = {0.0, 0.0, 0.0, 0.0};  // counts per mm of each input (--probe-channel-gains; 0: gain)
   uint8_t probe_channels() override { return n_probes; }
   int32_t probe_adc_channel(uint8_t ch, uint64_t now_us) override {
     if (ch >= n_probes) return 0;
-    const double v = offset + gain * level_mm(ch, now_us) + noise * gauss();
+    const double g = channel_gain[ch] > 0.0 ? channel_gain[ch] : gain;
+    const double v = offset + g * level_mm(ch, now_us) + noise * gauss();
     return int32_t(std::lround(v < 0 ? 0 : (v > 65535 ? 65535 : v)));
   }
   int32_t probe_adc(uint64_t now_us) override { return probe_adc_channel(0, now_us); }

@@ -118,17 +118,52 @@ class RoutineSettings(Protocol):
 
 
 def fit_points(
-    probe: str, points: list[RoutinePoint], settings: RoutineSettings, settle: float, source: str
+    probe: str,
+    points: list[RoutinePoint],
+    settings: RoutineSettings,
+    settle: float,
+    source: str,
+    channel: int | None = None,
 ) -> ProbeCalibration:
     """Fit a routine's points (dwell means after the ``settle`` fraction of each dwell): the one fit of
-    ``tankside probe calibrate`` and the Probes page; ``source`` (the board's port) is kept in the metadata."""
+    ``tankside probe calibrate`` and the Probes page; ``source`` (the board's port) and ``channel`` (the board's
+    probe input the routine sampled, when one was chosen) are kept in the metadata."""
+    meta: dict[str, Any] = {"port": source, "settings": vars(settings), "settle_fraction": settle}
+    if channel is not None:
+        meta["channel"] = int(channel)
     return fit(
         probe,
         np.array([pt.position_mm for pt in points]),
         point_means([pt.samples for pt in points], settle),
         settings.passes(),
-        meta={"port": source, "settings": vars(settings), "settle_fraction": settle},
+        meta=meta,
     )
+
+
+def routine_probe(probe: str | None, channel: int | None) -> tuple[str, int]:
+    """The name and board input of a calibration routine (the CLI's and the Probes page's one rule): ``channel`` c
+    is stored as ``probe{c}`` (:func:`channel_probe`); a name alone is board input 0 (the routine's own input, as
+    before a channel could be chosen).  :class:`ProbeCalibrationError` for neither, a negative channel, or a name
+    that is not the channel's."""
+    if channel is None:
+        if not probe:
+            raise ProbeCalibrationError("give the board probe input (channel) to calibrate, or a probe name")
+        return probe, 0
+    if channel < 0:
+        raise ProbeCalibrationError(f"probe channel {channel} is negative: board inputs count from 0")
+    name = channel_probe(channel)
+    if probe and probe != name:
+        raise ProbeCalibrationError(
+            f"probe {probe!r} on channel {channel}: a board input's calibration is stored as {name!r} (the name "
+            f"recordings convert channel {channel} with); leave the name out"
+        )
+    return name, int(channel)
+
+
+def channel_probe(channel: int) -> str:
+    """The probe name of board probe input ``channel``: its calibration is ``probes/probe{channel}.json``, the one a
+    recording converts that channel's counts with."""
+    return f"probe{int(channel)}"
 
 
 def apply(cal: ProbeCalibration, reading: np.ndarray) -> np.ndarray:

@@ -21,7 +21,15 @@ def register(app: typer.Typer) -> None:
 
 @probe_app.command("calibrate")
 def calibrate_cmd(
-    probe: str = typer.Option(..., "--probe", help="Probe name, e.g. P1."),
+    probe: str = typer.Option(
+        None, "--probe", help="Probe name, e.g. P1 (without --channel: board input 0). Default: probe{CHANNEL}."
+    ),
+    channel: int = typer.Option(
+        None,
+        "--channel",
+        help="Board probe input to calibrate (0..the board's inputs - 1); stored as probe{CHANNEL}, the calibration "
+        "recordings convert that channel with.",
+    ),
     port: str = typer.Option(
         None,
         "--port",
@@ -39,10 +47,14 @@ def calibrate_cmd(
     sample_hz: int = typer.Option(50, "--sample-hz", help="Probe ADC sampling during dwells, Hz."),
     settle: float = typer.Option(0.25, "--settle", help="Fraction of each dwell skipped before averaging."),
     sim_speed: float = typer.Option(250.0, "--sim-speed", help="Simulator time scale (--port sim only)."),
+    sim_gains: str = typer.Option(
+        None, "--sim-gains", help="G0,G1,…: each simulated probe input's counts per mm (--port sim only)."
+    ),
     data: str = typer.Option(None, "--data-dir", help=DATA_HELP),
     as_json: bool = typer.Option(False, "--json", help="Print gain, offset, r2, points and the stored file."),
 ) -> None:
-    """Run the 13 up / 26 down / 13 up routine, fit the line and store it in the probe's history."""
+    """Run the 13 up / 26 down / 13 up routine on a board probe input, fit the line and store it in the probe's
+    history."""
     from tankside.pipeline.probes import calibration as pc
 
     from ...drivers.errors import DriverError
@@ -57,13 +69,20 @@ def calibrate_cmd(
         cfg = load_config(config)
     except ConfigError as exc:
         raise fail(exc) from exc
+    try:
+        probe, chan = pc.routine_probe(probe, channel)
+        gains = tuple(float(g) for g in sim_gains.split(",")) if sim_gains else ()
+    except PipelineError as exc:
+        raise fail(exc) from exc
+    except ValueError:
+        raise fail(f"--sim-gains {sim_gains!r}: numbers expected (G0,G1,…)") from None
     settings = CalibrationSettings(step_mm, n_up, n_down, n_up2, move_s, dwell_s, sample_hz)
-    board = Board.for_config(cfg, SimOptions(speed=sim_speed), port, usb)
+    board = Board.for_config(cfg, SimOptions(speed=sim_speed, probe_channel_gains=gains), port, usb)
     try:
         board.open()
         assert board.link is not None
-        points = ProbeCalibrator(board.link, settings).run()
-        cal = pc.fit_points(probe, points, settings, settle, board.config.serial.port)
+        points = ProbeCalibrator(board.link, settings, chan).run()  # a channel the board lacks: refused, unmoved
+        cal = pc.fit_points(probe, points, settings, settle, board.config.serial.port, channel)
         path = pc.store(cal, data_dir(data))
     except (DriverError, PipelineError) as exc:
         raise fail(exc, 1) from exc
@@ -74,6 +93,7 @@ def calibrate_cmd(
             json.dumps(
                 {
                     "probe": probe,
+                    "channel": chan,
                     "gain": cal.gain,
                     "offset": cal.offset,
                     "r2": cal.r2,
@@ -86,7 +106,7 @@ def calibrate_cmd(
         )
     else:
         typer.echo(
-            f"{probe}: gain {cal.gain:.6g} per mm, offset {cal.offset:.6g}, R² {cal.r2:.6f}, "
+            f"{probe} (board input {chan}): gain {cal.gain:.6g} per mm, offset {cal.offset:.6g}, R² {cal.r2:.6f}, "
             f"{cal.points} points, hysteresis {cal.hysteresis_mm:.4f} mm -> {path}"
         )
 

@@ -156,7 +156,8 @@ class WaveSummary(TypedDict):
 class ProbeCalRequest(TypedDict):
     """The calibration routine's settings as asked for (``CalibrateRequest.model_dump()``)."""
 
-    probe: str
+    probe: str | None  # None: probe{channel}
+    channel: int | None  # the board's probe input; None: input 0 under ``probe``
     step_mm: float
     n_up: int
     n_down: int
@@ -293,6 +294,7 @@ class ProbeCal(TypedDict):
     rev: int
     points: NotRequired[list[CalPoint]]
     probe: NotRequired[str]
+    channel: NotRequired[int]  # the board's probe input the routine samples
     request: NotRequired[ProbeCalRequest]
     expected: NotRequired[int]
     fit: NotRequired[ProbeFit | None]

@@ -6,7 +6,14 @@
   published as ``{"type": "probe_cal", ...}`` on every point and state change;
 * ``POST /api/probes/calibration/accept`` – store the fit as the probe's current calibration (history kept,
   the CLI's storage ``<data_dir>/probes/<probe>.json``); ``redo`` discards it and runs again; ``stop`` halts;
-* ``GET  /api/probes`` and ``GET /api/probes/{probe}/history`` – every probe's current calibration / history.
+* ``GET  /api/probes`` and ``GET /api/probes/{probe}/history`` – every probe's current calibration / history;
+* ``GET  /api/probes/channels`` – the board's probe inputs (counted once the board is connected and idle) and each
+  one's calibration state: the calibration a recording converts that channel with (``probes/probe{c}.json``;
+  channel 0 falls back to the newest of another name), or none (its counts are stored as counts).
+
+The routine calibrates one board input (``channel``, checked against the board's inputs before anything moves: the
+error names the channel and the inputs there are) and stores it as ``probe{channel}``; a request with a ``probe``
+name alone calibrates input 0 under that name, as before channels.
 """
 
 from __future__ import annotations
@@ -20,12 +27,14 @@ from pydantic import BaseModel, ConfigDict, Field
 from tankside.drivers import protocol as p
 from tankside.drivers.errors import BoardFault, DeviceStopped, DriverError
 from tankside.drivers.probe import CalibrationSettings, CalPoint, ProbeCalibrator
+from tankside.drivers.probe_stream import MAX_CHANNELS, check_probe_channel, probe_channels
 from tankside.pipeline.errors import PipelineError
 from tankside.pipeline.probes import calibration as pc
 from tankside.server.rig_board import Board, get_board, public_state, publish_job, start_homing
 from tankside.server.routes.control import require_control
 from tankside.server.security.auth import Principal, client_of, current_user
 from tankside.server.station import Station, get_station
+from tankside.sessions.recording.board_probes import channel_calibrations
 
 router = APIRouter(prefix="/api/probes")
 PROBE_NAME = r"^[A-Za-z0-9_-]{1,64}$"
@@ -36,7 +45,8 @@ class CalibrateRequest(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    probe: str = Field(pattern=PROBE_NAME)
+    probe: str | None = Field(default=None, pattern=PROBE_NAME)  # default: probe{channel}
+    channel: int | None = Field(default=None, ge=0)  # the board's probe input; None: input 0 (with a probe name)
     step_mm: float = Field(default=4.0, gt=0, le=20)
     n_up: int = Field(default=13, ge=1, le=100)
     n_down: int = Field(default=26, ge=1, le=200)
@@ -64,7 +74,46 @@ def _publish(st: Station, board: Board, **changes: Any) -> dict[str, Any]:
     return publish_job(st, _state(board), "probe_cal", **changes)
 
 
-def _calibrate(st: Station, board: Board, req: CalibrateRequest) -> None:
+def _inputs(board: Board) -> int | None:
+    """How many probe inputs the board has: counted once per connection (a PROBE_STREAM probe,
+    :func:`~tankside.drivers.probe_stream.probe_channels`), only while the board is connected and idle (a running
+    job may be streaming its probes); None when not known."""
+    link = board.link
+    if link is None or link.info is None:
+        return None
+    known = board.jobs.get("probe_inputs")
+    if isinstance(known, dict) and known.get("link") == id(link):
+        return int(known["n"])
+    if board.busy:
+        return None
+    try:
+        n = probe_channels(link)
+    except DriverError:
+        return None
+    board.jobs["probe_inputs"] = {"link": id(link), "n": n}
+    return n
+
+
+def _routine(req: CalibrateRequest) -> tuple[str, int]:
+    """The probe name and board input of ``req`` (HTTP 422: neither, or a name that is not the channel's)."""
+    try:
+        return pc.routine_probe(req.probe, req.channel)
+    except PipelineError as exc:
+        raise HTTPException(422, str(exc)) from None
+
+
+def _check_input(board: Board, channel: int) -> None:
+    """HTTP 422 naming the channel and the board's inputs when the connected board lacks ``channel``."""
+    n = _inputs(board)
+    if n is None:
+        raise HTTPException(409, "the board's probe inputs cannot be counted now (busy or not connected)")
+    try:
+        check_probe_channel(channel, n)
+    except DriverError as exc:
+        raise HTTPException(422, str(exc)) from None
+
+
+def _calibrate(st: Station, board: Board, req: CalibrateRequest, probe: str, channel: int) -> None:
     _wm, rail = board.connect()
     assert board.link is not None
     settings, passes = req.settings(), req.settings().passes()
@@ -83,10 +132,11 @@ def _calibrate(st: Station, board: Board, req: CalibrateRequest) -> None:
         )
         _publish(st, board)
 
-    rail.set_busy(f"calibrating probe {req.probe}")
+    rail.set_busy(f"calibrating probe {probe} (board input {channel})")
     try:
-        points = ProbeCalibrator(board.link, settings).run(on_point=on_point)
-        cal = pc.fit_points(req.probe, points, settings, req.settle, board.link.info.port if board.link.info else "")
+        points = ProbeCalibrator(board.link, settings, channel).run(on_point=on_point)
+        port = board.link.info.port if board.link.info else ""
+        cal = pc.fit_points(probe, points, settings, req.settle, port, req.channel)
         _publish(
             st,
             board,
@@ -116,14 +166,18 @@ def _start(st: Station, board: Board, req: CalibrateRequest) -> dict[str, Any]:
     why = st.stopped()
     if why:
         raise HTTPException(409, f"{why}: re-arm the devices on the Setup page first")
+    probe, channel = _routine(req)
     board.connect()
+    if req.channel is not None:  # before anything moves
+        _check_input(board, channel)
     s = _state(board)
     rev = s.get("rev", 0)
     s.clear()
     s.update(
         rev=rev,
         state="running",
-        probe=req.probe,
+        probe=probe,
+        channel=channel,
         request=req.model_dump(),
         points=[],
         expected=req.settings().points,
@@ -131,10 +185,10 @@ def _start(st: Station, board: Board, req: CalibrateRequest) -> dict[str, Any]:
         started_at=time.time(),
         finished_at=None,
         duration_s=req.settings().duration_s,
-        message=f"calibrating {req.probe}",
+        message=f"calibrating {probe} (board input {channel})",
         time_scale=board.link.info.time_scale if board.link and board.link.info else 1.0,
     )
-    board.start_job("probe calibration", lambda: _calibrate(st, board, req))
+    board.start_job("probe calibration", lambda: _calibrate(st, board, req, probe, channel))
     return _public(_publish(st, board))
 
 
@@ -149,7 +203,7 @@ def calibrate(
     if board.busy:
         raise HTTPException(409, f"the rig controller is busy with a {board.job_kind}; wait or stop it")
     out = _start(st, board, req)
-    st.db.audit(who.name, "probe.calibrate", target=req.probe, client=client_of(request))
+    st.db.audit(who.name, "probe.calibrate", target=out.get("probe"), client=client_of(request))
     return out
 
 
@@ -218,7 +272,7 @@ def redo(
     if s.get("state") not in ("fitted", "failed", "stopped"):
         raise HTTPException(409, f"nothing to redo (calibration is {s.get('state')})")
     req = CalibrateRequest(**s["request"])
-    st.db.audit(who.name, "probe.redo", target=req.probe, client=client_of(request))
+    st.db.audit(who.name, "probe.redo", target=s.get("probe"), client=client_of(request))
     return _start(st, board, req)
 
 
@@ -263,6 +317,30 @@ def probes(_: Principal = Depends(current_user), st: Station = Depends(get_stati
             continue
         out.append(_row(current) | {"calibrations": len(history)})
     return {"probes": out}
+
+
+@router.get("/channels")
+def channels(
+    _: Principal = Depends(current_user), st: Station = Depends(get_station), board: Board = Depends(get_board)
+) -> dict[str, Any]:
+    """The board's probe inputs and each one's calibration state (module docstring): ``channels`` (None until the
+    board is connected and idle once), ``inputs`` [{channel, probe, calibrated, calibration}] — for every input
+    the board has, or, not counted yet, for 0..MAX_CHANNELS - 1."""
+    n = _inputs(board)
+    cals = channel_calibrations(st.data_dir, n or MAX_CHANNELS)
+    rows = []
+    for c in range(n or MAX_CHANNELS):
+        found = cals.get(c)
+        rows.append(
+            {
+                "channel": c,
+                "probe": pc.channel_probe(c),
+                "calibrated": found is not None,
+                "calibration": None if found is None else _row(found[0]) | {"file": found[1].name},
+            }
+        )
+    why = "" if n is not None else "the board's inputs are counted once it is connected and idle (checked at Start)"
+    return {"channels": n, "why": why, "inputs": rows}
 
 
 @router.get("/{probe}/history")

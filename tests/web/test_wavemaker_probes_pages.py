@@ -22,6 +22,7 @@ from tankside.server.security.accounts import add_user
 from test_browser import PASSWORD, SHOTS, sign_in
 
 GAIN = 200.0  # simulated probe, ADC counts per mm
+GAIN1 = 160.0  # the simulator's probe input 1 (a real rig's probes differ): the page calibrates that channel
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +32,7 @@ def station(tmp_path_factory: pytest.TempPathFactory, simulator: None) -> Iterat
         {"station": {"data_dir": str(tmp_path_factory.mktemp("wm")), "viser": False, "port": port}}, "browser-test"
     )
     app = create_app(cfg)
-    app.state.board_sim = SimOptions(speed=10.0, probe_gain=GAIN)
+    app.state.board_sim = SimOptions(speed=10.0, probe_gain=GAIN, probe_channel_gains=(GAIN, GAIN1, GAIN))
     for role in ("technician", "supervisor"):
         add_user(app.state.station.db, role, role, PASSWORD)
     live = LiveServer(app, port)
@@ -149,7 +150,9 @@ def test_wavemaker_preview_limit_run_and_estop(page: Page, station: tuple[Any, s
 def test_probe_calibration_wizard(page: Page, station: tuple[Any, str]) -> None:
     app, _ = station
     page.click("#nav a[href='#probes']")
-    page.type_into("#pr-probe", "P7")
+    page.wait_for("[...document.getElementById('pr-channel').options].some(o => o.value === '1')", what="channel 1")
+    page.eval("(s => { s.value = '1'; s.dispatchEvent(new Event('change')); })(document.getElementById('pr-channel'))")
+    assert "probe1" in text(page, "pr-channel-note")
     page.type_into("#pr-move_s", "0.5")
     page.type_into("#pr-dwell_s", "1")  # 79 s of routine in simulated time, about 8 s here
     page.wait_for("!document.getElementById('pr-start').disabled", what="start enabled")
@@ -162,13 +165,18 @@ def test_probe_calibration_wizard(page: Page, station: tuple[Any, str]) -> None:
     page.wait_for("document.getElementById('pr-state').textContent.startsWith('fitted')", timeout=40, what="fit")
     fit = text(page, "pr-fit")
     gain = float(fit.split("Gain")[1].split(" counts")[0])
-    assert gain == pytest.approx(GAIN, rel=1e-3) and "Hysteresis" in fit
+    assert gain == pytest.approx(GAIN1, rel=1e-3) and "Hysteresis" in fit  # channel 1's input, not channel 0's
     assert red_inked(page, "pr-resid") > 20  # the residuals are red points (#b00020)
     page.screenshot(SHOTS / "probes-fit.png")
     page.click("#pr-accept")
     page.wait_for("document.querySelectorAll('#pr-history tbody tr').length === 1", what="history row")
-    assert (app.state.station.data_dir / "probes" / "P7.json").exists()
-    assert "P7" in text(page, "pr-probes")
+    assert (app.state.station.data_dir / "probes" / "probe1.json").exists()
+    assert "probe1" in text(page, "pr-probes")
+    # each channel's calibration state: channel 1 has probe1, the others none yet (their counts stay counts)
+    row = "document.querySelector('#pr-channels tr[data-channel=\"{}\"]').textContent"
+    page.wait_for(f"{row.format(1)}.includes('probe1')", what="channel 1 calibrated")
+    assert "none" in page.eval(row.format(0)) and "none" in page.eval(row.format(2))
+    assert "3 probe input" in text(page, "pr-channels-note")
     page.screenshot(SHOTS / "probes-accepted.png")
 
 

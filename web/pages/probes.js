@@ -1,6 +1,8 @@
 // Probes page: the auto-calibration wizard (start, live reading-vs-rail-position plot as the points come
 // in over the station's "probe_cal" events, the fit and its residuals, accept or redo) and each probe's
-// calibration history.  Only the technician holding control starts, accepts or redoes.
+// calibration history.  The routine calibrates the chosen board channel (probe input c, stored as probe{c}: the
+// calibration a recording converts that channel with); the board's channels and each one's calibration state come
+// from GET /api/probes/channels.  Only the technician holding control starts, accepts or redoes.
 import { api, formatDetail } from "../lib/api.js";
 import { $, cell, fillSummary } from "../lib/dom.js";
 import { sig, when } from "../lib/format.js";
@@ -16,7 +18,7 @@ const canRun = () => canEdit() && hasControl();
 const fmt = (v, d = 6) => sig(v, d);
 
 function body() {
-  const b = { probe: $("pr-probe").value.trim() };
+  const b = { channel: parseInt($("pr-channel").value, 10) };
   for (const k of FIELDS) {
     const v = $("pr-" + k).value.trim();
     if (v !== "") b[k] = INT.has(k) ? parseInt(v, 10) : Number(v);
@@ -69,14 +71,16 @@ function render(c) {
   const n = (c.points || []).length;
   $("pr-progress").max = c.expected || 53;
   $("pr-progress").value = n;
-  const st = c.state === "running" ? `running: ${n} / ${c.expected} points (${c.probe})${eta(c)}` : c.state === "fitted" ? `fitted: ${n} points — accept or redo` : c.state;
+  const which = c.channel != null ? `${c.probe}, board channel ${c.channel}` : c.probe;
+  const st = c.state === "running" ? `running: ${n} / ${c.expected} points (${which})${eta(c)}` : c.state === "fitted" ? `fitted: ${n} points — accept or redo` : c.state;
   $("pr-state").textContent = st;
   const m = $("pr-message");
   m.textContent = c.state === "running" ? "" : c.message || "";
   m.className = c.state === "failed" || c.state === "stopped" ? "bad" : c.state === "accepted" ? "ok" : "";
   plot(c);
   renderFit(c.fit);
-  if (c.state === "accepted") loadProbes(c.probe);
+  if (c.state === "accepted") { loadProbes(c.probe); loadChannels(); }
+  else if (c.state === "fitted" || c.state === "failed") loadChannels();  // the board's inputs are counted by now
   buttons();
 }
 
@@ -88,7 +92,42 @@ function buttons() {
   $("pr-accept").disabled = !(canRun() && s === "fitted");
   $("pr-redo").disabled = !(canRun() && ["fitted", "failed", "stopped"].includes(s));
   $("pr-readonly").hidden = canEdit() || !station.me;
-  document.querySelectorAll("#pr-form input").forEach((el) => { el.disabled = !canEdit(); });
+  document.querySelectorAll("#pr-form input, #pr-form select").forEach((el) => { el.disabled = !canEdit(); });
+}
+
+function channelNote() {
+  const c = $("pr-channel").value;
+  $("pr-channel-note").textContent = `stored as probe${c}`;
+  $("pr-channel-note").title = `probe${c} is the calibration recordings convert channel ${c}'s counts with`;
+}
+
+// The board's probe inputs and each one's calibration state; the channel choice keeps its value where it can.
+async function loadChannels() {
+  const r = await api("GET", "/api/probes/channels");
+  if (!r.ok) return;
+  const sel = $("pr-channel"), keep = sel.value;
+  sel.replaceChildren();
+  const tb = $("pr-channels").querySelector("tbody");
+  tb.replaceChildren();
+  for (const ch of r.data.inputs) {
+    const o = document.createElement("option");
+    o.value = String(ch.channel);
+    o.textContent = String(ch.channel);
+    sel.appendChild(o);
+    const tr = document.createElement("tr");
+    tr.dataset.channel = String(ch.channel);
+    const cal = ch.calibration;
+    const what = !cal ? "none (counts)" : cal.probe === ch.probe ? cal.probe : `${cal.probe} (no ${ch.probe})`;
+    [String(ch.channel), what, cal ? fmt(cal.gain) : "", cal ? when(cal.created_unix) : ""].forEach((t) => cell(tr, t));
+    tr.title = !cal ? `no calibration: a recording stores channel ${ch.channel}'s raw counts`
+      : `${cal.file}, R² ${fmt(cal.r2, 8)}${cal.probe === ch.probe ? "" : ` (the newest calibration, used for channel 0 until ${ch.probe} exists)`}`;
+    tr.className = cal ? "ok" : "";
+    if (cal) tr.addEventListener("click", () => loadHistory(cal.probe));
+    tb.appendChild(tr);
+  }
+  if ([...sel.options].some((o) => o.value === keep)) sel.value = keep;
+  $("pr-channels-note").textContent = r.data.channels == null ? r.data.why : `${r.data.channels} probe input(s) on this board`;
+  channelNote();
 }
 
 
@@ -134,12 +173,14 @@ $("pr-stop").addEventListener("click", () => act("/api/probes/calibration/stop")
 $("pr-accept").addEventListener("click", () => act("/api/probes/calibration/accept"));
 $("pr-redo").addEventListener("click", () => act("/api/probes/calibration/redo"));
 $("pr-form").addEventListener("submit", (e) => e.preventDefault());
+$("pr-channel").addEventListener("change", channelNote);
 // The routine's state as the station publishes it (the same shape as GET /api/probes/calibration).
-on("probe_cal", ["state", "rev", "points", "expected", "probe", "fit", "message", "duration_s", "time_scale"], render);
+on("probe_cal", ["state", "rev", "points", "expected", "probe", "channel", "fit", "message", "duration_s", "time_scale"], render);
 on("hello", [], async () => {  // the station's state as it is now, whatever revision the page had seen
   const r = await api("GET", "/api/probes/calibration");
   if (r.ok) { pr.cal = { state: "unknown", points: [] }; render(r.data); }
   loadProbes();
+  loadChannels();
 });
 onLease(buttons);
 onLink((up) => { if (!up) { $("pr-state").textContent = "unknown (link lost)"; buttons(); } });
