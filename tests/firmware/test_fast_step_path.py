@@ -112,13 +112,14 @@ def test_trigger_edges_stay_exact_while_stepping_fast(images: tuple) -> None:
 
 
 def test_bench_reports_the_mega_figures(images: tuple) -> None:
-    """The bench's constant-rate ramp with traffic finds the ceiling at 55.6 kHz (whole-µs intervals 20 and 18
-    pass, 17 falls behind), with flash/RAM of the shipped image and the queue's seconds of the rig's fastest plan."""
-    report = fb.bench("mega2560", rates_hz=(1e6 / 20, 1e6 / 18, 1e6 / 17))
+    """The bench's constant-rate ramp with traffic finds the ceiling at 58.8 kHz (whole-µs intervals 20 and 17
+    pass, 16 falls behind; 55.6 kHz until the UART interrupts were cut to what they must do with interrupts off),
+    with flash/RAM of the shipped image and the queue's seconds of the rig's fastest plan."""
+    report = fb.bench("mega2560", rates_hz=(1e6 / 20, 1e6 / 17, 1e6 / 16))
     print("\n" + report.to_json())
-    assert report.max_step_rate_hz == pytest.approx(1e6 / 18) and report.worst_late_us <= fb.LATE_LIMIT_US
+    assert report.max_step_rate_hz == pytest.approx(1e6 / 17) and report.worst_late_us <= fb.LATE_LIMIT_US
     assert report.rates[0].worst_late_us <= fb.LATE_LIMIT_US  # 50 kHz
-    assert report.rates[-1].worst_late_us > fb.LATE_LIMIT_US  # 58.8 kHz: the ramp does find a limit
+    assert report.rates[-1].worst_late_us > fb.LATE_LIMIT_US  # 62.5 kHz: the ramp does find a limit
     assert report.queue_capacity_segments == 418 and report.queue_seconds_at_max_rate >= 2.0
     assert report.flash_bytes and 4096 < report.flash_bytes < 253_952
     assert report.ram_bytes and report.ram_bytes + 768 <= 8192
