@@ -24,6 +24,7 @@ from tankside.server.station import Station, get_station
 from tankside.sessions.archive import run_files as rf
 from tankside.sessions.archive.index import Archive, SessionRow, run_record, run_subject
 from tankside.sessions.errors import SessionsError
+from tankside.sessions.products import review_maps
 from tankside.sessions.products.nc_lock import NC_LOCK
 
 router = APIRouter(prefix="/api", lifespan=archive_lifespan)  # opens the archive at station start
@@ -168,7 +169,7 @@ def run_maps(run_id: int, _: Principal = Depends(current_user), a: Archive = Dep
     return out
 
 
-MAP_FIGURES = ("amplitude", "phase", "xtz", "rao")
+MAP_FIGURES = review_maps.MAP_FIGURES
 
 
 @router.get("/runs/{run_id}/maps/{kind}.png", response_class=Response, responses={200: {"content": {"image/png": {}}}})
@@ -181,8 +182,6 @@ def run_map_figure(
     ``kind`` is checked against the fixed list and the run id is an integer: no path is built from user text.
     Drawn once per analysis (and reference), then served from the run's ``maps/`` cache
     (:mod:`tankside.sessions.products.map_cache`) with an ``ETag`` the browser revalidates (304)."""
-    import tempfile
-
     from tankside.sessions.products import map_cache
 
     if kind not in MAP_FIGURES:
@@ -198,51 +197,21 @@ def run_map_figure(
     png = map_cache.cached_map(a.run_dir(r), kind, key)
     if png is not None:
         return Response(png, media_type="image/png", headers=headers)
-    import xarray as xr  # a miss only: matplotlib and xarray are not imported to serve a cached figure
-    from tankside.sessions.products import figures
+    rds = None
+    if kind == "rao":
+        import xarray as xr  # a miss only: xarray and matplotlib are not imported to serve a cached figure
 
-    with NC_LOCK, xr.open_dataset(p) as ds:
-        amp, phase = ds["amplitude"].values, ds["phase"].values
-        x0, y0, freq = ds["x0"].values, ds["y0"].values, float(ds.attrs.get("freq_hz", 0.0))
-        eta = ds["eta"].values[:, amp.shape[0] // 2, :] if kind == "xtz" else None
-        t = ds["time"].values
-    with tempfile.TemporaryDirectory(prefix="tankside-fig-") as tmp:
-        out = Path(tmp) / f"{kind}.png"
-        xs, ys = _axis(x0, 0), _axis(y0, 1)
-        gx, gy = np.meshgrid(xs, ys)
-        if kind == "amplitude":
-            figures.amplitude_map(gx, gy, amp, out, freq_hz=freq)
-        elif kind == "phase":
-            figures.phase_contours(gx, gy, phase, out)
-        elif kind == "xtz":
-            figures.xtz_figure(xs, t, eta, out, row=amp.shape[0] // 2)
-        else:
-            try:
-                rds = _rao(a, r, p, freq)
-            except (PipelineError, SessionsError) as exc:
-                raise HTTPException(404, f"run {run_id}: no RAO against its reference run: {exc}") from exc
-            if rds is None:
-                raise HTTPException(404, f"run {run_id} has no reference run with analysis products: no RAO")
-            figures.rao_figure(rds.assign(x0=(("row", "col"), gx), y0=(("row", "col"), gy)), out)
-        png = out.read_bytes()
+        with NC_LOCK, xr.open_dataset(p) as ds:
+            freq = float(ds.attrs.get("freq_hz", 0.0))
+        try:
+            rds = _rao(a, r, p, freq)
+        except (PipelineError, SessionsError) as exc:
+            raise HTTPException(404, f"run {run_id}: no RAO against its reference run: {exc}") from exc
+        if rds is None:
+            raise HTTPException(404, f"run {run_id} has no reference run with analysis products: no RAO")
+    png = review_maps.draw_map(kind, p, rds)
     map_cache.store_map(a.run_dir(r), kind, key, png)
     return Response(png, media_type="image/png", headers=headers)
-
-
-def _axis(v: np.ndarray, axis: int) -> np.ndarray:
-    """Mean node coordinate (mm) per column (axis 0) or row (axis 1) of a (row, col) map; a column or row with no
-    valid node is filled from a straight-line fit of the others, so the figure axes are finite and monotonic."""
-    ok = np.isfinite(v)
-    n = ok.sum(axis=axis)
-    m = np.where(n > 0, np.where(ok, v, 0.0).sum(axis=axis) / np.maximum(n, 1), np.nan)
-    good = np.flatnonzero(np.isfinite(m))
-    idx = np.arange(m.size, dtype=np.float64)
-    if good.size == 0:
-        return idx
-    if good.size == 1:
-        return m[good[0]] + idx - good[0]
-    fit = np.polyval(np.polyfit(good, m[good], 1), idx)  # grid rows/columns are near-evenly spaced
-    return np.where(np.isfinite(m), m, fit)
 
 
 def _products(a: Archive, run_id: int) -> tuple[Any, Path]:

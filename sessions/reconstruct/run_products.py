@@ -7,8 +7,11 @@ with its HTTP server, live views and board link, nor keeps the next recording fr
 products' one writer (each file written atomically, the manifest last); the station reads them only once the
 child has answered.
 
-Prints one JSON line on standard output: ``{"products": {name: file}}`` (exit 0), or ``{"error": message}``
-(exit 2) when the run cannot be reconstructed as asked (no complete frames, disk full, a broken raw store).
+It also draws the run's Review maps into its ``maps/`` cache (:func:`~tankside.sessions.products.review_maps.
+premake_maps`), so their first view is a file read.
+Prints one JSON line on standard output: ``{"products": {name: file}, "maps": [kind, ...]}`` (exit 0), or
+``{"error": message}`` (exit 2) when the run cannot be reconstructed as asked (no complete frames, disk full, a
+broken raw store).
 ``--recon`` is :func:`recon_to_json` of the :class:`~tankside.pipeline.stereo.reconstruction.ReconstructionConfig`
 (default: the run.json grid with default settings).
 """
@@ -19,6 +22,7 @@ import argparse
 import json
 import sys
 from dataclasses import asdict, fields
+from pathlib import Path
 from typing import Any
 
 from tankside.pipeline.errors import PipelineError
@@ -58,7 +62,10 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, RuntimeError, ValueError, PipelineError, RecordingError, SessionsError) as exc:
         print(json.dumps({"error": f"{type(exc).__name__}: {exc}"}), flush=True)  # RuntimeError: netCDF, disk full
         return 2
-    print(json.dumps({"products": products}), flush=True)
+    from tankside.sessions.products.review_maps import premake_maps
+
+    maps = premake_maps(Path(args.run_dir)) if "analysis" in products else []  # the Review page's first view
+    print(json.dumps({"products": products, "maps": maps}), flush=True)
     return 0
 
 

@@ -84,10 +84,13 @@ def test_record_review_flow(clients: Callable[..., dict[str, TestClient]], tmp_p
     median = sorted(amps)[len(amps) // 2]
     assert len(amps) > 100 and 0.6 * steady_mm < median < 1.2 * steady_mm  # the steady wave fills most of it
     assert maps["rao"] is None  # not a campaign run: no reference
+    premade = {p.name.split("-")[0]: p for p in (tmp_path / "data" / run["directory"] / "maps").glob("*.png")}
+    assert sorted(premade) == ["amplitude", "phase", "xtz"]  # drawn with the products, before any view
     for kind in ("amplitude", "phase", "xtz"):  # matplotlib figures of the same products
         png = sup.get(f"/api/runs/{rid}/maps/{kind}.png")
         assert png.status_code == 200 and png.headers["content-type"] == "image/png", (kind, png.text[:200])
         assert png.content[:8] == b"\x89PNG\r\n\x1a\n" and len(png.content) > 5000
+        assert png.content == premade[kind].read_bytes()  # served from the cache: the Review page's first view
     no_rao = sup.get(f"/api/runs/{rid}/maps/rao.png")
     assert no_rao.status_code == 404 and "no reference run" in no_rao.json()["detail"]
     for bad in ("..%2F..%2Fetc%2Fpasswd", "surface", "amplitude.nc"):

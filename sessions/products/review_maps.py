@@ -1,0 +1,91 @@
+"""The Review page's map figures of a run, drawn from its ``PRODUCTS.nc`` and kept in its ``maps/`` cache.
+
+:func:`draw_map` draws one (``kind`` in :data:`MAP_FIGURES`) as a PNG; :func:`premake_maps` draws the ones
+that need nothing but the run (amplitude, phase, XTZ) when its products are made, so the Review page's first
+view of a run is a file read (0.2 ms) instead of a matplotlib drawing (1–2 s each).  The RAO needs the
+reference run, which can change after the products are made: it is drawn on its first view and cached then.
+Axes: node positions, mm, from the products' ``x0``/``y0`` (mean per column/row).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tankside.sessions.archive import run_files as rf
+from tankside.sessions.products import map_cache
+from tankside.sessions.products.nc_lock import NC_LOCK
+
+MAP_FIGURES = ("amplitude", "phase", "xtz", "rao")
+PREMADE = ("amplitude", "phase", "xtz")  # the RAO waits for its reference (see the module docstring)
+
+
+def node_axis(v: np.ndarray, axis: int) -> np.ndarray:
+    """Mean node coordinate (mm) per column (axis 0) or row (axis 1) of a (row, col) map; a column or row with no
+    valid node is filled from a straight-line fit of the others, so the figure axes are finite and monotonic."""
+    ok = np.isfinite(v)
+    n = ok.sum(axis=axis)
+    m = np.where(n > 0, np.where(ok, v, 0.0).sum(axis=axis) / np.maximum(n, 1), np.nan)
+    good = np.flatnonzero(np.isfinite(m))
+    idx = np.arange(m.size, dtype=np.float64)
+    if good.size == 0:
+        return idx
+    if good.size == 1:
+        return m[good[0]] + idx - good[0]
+    fit = np.polyval(np.polyfit(good, m[good], 1), idx)  # grid rows/columns are near-evenly spaced
+    return np.where(np.isfinite(m), m, fit)
+
+
+def draw_map(kind: str, products: Path, rao: Any = None) -> bytes:
+    """The PNG of map ``kind`` of the products file ``products``; ``rao`` is the RAO dataset (``kind`` "rao")."""
+    import xarray as xr
+    from tankside.sessions.products import figures
+
+    if kind not in MAP_FIGURES:
+        raise ValueError(f"map {kind!r} is not one of {', '.join(MAP_FIGURES)}")
+    with NC_LOCK, xr.open_dataset(products) as ds:
+        amp, phase = ds["amplitude"].values, ds["phase"].values
+        x0, y0, freq = ds["x0"].values, ds["y0"].values, float(ds.attrs.get("freq_hz", 0.0))
+        eta = ds["eta"].values[:, amp.shape[0] // 2, :] if kind == "xtz" else None
+        t = ds["time"].values
+    with tempfile.TemporaryDirectory(prefix="tankside-fig-") as tmp:
+        out = Path(tmp) / f"{kind}.png"
+        xs, ys = node_axis(x0, 0), node_axis(y0, 1)
+        gx, gy = np.meshgrid(xs, ys)
+        if kind == "amplitude":
+            figures.amplitude_map(gx, gy, amp, out, freq_hz=freq)
+        elif kind == "phase":
+            figures.phase_contours(gx, gy, phase, out)
+        elif kind == "xtz":
+            figures.xtz_figure(xs, t, eta, out, row=amp.shape[0] // 2)
+        else:
+            if rao is None:
+                raise ValueError("the RAO map needs the RAO dataset (the run against its reference)")
+            figures.rao_figure(rao.assign(x0=(("row", "col"), gx), y0=(("row", "col"), gy)), out)
+        return out.read_bytes()
+
+
+def premake_maps(run_dir: Path) -> list[str]:
+    """Draw and cache the run's :data:`PREMADE` maps (a run with no ``PRODUCTS.nc`` has none: []); the kinds
+    drawn.  A figure that cannot be drawn is left to its first view, which says why."""
+    products = Path(run_dir) / rf.PRODUCTS
+    if not products.exists():
+        return []
+    done = []
+    for kind in PREMADE:
+        key = map_cache.map_key(kind, [products])
+        if map_cache.cached_map(run_dir, kind, key) is not None:
+            done.append(kind)
+            continue
+        try:
+            png = draw_map(kind, products)
+        except (KeyError, ValueError, OSError):
+            continue
+        map_cache.store_map(run_dir, kind, key, png)
+        done.append(kind)
+    return done
+
+
+__all__ = ["MAP_FIGURES", "PREMADE", "draw_map", "node_axis", "premake_maps"]
