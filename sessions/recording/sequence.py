@@ -330,9 +330,7 @@ class Recorder:
                 if consumer is None or not consumer.is_alive():
                     return
 
-    def _live(
-        self, live: queue.Queue[Any], store: RawWriter, warm: list[np.ndarray], ready: threading.Event
-    ) -> None:
+    def _live(self, live: queue.Queue[Any], store: RawWriter, warm: list[np.ndarray], ready: threading.Event) -> None:
         try:
             try:
                 rec = Reconstructor(self.rig, self.recon)
