@@ -31,13 +31,14 @@ def _child() -> None:
     os.nice(PRODUCTS_NICE)
 
 
-def products_in_child(run_dir: Path, recon: ReconstructionConfig) -> dict[str, str]:
+def products_in_child(run_dir: Path, recon: ReconstructionConfig, reference: Path | None = None) -> dict[str, str]:
     """Make ``run_dir``'s products in a child process at lower priority; returns ``{name: file}`` as
     :func:`tankside.sessions.reconstruct.reprocess.process_run_dir` does, or raises :class:`RecordingError`
-    with the child's reason (its exit status and last line when it died)."""
+    with the child's reason (its exit status and last line when it died).  ``reference``: the reference run's
+    ``PRODUCTS.nc``, for the child to draw the run's RAO map too."""
     cmd = [sys.executable, "-m", "tankside.sessions.reconstruct.run_products", str(run_dir), "--recon"]
     proc = subprocess.run(
-        [*cmd, recon_to_json(recon)],
+        [*cmd, recon_to_json(recon), *(["--reference", str(reference)] if reference is not None else [])],
         capture_output=True,
         text=True,
         preexec_fn=_child,  # only prctl and nice between fork and exec

@@ -33,6 +33,7 @@ from tankside.server.routes.wavemaker import consumed_by_recording
 from tankside.server.security.auth import Principal, current_user, require_role
 from tankside.server.security.paths import PathEscape, safe_join
 from tankside.server.station import Station, get_station
+from tankside.sessions.archive import run_files as rf
 from tankside.sessions.archive.index import Archive, run_record, run_subject
 from tankside.sessions.errors import NotFoundError, SessionsError
 
@@ -190,7 +191,15 @@ def start_record(
     if body.note.strip():
         with st.db.session() as db_session:
             db_session.add(Comment(user=p.name, subject=run_subject(run_id), text=body.note.strip()))
-    devices.products = products_in_child  # in a child process below the station's priority, not in its GIL
+
+    def products(run_dir: pathlib.Path, recon: Any) -> dict[str, str]:
+        """In a child process below the station's priority, not in its GIL; with the reference run's products
+        (as they are when this run's are made) so its RAO map is drawn there too."""
+        row = a.get_run(run_id)
+        ref = a.run_dir(a.get_run(row.reference_run_id)) / rf.PRODUCTS if row.reference_run_id else None
+        return products_in_child(run_dir, recon, ref)
+
+    devices.products = products
     req = SimRunRequest(
         session_name,
         plan,

@@ -1,9 +1,10 @@
 """The Review page's map figures of a run, drawn from its ``PRODUCTS.nc`` and kept in its ``maps/`` cache.
 
 :func:`draw_map` draws one (``kind`` in :data:`MAP_FIGURES`) as a PNG; :func:`premake_maps` draws the ones
-that need nothing but the run (amplitude, phase, XTZ) when its products are made, so the Review page's first
-view of a run is a file read (0.2 ms) instead of a matplotlib drawing (1–2 s each).  The RAO needs the
-reference run, which can change after the products are made: it is drawn on its first view and cached then.
+of a run (amplitude, phase, XTZ, and the RAO against its reference run when it has one) when its products are
+made, so the Review page's first view of a run is a file read (0.1 ms) instead of a matplotlib drawing (0.3–0.4 s
+each, plus 0.7 s of imports).  A reference chosen or remade later gives the RAO a new key (``map_cache``): it is
+drawn on its first view then.
 Axes: node positions, mm, from the products' ``x0``/``y0`` (mean per column/row).
 """
 
@@ -19,7 +20,7 @@ from tankside.sessions.products import map_cache
 from tankside.sessions.products.nc_lock import NC_LOCK
 
 MAP_FIGURES = ("amplitude", "phase", "xtz", "rao")
-PREMADE = ("amplitude", "phase", "xtz")  # the RAO waits for its reference (see the module docstring)
+PREMADE = ("amplitude", "phase", "xtz")  # and "rao" when a reference's products are given
 
 
 def node_axis(v: np.ndarray, axis: int) -> np.ndarray:
@@ -67,25 +68,42 @@ def draw_map(kind: str, products: Path, rao: Any = None) -> bytes:
         return out.read_bytes()
 
 
-def premake_maps(run_dir: Path) -> list[str]:
-    """Draw and cache the run's :data:`PREMADE` maps (a run with no ``PRODUCTS.nc`` has none: []); the kinds
-    drawn.  A figure that cannot be drawn is left to its first view, which says why."""
+def premake_maps(run_dir: Path, reference: Path | None = None) -> list[str]:
+    """Draw and cache the run's :data:`PREMADE` maps, and its RAO against ``reference`` (the reference run's
+    ``PRODUCTS.nc``) when given; the kinds drawn (a run with no ``PRODUCTS.nc`` has none: []).  A figure that
+    cannot be drawn (a reference at another frequency, grids that do not match) is left to its first view,
+    which says why."""
+    from tankside.pipeline.errors import PipelineError
+    from tankside.sessions.errors import SessionsError
+
     products = Path(run_dir) / rf.PRODUCTS
     if not products.exists():
         return []
+    kinds = [*PREMADE, *(["rao"] if reference is not None and Path(reference).exists() else [])]
     done = []
-    for kind in PREMADE:
-        key = map_cache.map_key(kind, [products])
+    for kind in kinds:
+        sources = [products, *([Path(reference)] if kind == "rao" and reference is not None else [])]
+        key = map_cache.map_key(kind, sources)  # the route's key: the same sources
         if map_cache.cached_map(run_dir, kind, key) is not None:
             done.append(kind)
             continue
         try:
-            png = draw_map(kind, products)
-        except (KeyError, ValueError, OSError):
+            rao = _rao(products, sources[-1]) if kind == "rao" else None
+            png = draw_map(kind, products, rao)
+        except (KeyError, ValueError, OSError, PipelineError, SessionsError):
             continue
         map_cache.store_map(run_dir, kind, key, png)
         done.append(kind)
     return done
+
+
+def _rao(products: Path, reference: Path) -> Any:
+    import xarray as xr
+    from tankside.sessions.products.wave_analysis import rao_files
+
+    with NC_LOCK, xr.open_dataset(products) as ds:
+        freq = float(ds.attrs.get("freq_hz", 0.0))
+    return rao_files(products, reference, freq)
 
 
 __all__ = ["MAP_FIGURES", "PREMADE", "draw_map", "node_axis", "premake_maps"]

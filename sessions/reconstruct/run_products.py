@@ -1,5 +1,5 @@
 """One recorded run's products in a process of its own: ``python -m tankside.sessions.reconstruct.run_products
-RUN_DIR [--recon JSON]``.
+RUN_DIR [--recon JSON] [--reference PRODUCTS.nc]``.
 
 The station makes a run's products (surface, probes, analysis: :func:`.reprocess.process_run_dir`) in such a
 process at a lower CPU priority than itself, so the reconstruction of a 60 s run neither shares the station's GIL
@@ -53,6 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m tankside.sessions.reconstruct.run_products")
     ap.add_argument("run_dir")
     ap.add_argument("--recon", default=None, help="ReconstructionConfig as JSON (recon_to_json)")
+    ap.add_argument("--reference", default=None, help="the reference run's PRODUCTS.nc (its RAO map is drawn too)")
     args = ap.parse_args(argv)
     from tankside.sessions.reconstruct.reprocess import process_run_dir
 
@@ -64,7 +65,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     from tankside.sessions.products.review_maps import premake_maps
 
-    maps = premake_maps(Path(args.run_dir)) if "analysis" in products else []  # the Review page's first view
+    ref = Path(args.reference) if args.reference else None
+    maps = premake_maps(Path(args.run_dir), ref) if "analysis" in products else []  # the Review page's first view
     print(json.dumps({"products": products, "maps": maps}), flush=True)
     return 0
 

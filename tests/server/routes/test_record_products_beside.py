@@ -40,10 +40,10 @@ def test_the_next_run_starts_while_the_last_ones_products_are_made(
     gate = threading.Event()
     made: list[Path] = []
 
-    def held(run_dir: Path, recon: Any) -> dict[str, str]:  # the real child process, started once the test says
-        assert gate.wait(120), "the test never let the products start"
+    def held(run_dir: Path, recon: Any, reference: Path | None = None) -> dict[str, str]:  # the real child process,
+        assert gate.wait(120), "the test never let the products start"  # started once the test says
         made.append(run_dir)
-        return products_process.products_in_child(run_dir, recon)
+        return products_process.products_in_child(run_dir, recon, reference)
 
     monkeypatch.setattr(record_routes, "products_in_child", held)
     app = create_app(make_config(tmp_path / "data"))

@@ -82,3 +82,22 @@ def test_grids_that_cannot_be_matched_give_no_map_and_say_why(
     assert tech.get(f"/api/runs/{run_id}/maps").json()["rao"] is None
     png = tech.get(f"/api/runs/{run_id}/maps/rao.png")
     assert png.status_code == 404 and "grids cannot be matched" in png.json()["detail"]
+
+
+def test_the_products_child_draws_every_review_map_the_route_then_serves(
+    client: TestClient, as_role: Callable[[str], TestClient]
+) -> None:
+    """``run_products --reference`` (what the station runs after a recording) draws the amplitude, phase, XTZ and
+    RAO maps into the run's cache under the route's own keys: the Review page's first view of each is that file."""
+    from tankside.sessions.products.review_maps import premake_maps
+
+    tech = as_role("technician")
+    a: Archive = client.app.state.archive
+    run_id, with_p, without_p = _archived_pair(a, cols_without=16)
+    assert premake_maps(with_p.parent, without_p) == ["amplitude", "phase", "xtz", "rao"]
+    premade = {p.name.split("-")[0]: p.read_bytes() for p in (with_p.parent / "maps").glob("*.png")}
+    assert sorted(premade) == ["amplitude", "phase", "rao", "xtz"]
+    for kind, png in premade.items():
+        served = tech.get(f"/api/runs/{run_id}/maps/{kind}.png")
+        assert served.status_code == 200 and served.content == png, kind
+    assert premake_maps(without_p.parent) == ["amplitude", "phase", "xtz"]  # no reference: no RAO
