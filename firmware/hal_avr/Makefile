@@ -5,10 +5,12 @@ MCU           ?= atmega2560
 F_CPU         ?= 16000000UL
 FLASH_BYTES   ?= 253952   # 256 KB minus the 8 KB boot section of the Arduino bootloader
 RAM_BYTES     ?= 8192
-# The stack's measured high-water mark is 310 B (tests/firmware/test_avr_build.py paints the stack and
-# reads it after a ramp run, protocol traffic, a trigger train and a probe calibration): frames are
-# decoded in place and streamed out with no frame-sized buffers.  768 B keeps 2.5x that (the step ring of the
-# fast step path came out of the old 1024 B reserve).
+# The stack is painted at reset and its high-water mark read under simavr: 405 B after a ramp run, protocol
+# traffic, a trigger train and a probe calibration (tests/firmware/test_avr_build.py), 511 B streaming the rig's
+# fastest plan at 50 kHz peaks with a 100 fps trigger and the LED clock (tests/firmware/test_streamed_plans.py;
+# 519 B before the LED clock moved to Timer5).  Every interrupt frame nested at once adds at most 77 B more: 768 B
+# keeps ~180 B beyond that (frames are decoded in place and streamed out with no frame-sized buffers; the step
+# ring of the fast step path came out of the old 1024 B reserve).
 STACK_RESERVE ?= 768
 # 418 segments of 13 B (5434 B): 2.0 s of the rig's fastest plan (6 Hz at 100 mm/s, ~208 segments/s); 440 until
 # the step ring grew to 256 entries (512 B), 420 until the camera trigger kept its edge times by addition (28 B).

@@ -27,10 +27,11 @@ constexpr uint8_t kDirBit = PA1;     // D23, high = positive direction
 constexpr uint8_t kEnableBit = PA2;  // D24, LOW = driver enabled (ENA active low)
 constexpr uint8_t kStepHighUs = 3;   // step pulse width (DM542 needs 2.5 µs, DRV8825 1.9 µs)
 // The fastest schedule this port plays with every step within 10 µs of its planned time, measured under
-// simavr (drivers/firmware_bench.py, `tankside firmware bench --board mega2560`): plain segments 55.6 kHz with
-// heartbeats and an APPEND checked mid-run (worst 5.3 µs; 58.8 kHz falls behind); ramp segments of the rig's
-// fastest plan (6 Hz at 2.65 mm = 100 mm/s, 50 kHz peaks) streamed by the host's own flow control (the queue full
-// at START, APPENDs as it frees, heartbeats, a 100 fps trigger; tests/firmware/test_streamed_plans.py): worst 6.3 µs.
+// simavr (drivers/firmware_bench.py, `tankside firmware bench --board mega2560`): plain segments 58.8 kHz with
+// heartbeats and an APPEND checked mid-run (worst 2.2 µs; 62.5 kHz falls behind; 55.6 kHz before the UART handlers
+// went to assembly); ramp segments of the rig's fastest plan (6 Hz at 2.65 mm = 100 mm/s, 50 kHz peaks) streamed by
+// the host's own flow control (the queue full at START, APPENDs as it frees, heartbeats, a 100 fps trigger, the LED
+// clock on Timer5; tests/firmware/test_streamed_plans.py): worst 3.8 µs (6.3 µs before).
 // The 256-entry step ring (src/step_ring.h: 5 ms at 50 kHz) rides out the main loop's longest visits (an
 // APPEND checked, a HEARTBEAT answered), which drained the former 128 entries (2.5 ms) at 50 kHz.  The ceiling
 // holds for every case: 50 kHz, the rig's 100 mm/s at 500 steps/mm (the first port managed 15 kHz, the
@@ -53,7 +54,8 @@ constexpr uint8_t kLimitBit = PE5;  // D3
 // Camera trigger: OC1B (PB6, D12), switched by Timer1 compare-match B hardware at the exact tick.
 constexpr uint8_t kTriggerBit = PB6;
 
-// LED binary clock: LED 0..7 on PORTC (D37..D30), LED 8..15 on PORTL (D49..D42).
+// LED binary clock: LED 0..7 on PORTC (D37..D30), LED 8..15 on PORTL (D49..D42), switched by Timer5's interrupt at
+// every millisecond of board time (clock.cpp, main.cpp).
 constexpr uint8_t kLedCount = 16;
 
 // Wave probe: ADC0 (A0, PF0), AVcc reference, 10-bit counts.

@@ -3,7 +3,7 @@
 //
 // LedClock keeps the count by adding milliseconds (32-bit work, no division but in set()), and always has the mask
 // of the millisecond after the one shown worked out (next()).  A board with a spare timer interrupt at the start of
-// every millisecond of board time (the Mega: Timer5, hal_avr/main.cpp) writes next() to its LEDs first thing and
+// every millisecond of board time (the Mega: Timer5, in its port's main.cpp) writes next() to its LEDs first thing and
 // then calls tick(); elsewhere the controller does the same from its loop when each millisecond is due.
 #pragma once
 #include <cstdint>

@@ -48,13 +48,13 @@ class AvrLink:
         host_latency_s: float = 0.0005,
         timeout_s: float = 2.0,
         watch_leds: bool = False,
+        bss_end: int | None = None,
     ) -> None:
         self.heartbeat_us = round(heartbeat_s * 1e6)
         self.latency_us = round(host_latency_s * 1e6)
         self.timeout_us = round(timeout_s * 1e6)
-        self.proc = subprocess.Popen(
-            [str(runner), str(elf)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1
-        )
+        args = [str(runner), str(elf)] + ([f"{bss_end:x}"] if bss_end is not None else [])
+        self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1)
         self.cycle = 0
         self.seen = Seen()
         self.requests: list[tuple[int, int, int]] = []  # (cycle sent, cycle answered, command)
@@ -97,6 +97,14 @@ class AvrLink:
             elif kind == "error":
                 raise AssertionError(line)
         raise AssertionError(f"rig_avr_sim ended (exit {self.proc.wait()})")
+
+    def stack_free(self) -> int:
+        """Bytes of the stack paint (main.cpp, .init3) never touched so far (needs ``bss_end``)."""
+        self._line("stack")
+        assert self.proc.stdout is not None
+        line = self.proc.stdout.readline().split()
+        assert line[0] == "stack_free", line
+        return int(line[1])
 
     @property
     def now_us(self) -> int:

@@ -13,11 +13,12 @@ bytes took a fifth of the CPU the ramp filling needed).  Needs gcc-avr, avr-libc
 from __future__ import annotations
 
 import itertools
+import re
 import struct
 
 import numpy as np
 import pytest
-from avr_board import ELF, RUNNER, build_avr, build_runner
+from avr_board import ELF, FIRMWARE, RUNNER, build_avr, build_runner, symbol_address
 from avr_link import CYCLES_PER_US, AvrLink
 from tankside.drivers import firmware_bench as fb
 from tankside.drivers import protocol as p
@@ -43,7 +44,8 @@ def board() -> None:
 def _stream(plan: ss.StepPlan, *, trigger_fps: int = 0, watch_leds: bool = False) -> dict:
     """ARM, (trigger with START), stream_segments as the station calls it, RUN_DONE; what the board did."""
     segs = plan.segments()
-    with AvrLink(RUNNER, ELF, watch_leds=watch_leds) as link:
+    bss_end = symbol_address("__bss_end") & 0xFFFF
+    with AvrLink(RUNNER, ELF, watch_leds=watch_leds, bss_end=bss_end) as link:
         assert p.Status.unpack(link.request(p.Cmd.STATUS)).fault == p.Fault.NONE
         assert struct.unpack("<BBBHI", link.request(p.Cmd.HELLO))[3] == QUEUE
         link.request(p.Cmd.SET_CONFIG, p.pack_config(p.ConfigKey.WATCHDOG_MS, 250))  # as SerialLink.open
@@ -61,9 +63,11 @@ def _stream(plan: ss.StepPlan, *, trigger_fps: int = 0, watch_leds: bool = False
         link.stop_heartbeat()
         link.sleep(0.005)
         seen = link.seen
+        stack_peak = 0x2200 - bss_end - link.stack_free()  # bytes below RAMEND (0x21FF) ever used
     want, dirs = expand(segs, start_us=starts[0])
     out: dict = {"report": rep, "event": p.Evt(ev.type).name, "payload": ev.payload, "seen": seen, "want": want}
     out["start_us"] = starts[0]
+    out["stack_peak"] = stack_peak
     if len(seen.steps) == want.size:
         late = np.asarray(fb.lateness_us([c for c, _ in seen.steps], [int(t) for t in want]))
         out.update(
@@ -105,7 +109,13 @@ def test_the_100_mm_s_plan_streamed_by_the_host_keeps_every_step_trigger_edge_an
     segs = plan.segments()
     out = _stream(plan, trigger_fps=100, watch_leds=True)
     rep = out["report"]
-    print(f"\n100 mm/s streamed: {rep}, worst {out.get('worst_late_us')} µs")
+    reserve = int(re.search(r"^STACK_RESERVE\s*\?=\s*(\d+)", (FIRMWARE / "hal_avr" / "Makefile").read_text(), re.M)[1])
+    print(f"\n100 mm/s streamed: {rep}, worst {out.get('worst_late_us')} µs, stack high-water {out['stack_peak']} B")
+    # The stack's deepest run (measured 511 B; 519 B before the LED clock moved to Timer5: the Makefile's 310 B came
+    # from runs without 50 kHz streaming).  128 B on top cover every interrupt frame nested at once, which a run
+    # cannot be sure to hit: LED 20 + overflow 10 + trigger 10 + RX 8 (the handlers that let others in) + e-stop 29
+    # (the deepest of those that do not) = 77 B, counted from the handlers' pushes and 3-byte return addresses.
+    assert out["stack_peak"] + 128 <= reserve, (out["stack_peak"], reserve)
     assert out["event"] == "RUN_DONE" and struct.unpack("<IiQ", out["payload"])[0] == plan.total_steps
     assert len(out["seen"].steps) == plan.total_steps and out["directions_right"]
     # the queue was full at START (the old code: 0.5 s of motion), and most of the plan followed during the run
