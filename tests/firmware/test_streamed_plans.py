@@ -109,7 +109,9 @@ def test_the_100_mm_s_plan_streamed_by_the_host_keeps_every_step_trigger_edge_an
     segs = plan.segments()
     out = _stream(plan, trigger_fps=100, watch_leds=True)
     rep = out["report"]
-    reserve = int(re.search(r"^STACK_RESERVE\s*\?=\s*(\d+)", (FIRMWARE / "hal_avr" / "Makefile").read_text(), re.M)[1])
+    reserve_line = re.search(r"^STACK_RESERVE\s*\?=\s*(\d+)", (FIRMWARE / "hal_avr" / "Makefile").read_text(), re.M)
+    assert reserve_line is not None
+    reserve = int(reserve_line[1])
     print(f"\n100 mm/s streamed: {rep}, worst {out.get('worst_late_us')} µs, stack high-water {out['stack_peak']} B")
     # The stack's deepest run (measured 511 B; 519 B before the LED clock moved to Timer5: the Makefile's 310 B came
     # from runs without 50 kHz streaming).  128 B on top cover every interrupt frame nested at once, which a run
