@@ -59,7 +59,7 @@ WATER_MARGIN_S = 2.0  # the table covers the run and this much on either side
 ANCHOR_POLLS = 5  # STATUS round trips for the board clock's anchor (the quickest counts)
 TRIGGER_WAIT_S = 1.5  # after the run's tick, the longest wait for trigger 1's board time (its first good pair)
 BOARD_TICK_US = 1  # board time is counted in whole µs (PROTOCOL.md): the trigger clock's resolution
-TRIGGER_LATE_S = 1.0  # trigger 1 the STATUS anchor puts this late after the run's tick (or before it): no board time
+TRIGGER_LATE_S = 1.0  # a stamp the STATUS anchor puts this much after the wait (or before the tick): not board time
 
 
 def current_calibration(data_dir: Path, probe: str | None = None) -> tuple[pc.ProbeCalibration, Path] | None:
