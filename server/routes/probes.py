@@ -81,8 +81,9 @@ def _inputs(board: Board) -> int | None:
     link = board.link
     if link is None or link.info is None:
         return None
+    key = [id(link), str(link.info.port), str(link.info.firmware)]  # this connection to this board
     known = board.jobs.get("probe_inputs")
-    if isinstance(known, dict) and known.get("link") == id(link):
+    if isinstance(known, dict) and known.get("key") == key:
         return int(known["n"])
     if board.busy:
         return None
@@ -90,7 +91,7 @@ def _inputs(board: Board) -> int | None:
         n = probe_channels(link)
     except DriverError:
         return None
-    board.jobs["probe_inputs"] = {"link": id(link), "n": n}
+    board.jobs["probe_inputs"] = {"key": key, "n": n}
     return n
 
 
