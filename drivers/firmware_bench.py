@@ -26,6 +26,7 @@ code's instruction cost at that assumed rate, not a real nRF52840's timing.
 
 from __future__ import annotations
 
+import itertools
 import json
 import re
 import subprocess
@@ -330,13 +331,19 @@ def m4_plan_run(elf: Path, segments: list, timeout_s: float = 300) -> dict:
             ev = link.wait_event({Evt.RUN_DONE, Evt.FAULT}, timeout_s=timeout_s)
         finally:
             link.close()
-        steps = [e for e in board.close() if e.kind == "S"]
+        pins = board.close()
+        steps = [e for e in pins if e.kind == "S"]
+        leds = [e for e in pins if e.kind == "L" and starts and e.us >= starts[0]]
     want, dirs = expand(segments, start_us=starts[0])
     out: dict = {
         "event": Evt(ev.type).name,
         "run_done_executed": int.from_bytes(ev.payload[:4], "little") if ev.type == Evt.RUN_DONE else None,
         "steps_planned": int(want.size),
         "steps_played": len(steps),
+        # the LED clock from START on: how long after its millisecond began each value went out (the pin log's
+        # stamp), and whether every millisecond was shown in turn
+        "led_lag_max_us": max((e.us - 1000 * (e.us // 1000) for e in leds), default=None),
+        "led_every_ms": bool(leds) and all(round((b.us - a.us) / 1000) == 1 for a, b in itertools.pairwise(leds)),
     }
     if len(steps) == want.size:
         late = [e.us - float(t) for e, t in zip(steps, want, strict=True)]

@@ -40,6 +40,13 @@ constexpr uint32_t kEstopBit = 1u << 4, kLimitBit = 1u << 5;  // inputs (read 0 
 constexpr uint32_t kFpgaIoLed = 0x40028000;
 
 constexpr uint32_t kNvicIser = 0xE000E100, kNvicIpr = 0xE000E400, kScbCpacr = 0xE000ED88;
+// SysTick (the core's 24-bit down-counter, here at the processor clock = SYSCLK): the LED clock's millisecond
+// interrupt (clock.h).  SHPR3 bits 31..24: its priority.
+constexpr uint32_t kSystCsr = 0xE000E010, kSystRvr = 0xE000E014, kSystCvr = 0xE000E018, kScbShpr3 = 0xE000ED20;
+constexpr uint32_t kSystEnable = 1u << 0, kSystTickInt = 1u << 1, kSystClkSource = 1u << 2;
+// Interrupt priorities (lower = more urgent): the step timer 0x00, the board clock's wrap 0x40, the LED clock
+// 0x60, UART0 RX 0x80.
+constexpr uint8_t kLedPriority = 0x60;
 
 constexpr uint32_t kStepHighUs = 3;  // step pulse width (DM542 needs 2.5 µs, DRV8825 1.9 µs)
 

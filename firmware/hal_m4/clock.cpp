@@ -41,8 +41,21 @@ void clock_init() {
   reg(kTimer0 + kTimerReload) = kReload;
   reg(kTimer0 + kTimerValue) = kReload;
   reg(kTimer0 + kTimerIntStatus) = 1u;
+  // SysTick counts the same 25 MHz from (one instruction after) the same instant: its first interrupt comes
+  // 25 000 ticks after it starts, then every 25 000, i.e. at the start of every millisecond of board time.
+  reg(kSystCsr) = 0;
+  reg(kSystRvr) = kTicksPerUs * 1000u - 1u;
+  reg(kSystCvr) = 0;
+  reg(kScbShpr3) = (reg(kScbShpr3) & 0x00FFFFFFu) | (uint32_t(kLedPriority) << 24);
+  const uint32_t systick_on = kSystEnable | kSystTickInt | kSystClkSource;
   reg(kTimer0 + kTimerCtrl) = kTimerEnable | kTimerIrqEnable;
+  reg(kSystCsr) = systick_on;
   nvic_enable(kTimer0Irq, 0x40);
+}
+
+void hold_led_timer(bool hold) {
+  if (hold) basepri_raise(kLedPriority);
+  else basepri_restore(0);  // the main loop runs with BASEPRI 0
 }
 
 uint64_t now_ticks() {

@@ -21,4 +21,18 @@ inline uint32_t irq_save() {
 inline void irq_restore(uint32_t m) { __asm volatile("msr primask, %0" ::"r"(m) : "memory"); }
 void nvic_enable(int irq, uint8_t priority);
 
+// BASEPRI raised to `level` (never lowered: BASEPRI_MAX) / put back: interrupts of that priority and less urgent
+// wait, the more urgent ones (the steps, the clock's wrap) do not.
+inline uint32_t basepri_raise(uint32_t level) {
+  uint32_t old;
+  __asm volatile("mrs %0, basepri\n msr basepri_max, %1" : "=&r"(old) : "r"(level) : "memory");
+  return old;
+}
+inline void basepri_restore(uint32_t old) { __asm volatile("msr basepri, %0" ::"r"(old) : "memory"); }
+
+// LED clock: SysTick interrupts at the start of every millisecond of board time (started with Timer0, at the same
+// 25 MHz); its handler is in main.cpp.  Held (main loop only), a millisecond that begins meanwhile stays pending
+// and is switched as soon as it is let go.
+void hold_led_timer(bool hold);
+
 }  // namespace board

@@ -44,9 +44,15 @@ int32_t M4Hal::probe_adc(uint64_t) { return 2048; }
 void M4Hal::leds(uint32_t mask) {
   if (mask == leds_) return;
   leds_ = mask;
+  show_leds(mask);
+}
+
+void M4Hal::show_leds(uint32_t mask) {
   reg(kFpgaIoLed) = mask & 0x3u;  // the MPS2's two user LEDs show the lowest bits
   pinlog('L', 0, uint16_t(mask), now_ticks());
 }
+
+void M4Hal::hold_led_timer(bool hold) { board::hold_led_timer(hold); }
 
 void M4Hal::trigger_output(bool level, uint64_t) {
   if (level) gpio_write(kTriggerBit, 0);

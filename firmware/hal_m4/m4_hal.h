@@ -17,6 +17,9 @@ class M4Hal : public rig::Hal {
   bool estop_input() override;
   int32_t probe_adc(uint64_t now_us) override;
   void leds(uint32_t mask) override;
+  bool leds_on_timer() const override { return true; }  // SysTick's millisecond interrupt (main.cpp)
+  void hold_led_timer(bool hold) override;
+  static void show_leds(uint32_t mask);  // the LED outputs (+ pin log), from the LED clock's interrupt
   void trigger_output(bool level, uint64_t now_us) override;
   void write(const uint8_t* data, size_t n) override;
   rig::StepRing* step_ring() override;

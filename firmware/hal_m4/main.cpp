@@ -2,7 +2,7 @@
 // rig::Controller on the M4 HAL.  One context runs the controller: this loop.  Interrupts play the step ring
 // (Timer1, stepper.h), fill the receive ring (UART0) and extend the board clock (Timer0).  The loop takes
 // received bytes one at a time, each at its own board time, and services whatever is due between them
-// (filling the step ring, trigger edges, LED clock, watchdog): bytes arriving back to back (QEMU's UART has no
+// (filling the step ring, trigger edges, watchdog; the LED clock has its own interrupt): bytes arriving back to back (QEMU's UART has no
 // baud rate) never hold the rest up for longer than one frame's handling.  The loop never sleeps: under QEMU's
 // -icount with sleep=on a sleeping CPU's virtual clock follows the PC's wall clock and, on a loaded PC,
 // overshoots the step timer's deadline (steps measured 260 µs late); a board would WFI here.
@@ -21,6 +21,13 @@ void sync_outputs() { g_hal.motor_enable(g_ctl.armed() && !g_hal.estop_input());
 // While an APPEND's segments are checked, the step ring is kept fed.
 void feed_steps(void*) { g_ctl.produce_steps(board::now_us()); }
 }  // namespace
+
+// LED binary clock: SysTick at the start of every millisecond of board time (clock.cpp), above the UART and below
+// the steps.  The mask worked out a millisecond ago goes out first, then the next one is worked out.
+extern "C" void SysTick_Handler() {
+  board::M4Hal::show_leds(g_ctl.led_next());
+  g_ctl.led_tick();
+}
 
 int main() {
   g_hal.init();

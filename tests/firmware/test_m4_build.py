@@ -239,11 +239,16 @@ def test_a_schedule_plays_on_the_step_pin_at_its_planned_times(size_report: str)
     enable = [(e.tick, e.level) for e in pins if e.kind == "E"]
     assert [lv for _, lv in enable] == [1, 0]  # on by ARM, off by DISARM
     assert enable[0][0] < steps[0].tick and enable[1][0] > steps[-1].tick
-    # LED binary clock (10 ms bits, 6 s bits): every change shows the board time it was made at, once a ms.
+    # LED binary clock (10 ms bits, 6 s bits): every change shows the board time it was made at, once a ms, each
+    # within 10 µs of its millisecond's start (SysTick's interrupt, measured 0.9 µs; switched by the main loop
+    # when due it was up to 45 µs late, 13 µs on average).
     leds = [e for e in pins if e.kind == "L"]
     assert len(leds) > 50
     assert all(e.value == (int(e.us // 1000) % 1000) | (int(e.us // 1_000_000) % 64) << 10 for e in leds)
     assert all(round((b.us - a.us) / 1000) == 1 for a, b in itertools.pairwise(leds))
+    lags = [e.us - 1000 * (e.us // 1000) for e in leds]
+    print(f"LED clock: {len(leds)} changes, {max(lags):.2f} µs after their millisecond began at most")
+    assert max(lags) <= 10, max(lags)
 
 
 def test_the_100_mm_s_plan_streams_and_plays_within_10_us(size_report: str) -> None:
@@ -262,6 +267,8 @@ def test_the_100_mm_s_plan_streams_and_plays_within_10_us(size_report: str) -> N
     assert out["event"] == "RUN_DONE" and out["run_done_executed"] == plan.total_steps
     assert out["steps_played"] == out["steps_planned"] == plan.total_steps
     assert out["directions_right"] and 0 <= out["worst_late_us"] <= fb.LATE_LIMIT_US
+    # the LED clock through the 50 kHz peaks: every millisecond, each within 10 µs of its start (SysTick)
+    assert out["led_every_ms"] and out["led_lag_max_us"] <= 10, out
 
 
 def test_bench_reports_the_m4_figures(size_report: str) -> None:
