@@ -226,6 +226,18 @@ class Run(RunState):
 
 
 @with_config(_CLOSED)
+class RunProducts(TypedDict):
+    """A run's products are made (or failed), after its end: in their own process, maybe while the next run
+    records, so this is not a ``run`` event (which is the recorder's current run).  The Review page reloads the
+    run it shows."""
+
+    type: Literal["run.products"]
+    run: int
+    products: list[str]  # names of the run's files (surface, probes, analysis, …)
+    reason: str  # the run's reason, the products' own failure added
+
+
+@with_config(_CLOSED)
 class RecordProgress(TypedDict):
     """A recording's counters, with the live figures the Record page shows (probe samples since the last event,
     decimated to at most 200; the newest surface)."""
@@ -312,6 +324,7 @@ EVENTS: dict[str, Any] = {  # type field -> its TypedDict
     "lease": Lease,
     "run": Run,
     "record.progress": RecordProgress,
+    "run.products": RunProducts,
     "alarm": Alarm,
     "alarm_ack": AlarmAck,
     "heartbeat": Heartbeat,

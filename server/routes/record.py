@@ -284,7 +284,12 @@ def start_record(
                 on_recorder=recorder,
                 on_ended=ended,
             )
-            if told and told[-1].reason != row.reason:  # the products added to the reason (their own failure)
+            st.publish(
+                {"type": "run.products", "run": run_id, "products": sorted(row.products or {}), "reason": row.reason}
+            )
+            # the products added to the reason (their own failure): told again as the run's end, unless a newer run
+            # (recording beside these products) is the station's run now
+            if told and told[-1].reason != row.reason and rs["run_id"] == run_id:
                 ended(row)
         except Exception as exc:  # record_run has marked the run aborted with the reason
             if rs["run_id"] == run_id:

@@ -269,6 +269,8 @@ def test_every_event_the_station_sends_matches_the_schema(station: TestClient) -
         r = c.post("/api/record", json={"session": "S", "duration_s": 1.0, "fps": 20.0, "preroll_s": 0.0})
         assert r.status_code == 202, r.text
         s.until(lambda e: e["type"] == "run" and e["state"] not in ("recording", "planned"))
+        made = s.until(lambda e: e["type"] == "run.products")  # its products, made after its end
+        assert made["run"] == r.json()["run_id"] and "surface" in made["products"], made
         # the e-stop: an alarm, every device's health; the alarm acknowledged; re-armed
         assert c.post("/api/estop").status_code == 200
         alarm = s.until(lambda e: e["type"] == "alarm" and "EMERGENCY STOP" in e["text"])

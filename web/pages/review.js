@@ -7,6 +7,7 @@ import { api } from "../lib/api.js";
 import { $, cell } from "../lib/dom.js";
 import { sig } from "../lib/format.js";
 import { drawPlot, setVlines } from "../lib/plot.js";
+import { on } from "../lib/station.js";
 import { drawSurfaceMap } from "../lib/surfacemap.js";
 import { openMotion } from "./motion.js";
 
@@ -229,6 +230,9 @@ async function open(id) {
   await comments(id);
 }
 export const openRun = open;
+// A run's products (surface, maps, probe series) are made after it ends, in their own process and maybe while the
+// next run records: a run opened before they came is opened again when the station says they are made.
+on("run.products", ["run"], (ev) => { if (current === ev.run) open(ev.run); });
 $("rv-show3d").addEventListener("click", async () => {
   if (current === null) return;
   const r = await api("POST", `/api/runs/${current}/view?frame=${Number($("rv-frame").value)}`);

@@ -65,8 +65,19 @@ def test_the_next_run_starts_while_the_last_ones_products_are_made(
         b = second.json()["run_id"]
         st = c.get("/api/record").json()
         assert st["run_id"] == b and a in st["products_pending"], st
-        gate.set()
+        with c.websocket_connect("/api/events") as ws:  # as a page listens (the Review page reloads its run)
+            gate.set()
+            told: dict[int, dict[str, Any]] = {}
+            for _ in range(20_000):
+                ev = ws.receive_json()
+                if ev["type"] == "run.products":
+                    told[ev["run"]] = ev
+                if len(told) == 2:
+                    break
+        assert sorted(told) == [a, b], told
+        assert all({"surface", "probes", "raw"} <= set(ev["products"]) for ev in told.values()), told
         _wait(c, "both runs' products", lambda s: not s["running"] and not s["products_pending"])
+        assert hub.run["run"] == b, hub.run  # a's products did not make it the station's run again
         for rid in (a, b):
             run = c.get(f"/api/runs/{rid}").json()
             assert run["state"] == "complete", run
