@@ -73,6 +73,7 @@ class AvrRun:
     trigger: list[tuple[int, int]] = field(default_factory=list)  # (cycle, level)
     marks: dict[str, int] = field(default_factory=dict)  # label -> cycle
     leds: list[tuple[int, int]] = field(default_factory=list)  # (board-less sim µs, mask)
+    led_writes: list[tuple[int, int]] = field(default_factory=list)  # (cycle, PORTL << 8 | PORTC), watch_leds()
     stack_free: int | None = None
 
     def response(self, seq: int, cmd: int) -> tuple[int, Frame]:
@@ -110,6 +111,10 @@ class AvrScript:
         """Records the cycle reached at this point of the script as ``marks[label]``."""
         self.lines.append(f"run 0 {label}")
 
+    def watch_leds(self) -> None:
+        """From here on every PORTC / PORTL write (the LED clock) comes back in ``AvrRun.led_writes``."""
+        self.lines.append("watch_leds")
+
     def pin(self, port: str, bit: int, level: int) -> None:
         self.lines.append(f"pin {port} {bit} {level}")
 
@@ -138,6 +143,8 @@ class AvrScript:
                 run.enable.append((int(rest[0]), int(rest[1])))
             elif kind == "trig":
                 run.trigger.append((int(rest[0]), int(rest[1])))
+            elif kind == "led":
+                run.led_writes.append((int(rest[0]), int(rest[1])))
             elif kind == "done":
                 label = labels[done]
                 if label:

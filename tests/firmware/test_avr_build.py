@@ -78,7 +78,14 @@ def test_build_refuses_an_image_that_does_not_fit(size_report: str) -> None:
 def test_interrupt_vectors_are_linked(size_report: str) -> None:
     header = IOM2560.read_text()
     syms = subprocess.run(["avr-nm", str(ELF)], capture_output=True, text=True, check=True).stdout.split()
-    for vect in ("TIMER1_COMPA_vect", "TIMER1_OVF_vect", "USART0_RX_vect", "USART0_UDRE_vect", "INT4_vect"):
+    for vect in (
+        "TIMER1_COMPA_vect",
+        "TIMER1_OVF_vect",
+        "USART0_RX_vect",
+        "USART0_UDRE_vect",
+        "INT4_vect",
+        "TIMER5_COMPA_vect",  # the LED clock
+    ):
         num = re.search(rf"#define {vect}\s+_VECTOR\((\d+)\)", header).group(1)  # type: ignore[union-attr]
         assert f"__vector_{num}" in syms, f"{vect} (__vector_{num}) missing from the image"
 
@@ -217,6 +224,51 @@ def test_estop_pin_cuts_the_driver_at_once_and_latches(runner: Path) -> None:
     assert fault.payload[0] == Fault.ESTOP
     assert run.response(arm, Cmd.ARM)[1].payload[0] == Result.ESTOP_ACTIVE
     assert run.response(arm2, Cmd.ARM)[1].payload[0] == Result.OK
+
+
+def test_led_clock_is_switched_by_its_timer_every_millisecond(runner: Path) -> None:
+    """The LED binary clock at rest, through a SET_CONFIG of its bit split and STATUS polls: an update (PORTC then
+    PORTL) every 16 000 cycles, each showing the millisecond of board time it starts, none skipped, in the 10 / 6
+    split and then in the 7 / 6 one from the millisecond after the change; STATUS's leds are the value shown."""
+    s = AvrScript()
+    s.watch_leds()
+    _boot(s)
+    st = s.cmd(Cmd.STATUS)
+    s.mark("config")
+    cfg = s.cmd(Cmd.SET_CONFIG, pack_config(ConfigKey.LED_MS_BITS, 7))
+    st2 = s.cmd(Cmd.STATUS)
+    run = s.execute()
+    assert run.response(cfg, Cmd.SET_CONFIG)[1].payload[0] == Result.OK
+    w = run.led_writes
+    updates = [a for a, b in itertools.pairwise(w) if b[0] - a[0] > 100 * CYCLES_PER_US] + w[-1:]
+    updates = updates[1:]  # the first: AvrHal::init's power-on 0, before the board clock starts
+    assert len(updates) > 50
+    # board ms of each update, counted from the first (10 / 6 split: ms within the second, seconds mod 64); each
+    # a millisecond after the one before (k = its index: none skipped) and on the millisecond grid within 100 µs
+    c_first, v_first = updates[0]
+    ms_first = (v_first & 0x3FF) + 1000 * (v_first >> 10)
+    ks = [round((c - c_first) / (1000 * CYCLES_PER_US)) for c, _ in updates]
+    assert ks == list(range(len(updates))), "a millisecond skipped or repeated"
+    offsets = [c - c_first - k * 1000 * CYCLES_PER_US for (c, _), k in zip(updates, ks, strict=True)]
+    print(f"\nLED clock at rest: {len(updates)} updates, spread {(max(offsets) - min(offsets)) / CYCLES_PER_US} µs")
+    assert max(offsets) - min(offsets) <= 100 * CYCLES_PER_US, offsets
+    config_cycle, config_done = run.marks["config"], run.response(cfg, Cmd.SET_CONFIG)[0]
+    for (c, v), k in zip(updates, ks, strict=True):
+        if c < config_cycle:
+            assert v == led_mask(ms_first + k, 10), (c, v)
+        elif c > config_done:
+            assert v == led_mask(ms_first + k, 7), (c, v)
+    # updates come within µs of their millisecond's start: the first one's offset from the boot cycle is the
+    # board clock's start plus the handler's latency; STATUS reads what is shown (now_us's ms, or the next)
+    for seq, bits in ((st, 10), (st2, 7)):
+        status = Status.unpack(run.response(seq, Cmd.STATUS)[1].payload[1:])
+        ms_now = status.now_us // 1000
+        assert status.leds in (led_mask(ms_now, bits), led_mask(ms_now + 1, bits)), (status.leds, status.now_us)
+
+
+def led_mask(ms_total: int, ms_bits: int, s_bits: int = 6) -> int:
+    """The LED clock's value for a board millisecond (firmware/PROTOCOL.md, "LED binary clock")."""
+    return ((ms_total % 1000) & ((1 << ms_bits) - 1)) | ((ms_total // 1000) % (1 << s_bits)) << ms_bits
 
 
 def test_camera_trigger_pulses_are_timer_exact(runner: Path) -> None:
