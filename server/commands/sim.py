@@ -94,6 +94,12 @@ def gige(
         "(JSON) here (default: beside --rig-out, else beside the frame bank).",
     ),
     rig_out: Path = typer.Option(None, "--rig-out", help="Write a rig TOML for these cameras here."),
+    packet_size: int = typer.Option(
+        None,
+        "--packet-size",
+        help="GVSP packet size the rig TOML sets, bytes (576-65000; default 8192, or 64000 from 1 MP: 2 × "
+        "2048×1536 at 125 fps over loopback lost 730 of 1000 pairs with 8192 and 7-40 with 64000 here).",
+    ),
 ) -> None:
     """Run virtual-flume GigE Vision cameras until stopped (see the module docstring)."""
     from ...drivers.cameras.gige_sim import GigeSimConfig, GigeSimulator, default_bank_path, write_bank
@@ -112,6 +118,10 @@ def gige(
             f"wave {freq:g} Hz / {amplitude:g} mm / start {wave_start:g} s: need 0 < freq <= 20 Hz, "
             "0 <= amplitude <= 100 mm, start >= 0 s"
         )
+    if packet_size is None:
+        packet_size = 64000 if width * height >= 1_000_000 else 8192
+    if not 576 <= packet_size <= 65000:
+        raise _fail(f"--packet-size {packet_size} B must be within 576-65000 B (loopback's MTU is 65536 B)")
     config = GigeSimConfig(tuple(serial), fps=fps, lost_ratio=lost_ratio, trigger_port=trigger_port, seed=seed)
     try:
         config.check()
@@ -147,7 +157,8 @@ def gige(
         rig = None
         if rig_out is not None:
             rig = rig_out.resolve()
-            rig.write_text(rig_toml(list(serial), width, height, rows, cols, cal, sim.trigger_in), encoding="utf-8")
+            toml = rig_toml(list(serial), width, height, rows, cols, cal, sim.trigger_in, packet_size)
+            rig.write_text(toml, encoding="utf-8")
         typer.echo(
             json.dumps(
                 {
