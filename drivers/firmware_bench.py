@@ -29,6 +29,7 @@ from __future__ import annotations
 import itertools
 import json
 import re
+import struct
 import subprocess
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -313,11 +314,13 @@ def m4_rate_run(elf: Path, interval_us: int, duration_us: int = 150_000) -> Rate
     )
 
 
-def m4_plan_run(elf: Path, segments: list, timeout_s: float = 300) -> dict:
+def m4_plan_run(elf: Path, segments: list, timeout_s: float = 300, trigger_fps: int = 0) -> dict:
     """Plays ``segments`` (protocol v2, from ``StepPlan.segments()``) on the Cortex-M4 image as the station
     does (:meth:`SerialLink.play`: preload, START, APPENDs as the queue frees, END; heartbeats on); returns
     steps planned/played, directions right, RUN_DONE's count and the lateness against the board's own
-    expansion (:func:`~tankside.pipeline.wavemaker.step_segments.expand`) from START's time base."""
+    expansion (:func:`~tankside.pipeline.wavemaker.step_segments.expand`) from START's time base; the LED clock's
+    lag; with ``trigger_fps``, a camera trigger of 2 ms pulses started with the motion (STOP after RUN_DONE) and how
+    far its rise periods and widths came from the plan's (µs)."""
     from tankside.pipeline.wavemaker.step_segments import expand
 
     starts: list[int] = []
@@ -325,10 +328,14 @@ def m4_plan_run(elf: Path, segments: list, timeout_s: float = 300) -> dict:
         link = _m4_link(board)
         try:
             link.request(Cmd.ARM)
+            if trigger_fps:
+                link.request(Cmd.TRIGGER, struct.pack("<IIBI", trigger_fps * 1000, 2000, 1, 0))
             link.start_heartbeat()
             assert link.info is not None
             link.play(segments, link.info.queue_capacity, on_start=lambda us, _wall: starts.append(us))
             ev = link.wait_event({Evt.RUN_DONE, Evt.FAULT}, timeout_s=timeout_s)
+            if trigger_fps:
+                link.request(Cmd.STOP)
         finally:
             link.close()
         pins = board.close()
@@ -345,6 +352,16 @@ def m4_plan_run(elf: Path, segments: list, timeout_s: float = 300) -> dict:
         "led_lag_max_us": max((e.us - 1000 * (e.us // 1000) for e in leds), default=None),
         "led_every_ms": bool(leds) and all(round((b.us - a.us) / 1000) == 1 for a, b in itertools.pairwise(leds)),
     }
+    if trigger_fps:
+        edges = [(e.us, e.level) for e in pins if e.kind == "T"]
+        rises = [u for u, lv in edges if lv == 1]
+        falls = [u for u, lv in edges if lv == 0 and rises and u > rises[0]]
+        period = 1e6 / trigger_fps
+        out.update(
+            trigger_pulses=len(rises),
+            trigger_period_err_max_us=max((abs(b - a - period) for a, b in itertools.pairwise(rises)), default=None),
+            trigger_width_err_max_us=max((abs(f - r - 2000) for r, f in zip(rises, falls, strict=False)), default=None),
+        )
     if len(steps) == want.size:
         late = [e.us - float(t) for e, t in zip(steps, want, strict=True)]
         worst = max(range(len(late)), key=late.__getitem__)

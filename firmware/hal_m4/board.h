@@ -44,9 +44,15 @@ constexpr uint32_t kNvicIser = 0xE000E100, kNvicIpr = 0xE000E400, kScbCpacr = 0x
 // interrupt (clock.h).  SHPR3 bits 31..24: its priority.
 constexpr uint32_t kSystCsr = 0xE000E010, kSystRvr = 0xE000E014, kSystCvr = 0xE000E018, kScbShpr3 = 0xE000ED20;
 constexpr uint32_t kSystEnable = 1u << 0, kSystTickInt = 1u << 1, kSystClkSource = 1u << 2;
-// Interrupt priorities (lower = more urgent): the step timer 0x00, the board clock's wrap 0x40, the LED clock
-// 0x60, UART0 RX 0x80.
-constexpr uint8_t kLedPriority = 0x60;
+// CMSDK APB dual timer (SP804 layout), its first counter: the camera trigger's edges (m4_hal.cpp).  Free-running
+// 32-bit down-counter at SYSCLK; writing LOAD restarts it from that value; it interrupts on reaching 0.
+constexpr uint32_t kDualTimer = 0x40002000;
+constexpr uint32_t kDtLoad = 0x00, kDtCtrl = 0x08, kDtIntClr = 0x0C;
+constexpr uint32_t kDtEnable = 1u << 7, kDtIntEnable = 1u << 5, kDt32Bit = 1u << 1;
+constexpr int kDualTimerIrq = 10;
+// Interrupt priorities (lower = more urgent): the step timer 0x00, the board clock's wrap 0x40, the camera
+// trigger 0x50, the LED clock 0x60, UART0 RX 0x80.
+constexpr uint8_t kTriggerPriority = 0x50, kLedPriority = 0x60;
 
 constexpr uint32_t kStepHighUs = 3;  // step pulse width (DM542 needs 2.5 µs, DRV8825 1.9 µs)
 

@@ -10,9 +10,55 @@ namespace board {
 
 uint32_t g_gpio_out = kEnableBit;  // driver disabled at power-on
 
+namespace {
+// The camera trigger's edges on the dual timer (M4Hal::trigger_next): the next one and, when known, the one after
+// it (the opposite level).  The main loop changes them only with the trigger interrupt held (BASEPRI).
+uint64_t g_edge_tick = 0, g_then_tick = 0;
+bool g_edge_level = false, g_edge_armed = false, g_then_armed = false, g_line_high = false;
+// The timer aims this far ahead of the edge; the interrupt then waits for the exact tick (its entry and the clock
+// reads take ~1 µs under QEMU's 32 ns an instruction).
+constexpr uint32_t kTriggerAimTicks = 5 * kTicksPerUs;
+
+inline void trigger_arm(uint64_t at) {
+  const uint64_t now = now_ticks(), aim = at - kTriggerAimTicks;
+  reg(kDualTimer + kDtLoad) = aim > now + 1 ? uint32_t(aim - now) : 1u;
+}
+
+void trigger_line(bool level) {
+  if (level) gpio_write(kTriggerBit, 0);
+  else gpio_write(0, kTriggerBit);
+  pinlog('T', level ? 1 : 0, 0, now_ticks());
+  g_line_high = level;
+}
+}  // namespace
+
+// The trigger's edge at its tick (the step interrupt alone is more urgent), then the pulse's other edge onto the
+// timer when it was handed over with it.
+extern "C" void DUALTIMER_IRQHandler() {
+  reg(kDualTimer + kDtIntClr) = 1u;
+  if (!g_edge_armed) return;  // the free-running counter's wrap (171 s)
+  const uint64_t at = g_edge_tick;
+  while (now_ticks() < at) {
+  }
+  trigger_line(g_edge_level);
+  if (g_then_armed) {
+    g_edge_tick = g_then_tick;
+    g_edge_level = !g_edge_level;
+    g_then_armed = false;
+    trigger_arm(g_edge_tick);
+  } else {
+    g_edge_armed = false;
+  }
+}
+
 void M4Hal::init() {
   reg(kGpio0 + kGpioDataOut) = g_gpio_out;
   stepper_init();
+  reg(kDualTimer + kDtCtrl) = 0;
+  reg(kDualTimer + kDtLoad) = 0xFFFFFFFFu;
+  reg(kDualTimer + kDtIntClr) = 1u;
+  reg(kDualTimer + kDtCtrl) = kDtEnable | kDtIntEnable | kDt32Bit;  // free-running
+  nvic_enable(kDualTimerIrq, kTriggerPriority);
 }
 
 // Homing steps (run and jog steps carry their direction in the step ring).
@@ -54,10 +100,39 @@ void M4Hal::show_leds(uint32_t mask) {
 
 void M4Hal::hold_led_timer(bool hold) { board::hold_led_timer(hold); }
 
-void M4Hal::trigger_output(bool level, uint64_t) {
-  if (level) gpio_write(kTriggerBit, 0);
-  else gpio_write(0, kTriggerBit);
-  pinlog('T', level ? 1 : 0, 0, now_ticks());
+// An edge handed to the dual timer was switched at its tick by the interrupt above (more urgent than the loop that
+// calls this when the edge is due); one that could not be handed over is set now (late).
+void M4Hal::trigger_output(bool level, uint64_t at_us) {
+  if (edge_handed(at_us)) return;
+  const uint32_t m = basepri_raise(kTriggerPriority);
+  trigger_line(level);
+  basepri_restore(m);
+}
+
+void M4Hal::trigger_next(bool level, uint64_t at_us, uint64_t then_us) {
+  if (edge_handed(at_us)) return;
+  const uint64_t at = at_us * kTicksPerUs;
+  if (at < now_ticks() + 2 * kTriggerAimTicks) return;  // too close: set when due
+  const bool chain = then_us != ~uint64_t(0) && then_us > at_us;
+  const uint32_t m = basepri_raise(kTriggerPriority);
+  g_edge_tick = at;
+  g_edge_level = level;
+  g_then_tick = chain ? then_us * kTicksPerUs : 0;
+  g_then_armed = chain;
+  g_edge_armed = true;
+  trigger_arm(at);
+  basepri_restore(m);
+  edge_us_ = at_us;
+  then_us_ = chain ? then_us : ~uint64_t(0);
+}
+
+void M4Hal::trigger_idle() {
+  if (edge_us_ == ~uint64_t(0) && !g_line_high) return;
+  const uint32_t m = basepri_raise(kTriggerPriority);
+  g_edge_armed = g_then_armed = false;
+  if (g_line_high) trigger_line(false);
+  basepri_restore(m);
+  edge_us_ = then_us_ = ~uint64_t(0);
 }
 
 void M4Hal::write(const uint8_t* data, size_t n) { uart_write(data, n); }

@@ -16,7 +16,10 @@ namespace {
 board::M4Hal g_hal;
 rig::Controller g_ctl(g_hal, 1000);
 
-void sync_outputs() { g_hal.motor_enable(g_ctl.armed() && !g_hal.estop_input()); }
+void sync_outputs() {
+  g_hal.motor_enable(g_ctl.armed() && !g_hal.estop_input());
+  if (!g_ctl.trigger().running()) g_hal.trigger_idle();  // stopped (STOP, a fault): nothing left on the timer
+}
 
 // While an APPEND's segments are checked, the step ring is kept fed.
 void feed_steps(void*) { g_ctl.produce_steps(board::now_us()); }

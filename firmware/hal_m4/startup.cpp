@@ -12,6 +12,7 @@ int main();
 void TIMER0_IRQHandler();
 void TIMER1_IRQHandler();
 void UART0RX_IRQHandler();
+void DUALTIMER_IRQHandler();
 void SysTick_Handler();
 
 void Default_Handler() {
@@ -46,7 +47,7 @@ __attribute__((section(".isr_vector"), used)) const Vector g_vectors[16 + 32] = 
     SysTick_Handler,  // SysTick: the LED clock (main.cpp)
     // External interrupts (AN386): 0 UART0 RX, 1 UART0 TX, ..., 8 Timer0, 9 Timer1, 10 dual timer
     UART0RX_IRQHandler, Default_Handler, Default_Handler, Default_Handler, Default_Handler, Default_Handler,
-    Default_Handler, Default_Handler, TIMER0_IRQHandler, TIMER1_IRQHandler, Default_Handler, Default_Handler,
+    Default_Handler, Default_Handler, TIMER0_IRQHandler, TIMER1_IRQHandler, DUALTIMER_IRQHandler, Default_Handler,
     Default_Handler, Default_Handler, Default_Handler, Default_Handler, Default_Handler, Default_Handler,
     Default_Handler, Default_Handler, Default_Handler, Default_Handler, Default_Handler, Default_Handler,
     Default_Handler, Default_Handler, Default_Handler, Default_Handler, Default_Handler, Default_Handler,

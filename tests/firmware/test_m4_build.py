@@ -253,8 +253,9 @@ def test_a_schedule_plays_on_the_step_pin_at_its_planned_times(size_report: str)
 
 def test_the_100_mm_s_plan_streams_and_plays_within_10_us(size_report: str) -> None:
     """6 Hz at 2.65 mm (100 mm/s at 500 steps/mm: 50 kHz at the peaks), fitted ramp segments streamed as the
-    station does (SerialLink.play: preload, START, APPENDs as the queue frees, heartbeats): every step and
-    direction as the board's own expansion, none more than 10 µs late, RUN_DONE counting them all."""
+    station does (SerialLink.play: preload, START, APPENDs as the queue frees, heartbeats), a 100 fps trigger with
+    START: every step and direction as the board's own expansion, none more than 10 µs late, RUN_DONE counting them
+    all; the LED clock and the trigger's edges on time through the peaks."""
     from tankside.pipeline.wavemaker import step_schedule as ss
     from tankside.pipeline.wavemaker import waveforms as wf
     from tankside.pipeline.wavemaker.rig import WavemakerRig
@@ -262,13 +263,17 @@ def test_the_100_mm_s_plan_streams_and_plays_within_10_us(size_report: str) -> N
     plan = ss.plan(wf.regular(6.0, 2.65, 2), WavemakerRig())
     assert round(1e6 / min(plan.interval_us)) == 50_000
     elf, _ = q.build_m4_image()
-    out = fb.m4_plan_run(elf, plan.segments())
+    out = fb.m4_plan_run(elf, plan.segments(), trigger_fps=100)
     print(f"\n6 Hz / 2.65 mm on the M4: {out}")
     assert out["event"] == "RUN_DONE" and out["run_done_executed"] == plan.total_steps
     assert out["steps_played"] == out["steps_planned"] == plan.total_steps
     assert out["directions_right"] and 0 <= out["worst_late_us"] <= fb.LATE_LIMIT_US
-    # the LED clock through the 50 kHz peaks: every millisecond, each within 10 µs of its start (SysTick)
+    # the LED clock through the 50 kHz peaks: every millisecond, each within 10 µs of its start (SysTick); a 100 fps
+    # trigger started with the motion: every period 10 ms and every width 2 ms within 10 µs (the dual timer's
+    # interrupt: measured 2.9 µs, the step interrupt alone comes first; switched by the main loop: 50 and 60 µs off)
     assert out["led_every_ms"] and out["led_lag_max_us"] <= 10, out
+    assert out["trigger_pulses"] >= plan.duration_us // 10_000 - 1, out
+    assert out["trigger_period_err_max_us"] <= 10 and out["trigger_width_err_max_us"] <= 10, out
 
 
 def test_bench_reports_the_m4_figures(size_report: str) -> None:
