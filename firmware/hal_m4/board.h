@@ -50,9 +50,11 @@ constexpr uint32_t kDualTimer = 0x40002000;
 constexpr uint32_t kDtLoad = 0x00, kDtCtrl = 0x08, kDtIntClr = 0x0C;
 constexpr uint32_t kDtEnable = 1u << 7, kDtIntEnable = 1u << 5, kDt32Bit = 1u << 1;
 constexpr int kDualTimerIrq = 10;
-// Interrupt priorities (lower = more urgent): the step timer 0x00, the board clock's wrap 0x40, the camera
-// trigger 0x50, the LED clock 0x60, UART0 RX 0x80.
-constexpr uint8_t kTriggerPriority = 0x50, kLedPriority = 0x60;
+// Interrupt priorities (lower = more urgent): the step timer 0x00, the board clock's wrap 0x40, the LED clock 0x50
+// (a few instructions), the camera trigger 0x60 (its handler waits up to 5 µs for the edge's tick: every edge of a
+// 100 fps train has the same phase within the millisecond, so a train whose edges sit just after a millisecond's
+// start would hold every such LED update back), UART0 RX 0x80.
+constexpr uint8_t kLedPriority = 0x50, kTriggerPriority = 0x60;
 
 constexpr uint32_t kStepHighUs = 3;  // step pulse width (DM542 needs 2.5 µs, DRV8825 1.9 µs)
 

@@ -63,7 +63,7 @@ void record(uint32_t uart, uint8_t kind, uint8_t level, uint16_t value, uint64_t
   const uint32_t t = uint32_t(tick);
   const uint8_t rec[8] = {kind, level, uint8_t(value), uint8_t(value >> 8),
                           uint8_t(t), uint8_t(t >> 8), uint8_t(t >> 16), uint8_t(t >> 24)};
-  const uint32_t m = basepri_raise(kTriggerPriority);  // whole: the trigger's and LED clock's interrupts log here too
+  const uint32_t m = basepri_raise(kLedPriority);  // whole: the LED clock's and trigger's interrupts log here too
   for (uint8_t b : rec) put(uart, b);
   basepri_restore(m);
 }
