@@ -272,7 +272,7 @@ class TriggeredCameraSource:
         how); :class:`CameraLost` when a camera stopped delivering."""
         assert self.pair is not None, "arm() first"
         try:
-            o = self.pair.get(i + 1, self.FIRST_FRAME_S if i == 0 else self.NEXT_FRAME_S)
+            o = self.pair.get(i + 1, self.FIRST_FRAME_S if i == 0 else self.NEXT_FRAME_S, last=i == self.frames - 1)
         except CameraStopped as exc:
             self._give_up_first(f"a camera stopped before trigger {i + 1}'s pair: {exc}")
             raise CameraLost(str(exc)) from None

@@ -108,8 +108,12 @@ class TriggeredPair:
         ids = getattr(feed.camera, "incomplete_ids", ())
         return "incomplete" if count in ids else "dropped"
 
-    def get(self, count: int, timeout_s: float = 1.0) -> PairOutcome:
-        """The pair of trigger ``count`` (1, 2, …), waiting up to ``timeout_s`` s for a camera to move past it."""
+    def get(self, count: int, timeout_s: float = 1.0, last: bool = False) -> PairOutcome:
+        """The pair of trigger ``count`` (1, 2, …), waiting up to ``timeout_s`` s for a camera to move past it.
+
+        A camera that delivers nothing by then has stopped (:class:`CameraStopped`), unless ``count`` is the run's
+        ``last`` trigger: no newer frame can come to tell a lost frame from a stopped camera, so its frame is
+        counted lost (``dropped``) and the run keeps what it recorded instead of ending aborted."""
         end = time.monotonic() + timeout_s
         with self._cond:
             passed_at: float | None = None
@@ -134,6 +138,8 @@ class TriggeredPair:
                     f = broken[0]
                     raise CameraStopped(f"camera {f.camera.name} failed after trigger {f.watermark}: {f.error}")
                 left = end - time.monotonic()
+                if left <= 0 and last:
+                    break
                 if left <= 0:
                     f = pending[0]
                     raise CameraStopped(

@@ -166,6 +166,25 @@ def test_board_pulses_give_one_frame_each_with_frame_ids_following_pulses(
         pair.stop()
 
 
+def test_the_last_triggers_lost_frame_is_a_lost_pair_not_a_stopped_camera(
+    pair_sim: GigeSimulator, link: SerialLink
+) -> None:
+    """No newer frame can follow the run's last trigger: a frame missing there is counted lost (the run keeps what
+    it recorded), where a missing frame before the end means the camera stopped.  Trigger 5 never fires here."""
+    from tankside.drivers.cameras.triggered import CameraStopped
+
+    pair, outs = _triggered(pair_sim, link, 4, 40.0)
+    try:
+        assert all(o.frames is not None for o in outs)
+        with pytest.raises(CameraStopped, match="delivered no frame for trigger 5"):
+            pair.get(5, timeout_s=0.5)
+        end = pair.get(5, timeout_s=0.5, last=True)
+        assert end.frames is None and end.missing == {"cam0": "dropped", "cam1": "dropped"}, end
+        assert all(v["pairs_lost"] == {"incomplete": 0, "dropped": 1} for v in pair.stats().values()), pair.stats()
+    finally:
+        pair.stop()
+
+
 def test_lost_packets_are_counted_and_never_passed_on_as_frames(bank: Path) -> None:
     n, fps = 40, 40.0
     got: dict[float, dict[int, bytes]] = {}
