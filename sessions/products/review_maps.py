@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tankside.sessions.archive import run_files as rf
 from tankside.sessions.products import map_cache
 from tankside.sessions.products.nc_lock import NC_LOCK
 
@@ -68,16 +67,15 @@ def draw_map(kind: str, products: Path, rao: Any = None) -> bytes:
         return out.read_bytes()
 
 
-def premake_maps(run_dir: Path, reference: Path | None = None) -> list[str]:
-    """Draw and cache the run's :data:`PREMADE` maps, and its RAO against ``reference`` (the reference run's
-    ``PRODUCTS.nc``) when given; the kinds drawn (a run with no ``PRODUCTS.nc`` has none: []).  A figure that
-    cannot be drawn (a reference at another frequency, grids that do not match) is left to its first view,
-    which says why."""
+def premake_maps(run_dir: Path, products: Path, reference: Path | None = None) -> list[str]:
+    """Draw and cache the :data:`PREMADE` maps of the run in ``run_dir`` from its ``products`` (``PRODUCTS.nc``),
+    and its RAO against ``reference`` (the reference run's) when given; the kinds drawn (no products file: []).
+    A figure that cannot be drawn (a reference at another frequency, grids that do not match) is left to its
+    first view, which says why."""
     from tankside.pipeline.errors import PipelineError
     from tankside.sessions.errors import SessionsError
 
-    products = Path(run_dir) / rf.PRODUCTS
-    if not products.exists():
+    if not Path(products).exists():
         return []
     kinds = [*PREMADE, *(["rao"] if reference is not None and Path(reference).exists() else [])]
     done = []

@@ -66,7 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     from tankside.sessions.products.review_maps import premake_maps
 
     ref = Path(args.reference) if args.reference else None
-    maps = premake_maps(Path(args.run_dir), ref) if "analysis" in products else []  # the Review page's first view
+    run_dir = Path(args.run_dir)
+    maps = premake_maps(run_dir, run_dir / products["analysis"], ref) if "analysis" in products else []
     print(json.dumps({"products": products, "maps": maps}), flush=True)
     return 0
 

@@ -94,10 +94,10 @@ def test_the_products_child_draws_every_review_map_the_route_then_serves(
     tech = as_role("technician")
     a: Archive = client.app.state.archive
     run_id, with_p, without_p = _archived_pair(a, cols_without=16)
-    assert premake_maps(with_p.parent, without_p) == ["amplitude", "phase", "xtz", "rao"]
+    assert premake_maps(with_p.parent, with_p, without_p) == ["amplitude", "phase", "xtz", "rao"]
     premade = {p.name.split("-")[0]: p.read_bytes() for p in (with_p.parent / "maps").glob("*.png")}
     assert sorted(premade) == ["amplitude", "phase", "rao", "xtz"]
     for kind, png in premade.items():
         served = tech.get(f"/api/runs/{run_id}/maps/{kind}.png")
         assert served.status_code == 200 and served.content == png, kind
-    assert premake_maps(without_p.parent) == ["amplitude", "phase", "xtz"]  # no reference: no RAO
+    assert premake_maps(without_p.parent, without_p) == ["amplitude", "phase", "xtz"]  # no reference: no RAO
