@@ -96,11 +96,9 @@ def _inputs(board: Board) -> int | None:
 
 
 def _routine(req: CalibrateRequest) -> tuple[str, int]:
-    """The probe name and board input of ``req`` (HTTP 422: neither, or a name that is not the channel's)."""
-    try:
-        return pc.routine_probe(req.probe, req.channel)
-    except PipelineError as exc:
-        raise HTTPException(422, str(exc)) from None
+    """The probe name and board input of ``req`` (its PipelineError, neither or a name that is not the channel's,
+    answers 422 through server/error_handlers.py)."""
+    return pc.routine_probe(req.probe, req.channel)
 
 
 def _check_input(board: Board, channel: int) -> None:
