@@ -197,18 +197,7 @@ def run_map_figure(
     png = map_cache.cached_map(a.run_dir(r), kind, key)
     if png is not None:
         return Response(png, media_type="image/png", headers=headers)
-    rds = None
-    if kind == "rao":
-        import xarray as xr  # a miss only: xarray and matplotlib are not imported to serve a cached figure
-
-        with NC_LOCK, xr.open_dataset(p) as ds:
-            freq = float(ds.attrs.get("freq_hz", 0.0))
-        try:
-            rds = _rao(a, r, p, freq)
-        except (PipelineError, SessionsError) as exc:
-            raise HTTPException(404, f"run {run_id}: no RAO against its reference run: {exc}") from exc
-        if rds is None:
-            raise HTTPException(404, f"run {run_id} has no reference run with analysis products: no RAO")
+    rds = _rao_or_404(a, r, p, run_id) if kind == "rao" else None
     png = review_maps.draw_map(kind, p, rds)
     map_cache.store_map(a.run_dir(r), kind, key, png)
     return Response(png, media_type="image/png", headers=headers)
@@ -223,6 +212,21 @@ def _products(a: Archive, run_id: int) -> tuple[Any, Path]:
             404, f"run {run_id} has no analysis products (regular-wave plan needed; tankside reprocess makes them)"
         )
     return r, p
+
+
+def _rao_or_404(a: Archive, r: Any, products: Path, run_id: int) -> Any:
+    """:func:`_rao` at the products' own frequency; HTTP 404 saying why when the run has no RAO."""
+    import xarray as xr  # only here: a cached figure is served without xarray
+
+    with NC_LOCK, xr.open_dataset(products) as ds:
+        freq = float(ds.attrs.get("freq_hz", 0.0))
+    try:
+        rds = _rao(a, r, products, freq)
+    except (PipelineError, SessionsError) as exc:
+        raise HTTPException(404, f"run {run_id}: no RAO against its reference run: {exc}") from exc
+    if rds is None:
+        raise HTTPException(404, f"run {run_id} has no reference run with analysis products: no RAO")
+    return rds
 
 
 def _rao(a: Archive, r: Any, products: Path, freq_hz: float) -> Any:
@@ -261,14 +265,7 @@ def show_in_view(
     r, _n = find_run(a, run_id)
     if what == "rao":  # the same RAO as the Review page's map and `tankside rao` (_rao)
         r, p = _products(a, run_id)
-        with NC_LOCK, xr.open_dataset(p) as ds:
-            freq = float(ds.attrs.get("freq_hz", 0.0))
-        try:
-            rds = _rao(a, r, p, freq)
-        except (PipelineError, SessionsError) as exc:
-            raise HTTPException(404, f"run {run_id}: no RAO against its reference run: {exc}") from exc
-        if rds is None:
-            raise HTTPException(404, f"run {run_id} has no reference run with analysis products: no RAO")
+        rds = _rao_or_404(a, r, p, run_id)
         if st.view is not None:
             st.view.show_rao_map(
                 f"run{run_id}",

@@ -5,12 +5,27 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 from fastapi.testclient import TestClient
 from station_helpers import PASSWORD, login, make_config
 from tankside.server.app import create_app
 from tankside.server.config import parse_config
 from tankside.server.security.accounts import add_user
+
+
+def _recorded(c: TestClient, body: dict[str, object]) -> dict[str, Any]:
+    """Sign in as the technician, take control, record ``body`` through the API; the run once it is complete."""
+    login(c, "technician")
+    assert c.post("/api/control/take", json={}).status_code == 200
+    r = c.post("/api/record", json=body)
+    assert r.status_code == 202, r.text
+    end = time.monotonic() + 120
+    while c.get("/api/record").json()["running"] and time.monotonic() < end:
+        time.sleep(0.05)
+    run: dict[str, Any] = c.get(f"/api/runs/{r.json()['run_id']}").json()
+    assert run["state"] == "complete", run
+    return run
 
 
 def test_a_page_started_run_prerenders_the_simulated_cameras(tmp_path: Path) -> None:
@@ -20,16 +35,7 @@ def test_a_page_started_run_prerenders_the_simulated_cameras(tmp_path: Path) -> 
     app = create_app(make_config(tmp_path / "data"))
     add_user(app.state.station.db, "technician", "technician", PASSWORD)
     with TestClient(app) as c:
-        login(c, "technician")
-        assert c.post("/api/control/take", json={}).status_code == 200
-        r = c.post("/api/record", json={"session": "D", "duration_s": 1.0, "fps": 20.0})  # as the page sends it
-        assert r.status_code == 202, r.text
-        run_id = r.json()["run_id"]
-        end = time.monotonic() + 120
-        while c.get("/api/record").json()["running"] and time.monotonic() < end:
-            time.sleep(0.05)
-        run = c.get(f"/api/runs/{run_id}").json()
-        assert run["state"] == "complete", run
+        run = _recorded(c, {"session": "D", "duration_s": 1.0, "fps": 20.0})  # as the page sends it
         meta = json.loads((tmp_path / "data" / run["directory"] / "run.json").read_text())
         assert meta["source"]["kind"] == "prerendered" and meta["source"]["still_frames"] >= 1, meta["source"]
 
@@ -49,16 +55,7 @@ def test_the_rig_files_sim_section_sets_what_the_simulated_cameras_record(tmp_pa
     app = create_app(cfg)
     add_user(app.state.station.db, "technician", "technician", PASSWORD)
     with TestClient(app) as c:
-        login(c, "technician")
-        assert c.post("/api/control/take", json={}).status_code == 200
-        r = c.post("/api/record", json={"session": "S", "duration_s": 1.0, "fps": 20.0, "mode": "dots"})
-        assert r.status_code == 202, r.text
-        run_id = r.json()["run_id"]
-        end = time.monotonic() + 120
-        while c.get("/api/record").json()["running"] and time.monotonic() < end:
-            time.sleep(0.05)
-        run = c.get(f"/api/runs/{run_id}").json()
-        assert run["state"] == "complete", run
+        run = _recorded(c, {"session": "S", "duration_s": 1.0, "fps": 20.0, "mode": "dots"})
         raw = zarr.open_group(store=str(tmp_path / "data" / run["directory"] / "raw.zarr"), mode="r")
         assert raw["raw/cam0"].shape[1:] == (300, 400)
         assert raw["dots"].shape[2:4] == (7, 11)
