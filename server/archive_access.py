@@ -12,9 +12,11 @@ import logging
 import threading
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from pathlib import Path
 from typing import Any
 
 from fastapi import Depends, FastAPI, HTTPException, Request
+from tankside.sessions.archive import run_files as rf
 from tankside.sessions.archive.index import Archive
 
 from .station import Station, get_station
@@ -71,6 +73,13 @@ async def archive_lifespan(app: FastAPI) -> AsyncIterator[None]:
 
 def get_archive(request: Request, st: Station = Depends(get_station)) -> Archive:
     return open_archive(request.app, st)
+
+
+def reference_products(a: Archive, run: Any) -> Path | None:
+    """The ``PRODUCTS.nc`` path of ``run``'s reference run (the file may not exist yet), or None without one."""
+    if not run.reference_run_id:
+        return None
+    return a.run_dir(a.get_run(run.reference_run_id)) / rf.PRODUCTS
 
 
 def find_run(a: Archive, run_id: int) -> tuple[Any, str]:

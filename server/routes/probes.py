@@ -95,12 +95,6 @@ def _inputs(board: Board) -> int | None:
     return n
 
 
-def _routine(req: CalibrateRequest) -> tuple[str, int]:
-    """The probe name and board input of ``req`` (its PipelineError, neither or a name that is not the channel's,
-    answers 422 through server/error_handlers.py)."""
-    return pc.routine_probe(req.probe, req.channel)
-
-
 def _check_input(board: Board, channel: int) -> None:
     """HTTP 422 naming the channel and the board's inputs when the connected board lacks ``channel``."""
     n = _inputs(board)
@@ -165,7 +159,7 @@ def _start(st: Station, board: Board, req: CalibrateRequest) -> dict[str, Any]:
     why = st.stopped()
     if why:
         raise HTTPException(409, f"{why}: re-arm the devices on the Setup page first")
-    probe, channel = _routine(req)
+    probe, channel = pc.routine_probe(req.probe, req.channel)  # its PipelineError answers 422 (error_handlers)
     board.connect()
     if req.channel is not None:  # before anything moves
         _check_input(board, channel)

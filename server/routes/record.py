@@ -24,7 +24,7 @@ import numpy as np
 from fastapi import APIRouter, Depends, HTTPException, Path, Request
 from pydantic import BaseModel, Field
 from tankside.pipeline.errors import PipelineError
-from tankside.server.archive_access import find_run, get_archive
+from tankside.server.archive_access import find_run, get_archive, reference_products
 from tankside.server.db import Comment
 from tankside.server.products_process import products_in_child
 from tankside.server.rig_board import Board, get_board
@@ -33,7 +33,6 @@ from tankside.server.routes.wavemaker import consumed_by_recording
 from tankside.server.security.auth import Principal, current_user, require_role
 from tankside.server.security.paths import PathEscape, safe_join
 from tankside.server.station import Station, get_station
-from tankside.sessions.archive import run_files as rf
 from tankside.sessions.archive.index import Archive, run_record, run_subject
 from tankside.sessions.errors import NotFoundError, SessionsError
 
@@ -195,9 +194,7 @@ def start_record(
     def products(run_dir: pathlib.Path, recon: Any) -> dict[str, str]:
         """In a child process below the station's priority, not in its GIL; with the reference run's products
         (as they are when this run's are made) so its RAO map is drawn there too."""
-        row = a.get_run(run_id)
-        ref = a.run_dir(a.get_run(row.reference_run_id)) / rf.PRODUCTS if row.reference_run_id else None
-        return products_in_child(run_dir, recon, ref)
+        return products_in_child(run_dir, recon, reference_products(a, a.get_run(run_id)))
 
     devices.products = products
     req = SimRunRequest(

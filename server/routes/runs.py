@@ -16,7 +16,7 @@ from fastapi.responses import FileResponse, Response
 from pydantic import BaseModel, Field
 from sqlalchemy import select
 from tankside.pipeline.errors import PipelineError
-from tankside.server.archive_access import archive_lifespan, find_run, get_archive
+from tankside.server.archive_access import archive_lifespan, find_run, get_archive, reference_products
 from tankside.server.db import Comment
 from tankside.server.routes import record, review_surface, tracks
 from tankside.server.security.auth import Principal, client_of, current_user, require_role
@@ -187,9 +187,8 @@ def run_map_figure(
     if kind not in MAP_FIGURES:
         raise HTTPException(404, f"map {kind!r} is not one of {', '.join(MAP_FIGURES)}")
     r, p = _products(a, run_id)
-    sources = [p]
-    if kind == "rao" and r.reference_run_id:
-        sources.append(a.run_dir(a.get_run(r.reference_run_id)) / rf.PRODUCTS)
+    ref = reference_products(a, r) if kind == "rao" else None
+    sources = [p] if ref is None else [p, ref]
     key = map_cache.map_key(kind, sources)
     headers = {"ETag": f'"{key}"', "Cache-Control": "private, no-cache"}
     if request.headers.get("if-none-match") == f'"{key}"':
@@ -215,13 +214,11 @@ def _products(a: Archive, run_id: int) -> tuple[Any, Path]:
 
 
 def _rao_or_404(a: Archive, r: Any, products: Path, run_id: int) -> Any:
-    """:func:`_rao` at the products' own frequency; HTTP 404 saying why when the run has no RAO."""
-    import xarray as xr  # only here: a cached figure is served without xarray
-
-    with NC_LOCK, xr.open_dataset(products) as ds:
-        freq = float(ds.attrs.get("freq_hz", 0.0))
+    """The RAO of :func:`_rao` at the products' own frequency (:func:`~tankside.sessions.products.review_maps.
+    rao_of`); HTTP 404 saying why when the run has no RAO."""
+    ref = reference_products(a, r)
     try:
-        rds = _rao(a, r, products, freq)
+        rds = review_maps.rao_of(products, ref) if ref is not None and ref.exists() else None
     except (PipelineError, SessionsError) as exc:
         raise HTTPException(404, f"run {run_id}: no RAO against its reference run: {exc}") from exc
     if rds is None:
@@ -237,10 +234,8 @@ def _rao(a: Archive, r: Any, products: Path, freq_hz: float) -> Any:
     :class:`~tankside.sessions.errors.ProductError`."""
     from tankside.sessions.products.wave_analysis import rao_files
 
-    if not r.reference_run_id:
-        return None
-    rp = a.run_dir(a.get_run(r.reference_run_id)) / rf.PRODUCTS
-    if not rp.exists():
+    rp = reference_products(a, r)
+    if rp is None or not rp.exists():
         return None
     return rao_files(products, rp, freq_hz)
 

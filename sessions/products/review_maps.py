@@ -86,7 +86,7 @@ def premake_maps(run_dir: Path, products: Path, reference: Path | None = None) -
             done.append(kind)
             continue
         try:
-            rao = _rao(products, sources[-1]) if kind == "rao" else None
+            rao = rao_of(products, sources[-1]) if kind == "rao" else None
             png = draw_map(kind, products, rao)
         except (KeyError, ValueError, OSError, PipelineError, SessionsError):
             continue
@@ -95,7 +95,9 @@ def premake_maps(run_dir: Path, products: Path, reference: Path | None = None) -
     return done
 
 
-def _rao(products: Path, reference: Path) -> Any:
+def rao_of(products: Path, reference: Path) -> Any:
+    """The RAO dataset of ``products`` against the ``reference`` run's, at the products' own frequency (the one RAO,
+    :func:`~tankside.sessions.products.wave_analysis.rao_files`)."""
     import xarray as xr
     from tankside.sessions.products.wave_analysis import rao_files
 
@@ -104,4 +106,4 @@ def _rao(products: Path, reference: Path) -> Any:
     return rao_files(products, reference, freq)
 
 
-__all__ = ["MAP_FIGURES", "PREMADE", "draw_map", "node_axis", "premake_maps"]
+__all__ = ["MAP_FIGURES", "PREMADE", "draw_map", "node_axis", "premake_maps", "rao_of"]
